@@ -16,6 +16,7 @@ pub mod plan;
 pub mod record;
 pub mod sensors;
 pub mod sim;
+pub mod stress;
 pub mod terrain;
 pub mod trace;
 pub mod vehicle;

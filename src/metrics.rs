@@ -1,7 +1,7 @@
 //! The paper's metrics and more, computed from the true speed at the trace's 10 ms rows
 //! (definitions, windows and sampling in `docs/metrics.md`).
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::control::Mode;
 use crate::plan::Scenario;
@@ -31,7 +31,7 @@ pub struct MetricSample {
 }
 
 /// A run's metrics; `None` where a metric does not apply.
-#[derive(Debug, Clone, PartialEq, Serialize, Default)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
 pub struct Metrics {
     /// 10 % to 90 % of the set-point (set-point scenarios), s.
     pub rise_time_s: Option<f64>,

@@ -7,6 +7,7 @@ pub mod compare;
 mod drive;
 pub mod record;
 pub mod run;
+pub mod stress;
 
 use std::path::PathBuf;
 
@@ -41,6 +42,11 @@ pub enum Command {
     Tune(run::TuneArgs),
     /// Measures the simulator's real-time factor on an open-loop drive.
     Bench(BenchArgs),
+    /// A sweep of closed-loop runs (stress/*.toml): parallel, resumable, shardable;
+    /// prints the report, writes plots, exits 1 when a threshold is breached.
+    Stress(stress::StressArgs),
+    /// Merges a sweep's shard result files into one, sorted by run index.
+    Merge(stress::MergeArgs),
 }
 
 /// An error with the exit code it maps to.
@@ -80,6 +86,8 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
         Command::Compare(args) => compare::compare(args),
         Command::Drive(args) => drive::drive(args),
         Command::Bench(args) => drive::bench(args),
+        Command::Stress(args) => stress::stress(args),
+        Command::Merge(args) => stress::merge(args),
     }
 }
 

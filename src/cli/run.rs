@@ -47,6 +47,11 @@ impl ControllerKind {
         ControllerKind::Mpc,
     ];
 
+    /// The controller with CLI name `name`.
+    pub fn from_name(name: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|k| k.name() == name)
+    }
+
     /// The CLI name.
     pub fn name(self) -> &'static str {
         match self {
@@ -80,6 +85,12 @@ pub struct RunArgs {
     /// Control rate, Hz.
     #[arg(long = "control-rate", default_value_t = DEFAULT_CONTROL_RATE_HZ, value_parser = super::f64_in(1.0, 1000.0))]
     pub control_rate_hz: f64,
+    /// Replay run `--case` of this sweep file (instead of the flags above).
+    #[arg(long, requires = "case", conflicts_with_all = ["vehicle", "terrain", "scenario", "controller", "seed"])]
+    pub sweep: Option<PathBuf>,
+    /// The run index to replay (see `--sweep`).
+    #[arg(long, requires = "sweep")]
+    pub case: Option<u64>,
     /// Write the summary JSON here.
     #[arg(long)]
     pub json: Option<PathBuf>,
@@ -100,6 +111,8 @@ impl Default for RunArgs {
             controller: ControllerKind::GaSdc,
             seed: 0,
             control_rate_hz: DEFAULT_CONTROL_RATE_HZ,
+            sweep: None,
+            case: None,
             json: None,
             csv: None,
             record: super::record::RecordArgs {
@@ -176,13 +189,23 @@ pub fn pid_gains_path(vehicle_name: &str) -> PathBuf {
         .join(format!("pid-{vehicle_name}.toml"))
 }
 
-/// Builds a controller for a vehicle from the shipped controller files.
+/// Builds a controller for a vehicle from the shipped controller files, with the
+/// vehicle file as its model of the car.
 pub fn build_controller(
     kind: ControllerKind,
     vehicle_name: &str,
     vehicle: &VehicleParams,
 ) -> Result<Box<dyn Controller>, CliError> {
-    let model = LongitudinalModel::from_vehicle(vehicle);
+    build_controller_with_model(kind, vehicle_name, LongitudinalModel::from_vehicle(vehicle))
+}
+
+/// Builds a controller from the shipped controller files (the PID's gains are those
+/// tuned for `vehicle_name`) with `model` as its model of the car.
+pub fn build_controller_with_model(
+    kind: ControllerKind,
+    vehicle_name: &str,
+    model: LongitudinalModel,
+) -> Result<Box<dyn Controller>, CliError> {
     Ok(match kind {
         ControllerKind::GaSdc => {
             let path = crate::config::data_dir().join("controllers/ga-sdc.toml");
@@ -355,8 +378,39 @@ pub fn print_summary(s: &RunSummary) {
 }
 
 pub(super) fn run(args: RunArgs) -> Result<(), CliError> {
-    let inputs = RunInputs::load(&args.vehicle, &args.terrain, &args.scenario)?;
-    let mut controller = build_controller(args.controller, &inputs.vehicle_name, &inputs.vehicle)?;
+    let (inputs, mut controller, controller_name, seed, control_rate_hz) = match (&args.sweep, args.case) {
+        (Some(path), Some(index)) => {
+            let prepared = super::stress::PreparedSweep::load(path)?;
+            let runs = prepared.sweep.runs();
+            if index >= runs {
+                return Err(CliError::bad_input(anyhow::anyhow!(
+                    "--case {index}: {} defines runs 0 to {}",
+                    path.display(),
+                    runs - 1
+                )));
+            }
+            let case = prepared.sweep.case(index);
+            println!(
+                "gradbed run: replaying run {index} of {}: {:?}",
+                path.display(),
+                case.params
+            );
+            let (inputs, controller) = prepared.build(&case)?;
+            let name = controller.name();
+            (inputs, controller, name, case.seed, prepared.sweep.control_rate_hz)
+        }
+        _ => {
+            let inputs = RunInputs::load(&args.vehicle, &args.terrain, &args.scenario)?;
+            let controller = build_controller(args.controller, &inputs.vehicle_name, &inputs.vehicle)?;
+            (
+                inputs,
+                controller,
+                args.controller.name(),
+                args.seed,
+                args.control_rate_hz,
+            )
+        }
+    };
     let json_out = args
         .json
         .as_ref()
@@ -375,24 +429,18 @@ pub(super) fn run(args: RunArgs) -> Result<(), CliError> {
         .map_err(CliError::bad_input)?;
     let default_recording = crate::config::data_dir().join("recordings").join(format!(
         "{}-{}-{}-seed{}.rrd",
-        inputs.scenario.name,
-        inputs.terrain.name,
-        args.controller.name(),
-        args.seed
+        inputs.scenario.name, inputs.terrain.name, controller_name, seed
     ));
     let name = format!(
         "{} {} {} seed {}",
-        inputs.scenario.name,
-        inputs.terrain.name,
-        args.controller.name(),
-        args.seed
+        inputs.scenario.name, inputs.terrain.name, controller_name, seed
     );
     let mut recorder = super::record::open(&args.record, Some(default_recording.clone()), &name)?;
     let summary = run_case(
         &inputs,
         controller.as_mut(),
-        args.seed,
-        args.control_rate_hz,
+        seed,
+        control_rate_hz,
         csv_out.as_mut().map(|w| w as &mut dyn Write),
         recorder.as_deref_mut(),
     )?;

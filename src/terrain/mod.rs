@@ -74,6 +74,35 @@ impl Terrain {
         }
     }
 
+    /// A sine road h = A sin(2 pi x / wavelength) whose peak slope (rise over run) is
+    /// `peak_slope`, so A = peak_slope wavelength / (2 pi).
+    pub fn sine_road(peak_slope: f64, wavelength_m: f64) -> Self {
+        let amplitude_m = peak_slope * wavelength_m / std::f64::consts::TAU;
+        let components = vec![profile::Sine {
+            amplitude_m,
+            wavelength_m,
+            phase_rad: 0.0,
+        }];
+        let name = format!("sine-{}pct-{wavelength_m}m", 100.0 * peak_slope);
+        Self::from_profile(&name, Profile::sines(components))
+    }
+
+    /// A seeded fractal road (as `random-road`: 4 octaves, persistence 0.4, lacunarity
+    /// 2, longest wavelength `longest_wavelength_m`), scaled so that its components'
+    /// peak slopes add up to `peak_slope`: the road's grade never exceeds it.
+    pub fn fractal_road(seed: u64, peak_slope: f64, longest_wavelength_m: f64) -> Self {
+        let mut components = fractal_components(seed, 4, longest_wavelength_m, 1.0, 0.4, 2.0);
+        let bound: f64 = components
+            .iter()
+            .map(|c| c.amplitude_m * std::f64::consts::TAU / c.wavelength_m)
+            .sum();
+        for c in &mut components {
+            c.amplitude_m *= peak_slope / bound;
+        }
+        let name = format!("fractal-{}pct-{longest_wavelength_m}m-seed{seed}", 100.0 * peak_slope);
+        Self::from_profile(&name, Profile::sines(components))
+    }
+
     /// Elevation of the road surface at world (x, y), m.
     pub fn height_m(&self, x_m: f64, _y_m: f64) -> f64 {
         self.profile.height_m(x_m)

@@ -1,4 +1,7 @@
-//! Pedal actuators: a first-order lag with a rate limit between command and pedal.
+//! Pedal actuators: a dead time, then a first-order lag with a rate limit, between
+//! command and pedal.
+
+use std::collections::VecDeque;
 
 use serde::Deserialize;
 
@@ -12,7 +15,13 @@ pub struct ActuatorParams {
     pub time_constant_s: f64,
     /// Largest rate of pedal travel, fraction of full travel per second.
     pub rate_limit_per_s: f64,
+    /// Pure transport delay before the lag (bus latency, valve dead time), s. Default 0.
+    #[serde(default)]
+    pub dead_time_s: f64,
 }
+
+/// Longest actuator dead time a vehicle file may give, s.
+pub const MAX_DEAD_TIME_S: f64 = 1.0;
 
 impl ActuatorParams {
     /// Checks ranges; `key` is the table, e.g. `actuators.pedal`.
@@ -24,6 +33,13 @@ impl ActuatorParams {
             0.0,
             1000.0,
             "1/s",
+        )?;
+        c.range(
+            &format!("{key}.dead_time_s"),
+            self.dead_time_s,
+            0.0,
+            MAX_DEAD_TIME_S,
+            "s",
         )?;
         Ok(())
     }
@@ -51,6 +67,32 @@ impl Actuator {
     }
 }
 
+/// A pure delay of a whole number of physics steps: a command given at step n comes out
+/// at step n + `steps`. Before that it puts out the initial command (pedal released).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct DeadTime {
+    line: VecDeque<f64>,
+}
+
+impl DeadTime {
+    /// A delay of `dead_time_s` rounded to whole steps of `dt_s`, holding 0 at first.
+    pub fn new(dead_time_s: f64, dt_s: f64) -> Self {
+        let steps = (dead_time_s / dt_s).round() as usize;
+        Self {
+            line: std::iter::repeat_n(0.0, steps).collect(),
+        }
+    }
+
+    /// Takes this step's command and returns the one from `steps` steps ago.
+    pub fn push(&mut self, command: f64) -> f64 {
+        if self.line.is_empty() {
+            return command;
+        }
+        self.line.push_back(command);
+        self.line.pop_front().unwrap_or(command)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -61,6 +103,7 @@ mod tests {
         let p = ActuatorParams {
             time_constant_s: 0.1,
             rate_limit_per_s: 1e3,
+            dead_time_s: 0.0,
         };
         let mut a = Actuator::default();
         for _ in 0..100 {
@@ -74,9 +117,22 @@ mod tests {
         let p = ActuatorParams {
             time_constant_s: 0.0,
             rate_limit_per_s: 2.0,
+            dead_time_s: 0.0,
         };
         let mut a = Actuator::default();
         a.advance(&p, 1.0, 0.1);
         assert!((a.position - 0.2).abs() < 1e-12);
+    }
+
+    /// A dead time of 0.0125 s at 1 ms steps delays a command by 13 steps (rounded), exactly.
+    #[test]
+    fn dead_time_delays_by_whole_steps() {
+        let mut d = DeadTime::new(0.0125, 1e-3);
+        let out: Vec<f64> = (0..20).map(|k| d.push(k as f64 + 1.0)).collect();
+        assert!(out[..13].iter().all(|&v| v == 0.0));
+        assert_eq!(out[13], 1.0);
+        assert_eq!(out[19], 7.0);
+        let mut none = DeadTime::new(0.0, 1e-3);
+        assert_eq!(none.push(0.7), 0.7);
     }
 }

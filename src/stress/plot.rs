@@ -1,0 +1,337 @@
+//! Plots of a sweep, PNG and SVG (plotters), written beside the result file:
+//! - `STEM-METRIC-vs-AXIS`: the metric against an axis, per controller: median line
+//!   with the 5-95 % band;
+//! - `STEM-heatmap-CONTROLLER`: the metric's median over two axes.
+//!
+//! Text needs a TrueType font: `GRADBED_FONT` names one, else the first DejaVu Sans
+//! (or any `.ttf`) under the system's font folders is used.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::sync::OnceLock;
+
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use plotters::style::colors::colormaps::ViridisRGB;
+
+use super::report::{groups, metric, Stats};
+use super::results::RunRecord;
+use super::{AxisKind, AxisName, Sweep};
+
+/// Pixel size of the plots.
+pub const PLOT_SIZE_PX: (u32, u32) = (960, 600);
+
+const FONT_DIRS: [&str; 3] = ["/usr/share/fonts", "/usr/local/share/fonts", "/System/Library/Fonts"];
+
+fn find_font() -> Option<PathBuf> {
+    if let Some(p) = std::env::var_os("GRADBED_FONT") {
+        return Some(PathBuf::from(p));
+    }
+    let mut found: Vec<PathBuf> = Vec::new();
+    let mut stack: Vec<PathBuf> = FONT_DIRS.iter().map(PathBuf::from).collect();
+    while let Some(dir) = stack.pop() {
+        let Ok(entries) = std::fs::read_dir(&dir) else { continue };
+        for e in entries.flatten() {
+            let p = e.path();
+            if p.is_dir() {
+                stack.push(p);
+            } else if p.extension().is_some_and(|x| x.eq_ignore_ascii_case("ttf")) {
+                found.push(p);
+            }
+        }
+    }
+    found.sort();
+    let named = |n: &str| found.iter().find(|p| p.file_name().is_some_and(|f| f == n)).cloned();
+    named("DejaVuSans.ttf")
+        .or_else(|| named("LiberationSans-Regular.ttf"))
+        .or_else(|| found.first().cloned())
+}
+
+/// Registers the plots' font once; the error says why plots cannot have text.
+fn ensure_font() -> Result<(), String> {
+    static FONT: OnceLock<Result<(), String>> = OnceLock::new();
+    FONT.get_or_init(|| {
+        let path = find_font().ok_or_else(|| {
+            format!(
+                "no TrueType font found under {}: set GRADBED_FONT to a .ttf file",
+                FONT_DIRS.join(", ")
+            )
+        })?;
+        let bytes = std::fs::read(&path).map_err(|e| format!("cannot read font {}: {e}", path.display()))?;
+        let bytes: &'static [u8] = Box::leak(bytes.into_boxed_slice());
+        plotters::style::register_font("sans-serif", FontStyle::Normal, bytes)
+            .map_err(|_| format!("{} is not a usable TrueType font", path.display()))
+    })
+    .clone()
+}
+
+const SERIES_COLORS: [RGBColor; 6] = [
+    RGBColor(31, 119, 180),
+    RGBColor(214, 39, 40),
+    RGBColor(44, 160, 44),
+    RGBColor(255, 127, 14),
+    RGBColor(148, 103, 189),
+    RGBColor(140, 86, 75),
+];
+
+/// One controller's curve: (x, p5, p50, p95) per group.
+type Curve = (String, Vec<(f64, f64, f64, f64)>);
+
+fn curves(sweep: &Sweep, records: &[&RunRecord], x: AxisName, metric_name: &str) -> Vec<Curve> {
+    sweep
+        .names(AxisName::Controller)
+        .into_iter()
+        .map(|c| {
+            let mine: Vec<&RunRecord> = records.iter().copied().filter(|r| r.params.controller == c).collect();
+            let points = groups(sweep, x, &mine)
+                .into_iter()
+                .filter_map(|g| {
+                    let s = Stats::of(
+                        g.runs
+                            .iter()
+                            .filter(|r| r.error.is_none())
+                            .filter_map(|r| metric(&r.metrics, metric_name))
+                            .collect(),
+                    )?;
+                    Some((g.x?, s.p5, s.p50, s.p95))
+                })
+                .collect();
+            (c, points)
+        })
+        .filter(|(_, p): &Curve| !p.is_empty())
+        .collect()
+}
+
+fn padded(lo: f64, hi: f64) -> (f64, f64) {
+    if hi > lo {
+        let pad = 0.04 * (hi - lo);
+        (lo - pad, hi + pad)
+    } else {
+        (lo - 1.0, hi + 1.0)
+    }
+}
+
+fn err<E: std::fmt::Display>(e: E) -> String {
+    e.to_string()
+}
+
+fn draw_curves<DB: DrawingBackend>(
+    root: DrawingArea<DB, Shift>,
+    title: &str,
+    x_desc: &str,
+    y_desc: &str,
+    curves: &[Curve],
+) -> Result<(), String> {
+    root.fill(&WHITE).map_err(err)?;
+    let xs = curves.iter().flat_map(|(_, p)| p.iter().map(|q| q.0));
+    let (x0, x1) = xs.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| (a.min(x), b.max(x)));
+    let y1 = curves
+        .iter()
+        .flat_map(|(_, p)| p.iter().map(|q| q.3))
+        .filter(|y| y.is_finite())
+        .fold(0.0, f64::max);
+    let (x0, x1) = padded(x0, x1);
+    let mut chart = ChartBuilder::on(&root)
+        .caption(title, ("sans-serif", 22))
+        .margin(16)
+        .x_label_area_size(44)
+        .y_label_area_size(64)
+        .build_cartesian_2d(x0..x1, 0.0..(y1 * 1.08).max(1e-6))
+        .map_err(err)?;
+    chart
+        .configure_mesh()
+        .x_desc(x_desc)
+        .y_desc(y_desc)
+        .label_style(("sans-serif", 15))
+        .draw()
+        .map_err(err)?;
+    for (k, (name, points)) in curves.iter().enumerate() {
+        let color = SERIES_COLORS[k % SERIES_COLORS.len()];
+        let mut band: Vec<(f64, f64)> = points.iter().map(|q| (q.0, q.3)).collect();
+        band.extend(points.iter().rev().map(|q| (q.0, q.1)));
+        chart
+            .draw_series(std::iter::once(Polygon::new(band, color.mix(0.18).filled())))
+            .map_err(err)?;
+        chart
+            .draw_series(LineSeries::new(
+                points.iter().map(|q| (q.0, q.2)),
+                color.stroke_width(2),
+            ))
+            .map_err(err)?
+            .label(format!("{name} (median, 5-95 % band)"))
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
+        chart
+            .draw_series(points.iter().map(|q| Circle::new((q.0, q.2), 3, color.filled())))
+            .map_err(err)?;
+    }
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperLeft)
+        .label_font(("sans-serif", 15))
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .draw()
+        .map_err(err)?;
+    root.present().map_err(err)
+}
+
+/// A heatmap's cells: x labels, y labels, medians by (i, j).
+type Grid = (Vec<String>, Vec<String>, BTreeMap<(usize, usize), f64>);
+
+fn grid(sweep: &Sweep, runs: &[&RunRecord], a: AxisName, b: AxisName, metric_name: &str) -> Grid {
+    let ga = groups(sweep, a, runs);
+    let xs: Vec<String> = ga.iter().map(|g| g.label.clone()).collect();
+    let mut ys: Vec<String> = Vec::new();
+    let mut cells = BTreeMap::new();
+    for gb in groups(sweep, b, runs) {
+        ys.push(gb.label.clone());
+    }
+    for (i, g) in ga.iter().enumerate() {
+        for gb in groups(sweep, b, &g.runs) {
+            let Some(j) = ys.iter().position(|y| *y == gb.label) else {
+                continue;
+            };
+            let values: Vec<f64> = gb
+                .runs
+                .iter()
+                .filter(|r| r.error.is_none())
+                .filter_map(|r| metric(&r.metrics, metric_name))
+                .collect();
+            if let Some(s) = Stats::of(values) {
+                cells.insert((i, j), s.p50);
+            }
+        }
+    }
+    (xs, ys, cells)
+}
+
+fn draw_heatmap<DB: DrawingBackend>(
+    root: DrawingArea<DB, Shift>,
+    title: &str,
+    x_desc: &str,
+    y_desc: &str,
+    (xs, ys, cells): &Grid,
+) -> Result<(), String> {
+    root.fill(&WHITE).map_err(err)?;
+    let (lo, hi) = cells
+        .values()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| (a.min(v), b.max(v)));
+    let hi = if hi > lo { hi } else { lo + 1e-9 };
+    let mut chart = ChartBuilder::on(&root)
+        .caption(title, ("sans-serif", 22))
+        .margin(16)
+        .x_label_area_size(44)
+        .y_label_area_size(90)
+        .build_cartesian_2d(0.0..xs.len() as f64, 0.0..ys.len() as f64)
+        .map_err(err)?;
+    let label = |labels: &[String], v: f64| -> String {
+        let k = v.floor();
+        if (v - k - 0.5).abs() < 1e-6 && k >= 0.0 {
+            labels.get(k as usize).cloned().unwrap_or_default()
+        } else {
+            String::new()
+        }
+    };
+    let x_centres: Vec<f64> = (0..xs.len()).map(|i| i as f64 + 0.5).collect();
+    let y_centres: Vec<f64> = (0..ys.len()).map(|j| j as f64 + 0.5).collect();
+    chart
+        .configure_mesh()
+        .disable_mesh()
+        .x_desc(x_desc)
+        .y_desc(y_desc)
+        .x_labels(0)
+        .y_labels(0)
+        .draw()
+        .map_err(err)?;
+    chart
+        .draw_series(cells.iter().map(|(&(i, j), &v)| {
+            let color = ViridisRGB::get_color_normalized(v, lo, hi);
+            Rectangle::new([(i as f64, j as f64), (i as f64 + 1.0, j as f64 + 1.0)], color.filled())
+        }))
+        .map_err(err)?;
+    chart
+        .draw_series(cells.iter().map(|(&(i, j), &v)| {
+            let dark = (v - lo) / (hi - lo) > 0.6;
+            let color = if dark { BLACK } else { WHITE };
+            Text::new(
+                format!("{v:.2}"),
+                (i as f64 + 0.38, j as f64 + 0.55),
+                ("sans-serif", 14).into_font().color(&color),
+            )
+        }))
+        .map_err(err)?;
+    // Axis value labels at the cell centres.
+    let style = ("sans-serif", 14).into_font();
+    chart
+        .draw_series(
+            x_centres
+                .iter()
+                .map(|&x| Text::new(label(xs, x), (x - 0.1, -0.04 * ys.len() as f64), style.clone())),
+        )
+        .map_err(err)?;
+    chart
+        .draw_series(
+            y_centres
+                .iter()
+                .map(|&y| Text::new(label(ys, y), (-0.16 * xs.len() as f64, y), style.clone())),
+        )
+        .map_err(err)?;
+    root.present().map_err(err)
+}
+
+fn axis_desc(a: AxisName) -> String {
+    match a.kind() {
+        AxisKind::Number { unit, .. } if !unit.is_empty() => format!("{} ({unit})", a.key()),
+        _ => a.key().to_owned(),
+    }
+}
+
+/// Draws with `$draw(root, args..)` into `$base`'s folder as `$name.png` and
+/// `$name.svg`, pushing both paths to `$written`.
+macro_rules! png_and_svg {
+    ($base:expr, $name:expr, $written:expr, $draw:ident($($arg:expr),*)) => {{
+        let png = $base.with_file_name(format!("{}.png", $name));
+        let svg = $base.with_file_name(format!("{}.svg", $name));
+        $draw(BitMapBackend::new(&png, PLOT_SIZE_PX).into_drawing_area(), $($arg),*)
+            .map_err(|e| format!("{}: {e}", png.display()))?;
+        $draw(SVGBackend::new(&svg, PLOT_SIZE_PX).into_drawing_area(), $($arg),*)
+            .map_err(|e| format!("{}: {e}", svg.display()))?;
+        $written.extend([png, svg]);
+    }};
+}
+
+/// Writes the sweep's plots beside `results` (same folder, the file's stem first);
+/// returns the files written.
+pub fn write(sweep: &Sweep, records: &BTreeMap<u64, RunRecord>, results: &Path) -> Result<Vec<PathBuf>, String> {
+    ensure_font()?;
+    let stem = results
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "stress".into());
+    let all: Vec<&RunRecord> = records.values().collect();
+    let spec = &sweep.plots;
+    let mut written = Vec::new();
+    if matches!(spec.x.kind(), AxisKind::Number { .. }) {
+        let c = curves(sweep, &all, spec.x, &spec.metric);
+        if !c.is_empty() {
+            let title = format!("{} against {}", spec.metric, spec.x.key());
+            let name = format!("{stem}-{}-vs-{}", spec.metric, spec.x.key());
+            let (xd, yd) = (axis_desc(spec.x), spec.metric.clone());
+            png_and_svg!(results, name, written, draw_curves(&title, &xd, &yd, &c));
+        }
+    }
+    if let Some((a, b)) = spec.heatmap {
+        for c in sweep.names(AxisName::Controller) {
+            let mine: Vec<&RunRecord> = all.iter().copied().filter(|r| r.params.controller == c).collect();
+            let g = grid(sweep, &mine, a, b, &spec.metric);
+            if g.2.is_empty() {
+                continue;
+            }
+            let title = format!("{c}: median {} over {} and {}", spec.metric, a.key(), b.key());
+            let name = format!("{stem}-heatmap-{c}");
+            let (xd, yd) = (axis_desc(a), axis_desc(b));
+            png_and_svg!(results, name, written, draw_heatmap(&title, &xd, &yd, &g));
+        }
+    }
+    Ok(written)
+}

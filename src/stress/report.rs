@@ -1,0 +1,520 @@
+//! The sweep's report: error statistics per controller and axis value, the failed
+//! runs, and the thresholds' verdicts.
+
+use std::collections::BTreeMap;
+
+use serde::Serialize;
+
+use super::results::RunRecord;
+use super::sweep::{Filter, Statistic, Threshold};
+use super::{AxisName, AxisValues, Sweep};
+use crate::metrics::Metrics;
+
+/// Number of equal-width bins a drawn (continuous) axis is grouped into.
+pub const DRAWN_AXIS_BINS: usize = 8;
+
+/// A metric of a run by name ([`super::sweep::METRICS`]).
+pub fn metric(m: &Metrics, name: &str) -> Option<f64> {
+    match name {
+        "rms_error_kmh" => m.rms_error_kmh,
+        "steady_state_error_kmh" => m.steady_state_error_kmh,
+        "max_abs_error_kmh" => m.max_abs_error_kmh,
+        "overshoot_pct" => m.overshoot_pct,
+        "settling_time_s" => m.settling_time_s,
+        "rms_jerk_mps3" => m.rms_jerk_mps3,
+        "energy_wh" => m.energy_wh,
+        _ => None,
+    }
+}
+
+/// The value of `name` in a run, or +infinity when the run failed in the physics or the
+/// metric is missing: a broken run never passes a threshold.
+pub fn metric_or_inf(r: &RunRecord, name: &str) -> f64 {
+    match (&r.error, metric(&r.metrics, name)) {
+        (None, Some(x)) if x.is_finite() => x,
+        _ => f64::INFINITY,
+    }
+}
+
+/// Order statistics of a set of values.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Stats {
+    /// How many.
+    pub n: usize,
+    /// Median.
+    pub p50: f64,
+    /// 95th percentile.
+    pub p95: f64,
+    /// 5th percentile.
+    pub p5: f64,
+    /// Largest.
+    pub max: f64,
+    /// Mean.
+    pub mean: f64,
+}
+
+/// The `q` quantile (0..=1) of sorted values, linear between order statistics
+/// (Hyndman and Fan's type 7, as numpy's default).
+pub fn quantile(sorted: &[f64], q: f64) -> f64 {
+    if sorted.is_empty() {
+        return f64::NAN;
+    }
+    let h = (sorted.len() - 1) as f64 * q;
+    let (lo, hi) = (h.floor() as usize, h.ceil() as usize);
+    if lo == hi || sorted[hi] == sorted[lo] {
+        return sorted[lo];
+    }
+    sorted[lo] + (h - lo as f64) * (sorted[hi] - sorted[lo])
+}
+
+impl Stats {
+    /// Statistics of `values` (infinite values sort last), or `None` when empty.
+    pub fn of(mut values: Vec<f64>) -> Option<Self> {
+        if values.is_empty() {
+            return None;
+        }
+        values.sort_by(f64::total_cmp);
+        Some(Self {
+            n: values.len(),
+            p50: quantile(&values, 0.5),
+            p95: quantile(&values, 0.95),
+            p5: quantile(&values, 0.05),
+            max: values[values.len() - 1],
+            mean: values.iter().sum::<f64>() / values.len() as f64,
+        })
+    }
+
+    /// The statistic `s`.
+    pub fn get(&self, s: Statistic) -> f64 {
+        match s {
+            Statistic::P50 => self.p50,
+            Statistic::P95 => self.p95,
+            Statistic::Max => self.max,
+            Statistic::Mean => self.mean,
+        }
+    }
+}
+
+/// A group of runs sharing an axis value (or, for a drawn axis, a bin).
+#[derive(Debug, Clone)]
+pub struct Group<'a> {
+    /// The value or bin, as text.
+    pub label: String,
+    /// Where it sits on a numeric axis (the value or the bin's centre).
+    pub x: Option<f64>,
+    /// The runs.
+    pub runs: Vec<&'a RunRecord>,
+}
+
+/// The runs grouped by their value of `axis`, in the axis's order.
+pub fn groups<'a>(sweep: &Sweep, axis: AxisName, runs: &[&'a RunRecord]) -> Vec<Group<'a>> {
+    match &sweep.axis(axis).values {
+        AxisValues::Distribution(_) => {
+            let xs: Vec<f64> = runs.iter().filter_map(|r| r.params.number(axis)).collect();
+            let (lo, hi) = xs
+                .iter()
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| (a.min(x), b.max(x)));
+            if xs.is_empty() {
+                return Vec::new();
+            }
+            let width = ((hi - lo) / DRAWN_AXIS_BINS as f64).max(1e-12);
+            let mut bins: Vec<Group> = (0..DRAWN_AXIS_BINS)
+                .map(|k| {
+                    let a = lo + k as f64 * width;
+                    Group {
+                        label: format!("{:.3}..{:.3}", a, a + width),
+                        x: Some(a + 0.5 * width),
+                        runs: Vec::new(),
+                    }
+                })
+                .collect();
+            for r in runs {
+                if let Some(x) = r.params.number(axis) {
+                    let k = (((x - lo) / width) as usize).min(DRAWN_AXIS_BINS - 1);
+                    bins[k].runs.push(r);
+                }
+            }
+            bins.retain(|g| !g.runs.is_empty());
+            bins
+        }
+        values => {
+            let labels: Vec<(String, Option<f64>)> = match values {
+                AxisValues::Text(v) => v.iter().map(|s| (s.clone(), None)).collect(),
+                AxisValues::Numbers(v) => v.iter().map(|&x| (format!("{x}"), Some(x))).collect(),
+                _ => vec![("scenario's".to_owned(), None)],
+            };
+            labels
+                .into_iter()
+                .map(|(label, x)| Group {
+                    runs: runs.iter().copied().filter(|r| r.params.label(axis) == label).collect(),
+                    label,
+                    x,
+                })
+                .filter(|g| !g.runs.is_empty())
+                .collect()
+        }
+    }
+}
+
+/// One row of a summary table.
+#[derive(Debug, Clone, Serialize)]
+pub struct TableRow {
+    /// Controller.
+    pub controller: String,
+    /// The axis value or bin.
+    pub value: String,
+    /// Runs.
+    pub n: usize,
+    /// Runs that failed in the physics.
+    pub physics_failures: usize,
+    /// RMS error over the runs without physics failure, km/h.
+    pub rms_error_kmh: Option<Stats>,
+    /// Steady-state error over the same runs, km/h.
+    pub steady_state_error_kmh: Option<Stats>,
+}
+
+/// The summary table of one axis.
+#[derive(Debug, Clone, Serialize)]
+pub struct AxisTable {
+    /// The axis.
+    pub axis: &'static str,
+    /// Rows: per controller, per value.
+    pub rows: Vec<TableRow>,
+}
+
+/// A run that failed: a physics failure, or RMS error above the sweep's limit.
+#[derive(Debug, Clone, Serialize)]
+pub struct Failure {
+    /// Run index (replay: `gradbed run --sweep SWEEP --case INDEX`).
+    pub index: u64,
+    /// Its RMS error, km/h.
+    pub rms_error_kmh: Option<f64>,
+    /// The physics failure, if any.
+    pub error: Option<String>,
+    /// Its parameters.
+    pub params: super::CaseParams,
+    /// Its seed.
+    pub seed: u64,
+}
+
+/// One cell of a threshold.
+#[derive(Debug, Clone, Serialize)]
+pub struct CellVerdict {
+    /// Controller.
+    pub controller: String,
+    /// The `per` axes' values.
+    pub cell: Vec<(String, String)>,
+    /// Runs in the cell.
+    pub n: usize,
+    /// The statistic's value (infinite when a run failed in the physics).
+    pub value: f64,
+    /// Whether `value <= max`.
+    pub pass: bool,
+}
+
+/// A threshold's verdict.
+#[derive(Debug, Clone, Serialize)]
+pub struct ThresholdVerdict {
+    /// The rule, in words.
+    pub name: String,
+    /// Metric.
+    pub metric: String,
+    /// Statistic.
+    pub statistic: &'static str,
+    /// Limit.
+    pub max: f64,
+    /// Every cell.
+    pub cells: Vec<CellVerdict>,
+    /// Whether every cell passed (and there was at least one).
+    pub pass: bool,
+}
+
+/// The whole report.
+#[derive(Debug, Clone, Serialize)]
+pub struct Report {
+    /// Sweep fingerprint.
+    pub sweep: String,
+    /// Runs reported on.
+    pub runs: usize,
+    /// Runs the sweep defines (in the reported shard).
+    pub expected_runs: u64,
+    /// One table per swept axis.
+    pub tables: Vec<AxisTable>,
+    /// Failed runs.
+    pub failures: Vec<Failure>,
+    /// Threshold verdicts.
+    pub thresholds: Vec<ThresholdVerdict>,
+}
+
+impl Report {
+    /// Whether every threshold passed.
+    pub fn thresholds_pass(&self) -> bool {
+        self.thresholds.iter().all(|t| t.pass)
+    }
+}
+
+fn clean(runs: &[&RunRecord], name: &str) -> Option<Stats> {
+    Stats::of(
+        runs.iter()
+            .filter(|r| r.error.is_none())
+            .filter_map(|r| metric(&r.metrics, name))
+            .collect(),
+    )
+}
+
+/// Builds the report of `records` (all from `sweep`).
+pub fn build(sweep: &Sweep, fingerprint: &str, records: &BTreeMap<u64, RunRecord>, expected_runs: u64) -> Report {
+    let all: Vec<&RunRecord> = records.values().collect();
+    let controllers = sweep.names(AxisName::Controller);
+    let mut tables = Vec::new();
+    let mut axes: Vec<AxisName> = sweep
+        .axes
+        .iter()
+        .filter(|a| a.is_swept() && a.name != AxisName::Controller)
+        .map(|a| a.name)
+        .collect();
+    if axes.is_empty() {
+        axes.push(AxisName::Controller);
+    }
+    for axis in axes {
+        let mut rows = Vec::new();
+        for c in &controllers {
+            let mine: Vec<&RunRecord> = all.iter().copied().filter(|r| r.params.controller == *c).collect();
+            for g in groups(sweep, axis, &mine) {
+                rows.push(TableRow {
+                    controller: c.clone(),
+                    value: g.label.clone(),
+                    n: g.runs.len(),
+                    physics_failures: g.runs.iter().filter(|r| r.error.is_some()).count(),
+                    rms_error_kmh: clean(&g.runs, "rms_error_kmh"),
+                    steady_state_error_kmh: clean(&g.runs, "steady_state_error_kmh"),
+                });
+            }
+        }
+        tables.push(AxisTable { axis: axis.key(), rows });
+    }
+    let failures = all
+        .iter()
+        .filter(|r| {
+            r.error.is_some()
+                || r.metrics
+                    .rms_error_kmh
+                    .is_none_or(|e| e.is_nan() || e > sweep.failure_rms_error_kmh)
+        })
+        .map(|r| Failure {
+            index: r.index,
+            rms_error_kmh: r.metrics.rms_error_kmh,
+            error: r.error.clone(),
+            params: r.params.clone(),
+            seed: r.seed,
+        })
+        .collect();
+    let thresholds = sweep
+        .thresholds
+        .iter()
+        .map(|t| verdict(sweep, t, &all, &controllers))
+        .collect();
+    Report {
+        sweep: fingerprint.to_owned(),
+        runs: all.len(),
+        expected_runs,
+        tables,
+        failures,
+        thresholds,
+    }
+}
+
+fn passes_filters(r: &RunRecord, filters: &[(AxisName, Filter)]) -> bool {
+    filters.iter().all(|(axis, f)| match f {
+        Filter::Names(names) => r.params.text(*axis).is_some_and(|t| names.iter().any(|n| n == t)),
+        Filter::Range { min, max } => r
+            .params
+            .number(*axis)
+            .is_some_and(|x| min.is_none_or(|lo| x >= lo) && max.is_none_or(|hi| x <= hi)),
+    })
+}
+
+/// A threshold cell's key (axis, value) pairs and its runs.
+type CellRuns<'a> = (Vec<(String, String)>, Vec<&'a RunRecord>);
+
+fn verdict(sweep: &Sweep, t: &Threshold, all: &[&RunRecord], controllers: &[String]) -> ThresholdVerdict {
+    let mut cells = Vec::new();
+    for c in controllers
+        .iter()
+        .filter(|c| t.controller.as_ref().is_none_or(|tc| tc == *c))
+    {
+        let runs: Vec<&RunRecord> = all
+            .iter()
+            .copied()
+            .filter(|r| r.params.controller == *c && passes_filters(r, &t.filters))
+            .collect();
+        // Split by each `per` axis in turn.
+        let mut parts: Vec<CellRuns> = vec![(Vec::new(), runs)];
+        for &axis in &t.per {
+            parts = parts
+                .into_iter()
+                .flat_map(|(key, runs)| {
+                    groups(sweep, axis, &runs)
+                        .into_iter()
+                        .map(|g| {
+                            let mut k = key.clone();
+                            k.push((axis.key().to_owned(), g.label));
+                            (k, g.runs)
+                        })
+                        .collect::<Vec<_>>()
+                })
+                .collect();
+        }
+        for (cell, runs) in parts {
+            if runs.is_empty() {
+                continue;
+            }
+            let values: Vec<f64> = runs.iter().map(|r| metric_or_inf(r, &t.metric)).collect();
+            let value = Stats::of(values).map_or(f64::INFINITY, |s| s.get(t.statistic));
+            cells.push(CellVerdict {
+                controller: c.clone(),
+                cell,
+                n: runs.len(),
+                value,
+                pass: value <= t.max,
+            });
+        }
+    }
+    ThresholdVerdict {
+        name: t.name.clone(),
+        metric: t.metric.clone(),
+        statistic: t.statistic.name(),
+        max: t.max,
+        pass: !cells.is_empty() && cells.iter().all(|c| c.pass),
+        cells,
+    }
+}
+
+fn fmt_stats(s: &Option<Stats>) -> String {
+    match s {
+        Some(s) => format!("{:>7.3} {:>7.3} {:>7.3}", s.p50, s.p95, s.max),
+        None => format!("{:>7} {:>7} {:>7}", "-", "-", "-"),
+    }
+}
+
+/// The report as text: the tables, the failures (each with its replay command) and the
+/// thresholds' verdicts.
+pub fn render(report: &Report, sweep_path: &str, max_failures_listed: usize) -> String {
+    use std::fmt::Write;
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "{} runs of {} (sweep {})",
+        report.runs, report.expected_runs, report.sweep
+    );
+    for t in &report.tables {
+        let _ = writeln!(
+            s,
+            "\nby {}: RMS error and steady-state error, km/h (p50 p95 max)",
+            t.axis
+        );
+        let _ = writeln!(
+            s,
+            "  {:<8} {:<22} {:>5} {:>5}  {:^23}  {:^23}",
+            "control", t.axis, "runs", "fail", "RMS error", "steady-state error"
+        );
+        for r in &t.rows {
+            let _ = writeln!(
+                s,
+                "  {:<8} {:<22} {:>5} {:>5}  {}  {}",
+                r.controller,
+                r.value,
+                r.n,
+                r.physics_failures,
+                fmt_stats(&r.rms_error_kmh),
+                fmt_stats(&r.steady_state_error_kmh)
+            );
+        }
+    }
+    let _ = writeln!(
+        s,
+        "\n{} failed runs (physics failure or RMS error above the sweep's limit)",
+        report.failures.len()
+    );
+    for f in report.failures.iter().take(max_failures_listed) {
+        let p = &f.params;
+        let _ = writeln!(
+            s,
+            "  run {:>6}: {} {} on {} road, grade {} %, wavelength {} m, mass error {} %, rr error {} %, friction {}, noise {}, delay {} s, planner {}: {}\n    replay: gradbed run --sweep {} --case {}",
+            f.index,
+            p.controller,
+            p.scenario,
+            p.road,
+            p.grade_amplitude_pct,
+            p.wavelength_m,
+            p.mass_error_pct,
+            p.rolling_resistance_error_pct,
+            p.friction_scale,
+            p.noise_scale,
+            p.actuator_delay_s,
+            p.planner_rate_hz.map_or("scenario's".to_owned(), |r| format!("{r} Hz")),
+            match (&f.error, f.rms_error_kmh) {
+                (Some(e), _) => e.clone(),
+                (None, Some(e)) => format!("RMS error {e:.3} km/h"),
+                (None, None) => "no RMS error".to_owned(),
+            },
+            sweep_path,
+            f.index
+        );
+    }
+    if report.failures.len() > max_failures_listed {
+        let _ = writeln!(
+            s,
+            "  ... and {} more (all in the summary JSON)",
+            report.failures.len() - max_failures_listed
+        );
+    }
+    for t in &report.thresholds {
+        let breached: Vec<&CellVerdict> = t.cells.iter().filter(|c| !c.pass).collect();
+        let _ = writeln!(
+            s,
+            "\nthreshold \"{}\": {} ({} cells, {} breached)",
+            t.name,
+            if t.pass { "met" } else { "BREACHED" },
+            t.cells.len(),
+            breached.len()
+        );
+        if t.cells.is_empty() {
+            let _ = writeln!(s, "  no run matched this threshold");
+        }
+        for c in breached {
+            let cell: Vec<String> = c.cell.iter().map(|(k, v)| format!("{k} = {v}")).collect();
+            let _ = writeln!(
+                s,
+                "  {} [{}]: {} {} = {:.4} > {} (n = {})",
+                c.controller,
+                if cell.is_empty() {
+                    "all runs".to_owned()
+                } else {
+                    cell.join(", ")
+                },
+                t.metric,
+                t.statistic,
+                c.value,
+                t.max,
+                c.n
+            );
+        }
+    }
+    s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The type-7 quantile interpolates between order statistics, as numpy does.
+    #[test]
+    fn quantiles_match_numpy() {
+        let v = [1.0, 2.0, 3.0, 4.0, 10.0];
+        assert_eq!(quantile(&v, 0.5), 3.0);
+        assert!((quantile(&v, 0.95) - 8.8).abs() < 1e-12);
+        assert_eq!(quantile(&v, 1.0), 10.0);
+        assert_eq!(quantile(&[7.0], 0.95), 7.0);
+    }
+}

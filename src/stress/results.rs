@@ -1,0 +1,203 @@
+//! The JSONL result file: one line per finished run, written whole.
+//!
+//! Every line carries the sweep's fingerprint, the run's index, draw, seed, parameters
+//! and metrics. The file holds no wall-clock quantities, so the same sweep gives the
+//! same lines whatever the machine, thread count or order; only the line order differs,
+//! and [`canonical`] sorts by run index.
+
+use std::collections::BTreeMap;
+use std::fs::{File, OpenOptions};
+use std::io::{Read, Seek, Write};
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+use super::CaseParams;
+use crate::metrics::Metrics;
+
+/// One finished run.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RunRecord {
+    /// Fingerprint of the sweep that made it ([`super::Sweep::fingerprint`]).
+    pub sweep: String,
+    /// Run index.
+    pub index: u64,
+    /// Draw.
+    pub sample: u64,
+    /// Run seed.
+    pub seed: u64,
+    /// Axis values.
+    pub params: CaseParams,
+    /// The run's metrics (the controller compute-time fields are left empty: they are
+    /// wall-clock readings, not results).
+    pub metrics: Metrics,
+    /// The physics failure that ended the run early, if any.
+    pub error: Option<String>,
+}
+
+impl RunRecord {
+    /// The record as one JSONL line, newline included.
+    pub fn line(&self) -> String {
+        // Serialising plain data to a String cannot fail.
+        let mut s = serde_json::to_string(self).unwrap_or_default();
+        s.push('\n');
+        s
+    }
+}
+
+/// A result file that cannot be used.
+#[derive(Debug, thiserror::Error)]
+pub enum ResultsError {
+    /// The file could not be read or written.
+    #[error("{path}: {source}")]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The I/O error.
+        source: std::io::Error,
+    },
+    /// A complete line is not a run record.
+    #[error("{path}: line {line}: not a gradbed stress record: {message}")]
+    Corrupt {
+        /// The file.
+        path: PathBuf,
+        /// 1-based line.
+        line: usize,
+        /// What the parser said.
+        message: String,
+    },
+    /// The file holds runs of another sweep (or of changed data files).
+    #[error("{path}: line {line} belongs to sweep {found}, not this sweep ({expected}); a sweep file or a data file it reads has changed since: write to a new file")]
+    OtherSweep {
+        /// The file.
+        path: PathBuf,
+        /// 1-based line.
+        line: usize,
+        /// This sweep's fingerprint.
+        expected: String,
+        /// The line's.
+        found: String,
+    },
+    /// Two lines for the same run disagree.
+    #[error("{path}: run {index} appears twice with different results")]
+    Conflict {
+        /// The file.
+        path: PathBuf,
+        /// Run index.
+        index: u64,
+    },
+}
+
+fn io(path: &Path) -> impl Fn(std::io::Error) -> ResultsError + '_ {
+    move |source| ResultsError::Io {
+        path: path.to_owned(),
+        source,
+    }
+}
+
+/// What an existing result file holds.
+#[derive(Debug, Default)]
+pub struct Existing {
+    /// The records, by run index.
+    pub records: BTreeMap<u64, RunRecord>,
+    /// Bytes of a torn last line (a crash mid-write), dropped.
+    pub torn_bytes: usize,
+}
+
+/// Reads every complete line of `path`; a trailing line without its newline is torn
+/// and reported in [`Existing::torn_bytes`], not parsed. With `expected_sweep`, every
+/// line must carry that fingerprint.
+pub fn read(path: &Path, expected_sweep: Option<&str>) -> Result<Existing, ResultsError> {
+    let mut text = String::new();
+    File::open(path)
+        .and_then(|mut f| f.read_to_string(&mut text))
+        .map_err(io(path))?;
+    let complete = text.rfind('\n').map_or(0, |i| i + 1);
+    let mut out = Existing {
+        torn_bytes: text.len() - complete,
+        ..Default::default()
+    };
+    let mut expected = expected_sweep.map(str::to_owned);
+    for (i, line) in text[..complete].lines().enumerate() {
+        if line.trim().is_empty() {
+            continue;
+        }
+        let record: RunRecord = serde_json::from_str(line).map_err(|e| ResultsError::Corrupt {
+            path: path.to_owned(),
+            line: i + 1,
+            message: e.to_string(),
+        })?;
+        match &expected {
+            Some(id) if *id != record.sweep => {
+                return Err(ResultsError::OtherSweep {
+                    path: path.to_owned(),
+                    line: i + 1,
+                    expected: id.clone(),
+                    found: record.sweep,
+                })
+            }
+            Some(_) => {}
+            None => expected = Some(record.sweep.clone()),
+        }
+        insert(&mut out.records, record, path)?;
+    }
+    Ok(out)
+}
+
+fn insert(records: &mut BTreeMap<u64, RunRecord>, record: RunRecord, path: &Path) -> Result<(), ResultsError> {
+    match records.get(&record.index) {
+        Some(old) if *old != record => Err(ResultsError::Conflict {
+            path: path.to_owned(),
+            index: record.index,
+        }),
+        Some(_) => Ok(()),
+        None => {
+            records.insert(record.index, record);
+            Ok(())
+        }
+    }
+}
+
+/// Opens `path` for appending after [`read`]: a torn last line is cut off first, so
+/// the next line starts on a line of its own.
+pub fn open_for_append(path: &Path, existing: &Existing) -> Result<File, ResultsError> {
+    let mut f = OpenOptions::new().read(true).write(true).open(path).map_err(io(path))?;
+    if existing.torn_bytes > 0 {
+        let len = f.metadata().map_err(io(path))?.len();
+        f.set_len(len - existing.torn_bytes as u64).map_err(io(path))?;
+    }
+    f.seek(std::io::SeekFrom::End(0)).map_err(io(path))?;
+    Ok(f)
+}
+
+/// Appends one record as a single write of the whole line.
+pub fn append(f: &mut File, path: &Path, record: &RunRecord) -> Result<(), ResultsError> {
+    f.write_all(record.line().as_bytes()).map_err(io(path))
+}
+
+/// The canonical text of a set of records: one line each, by run index.
+pub fn canonical<'a>(records: impl IntoIterator<Item = &'a RunRecord>) -> String {
+    let mut sorted: Vec<&RunRecord> = records.into_iter().collect();
+    sorted.sort_by_key(|r| r.index);
+    sorted.iter().map(|r| r.line()).collect()
+}
+
+/// Merges result files (shards of one sweep) into their canonical text. The files must
+/// come from the same sweep; a run found in two files must agree.
+pub fn merge(paths: &[PathBuf]) -> Result<(BTreeMap<u64, RunRecord>, Vec<usize>), ResultsError> {
+    let mut all = BTreeMap::new();
+    let mut sweep: Option<(String, PathBuf)> = None;
+    let mut torn = Vec::with_capacity(paths.len());
+    for path in paths {
+        let existing = read(path, sweep.as_ref().map(|(id, _)| id.as_str()))?;
+        torn.push(existing.torn_bytes);
+        if let (None, Some(first)) = (&sweep, existing.records.values().next()) {
+            sweep = Some((first.sweep.clone(), path.clone()));
+        }
+        for record in existing.records.into_values() {
+            insert(&mut all, record, path)?;
+        }
+    }
+    Ok((all, torn))
+}
