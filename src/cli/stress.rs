@@ -300,7 +300,10 @@ pub(super) fn stress(args: StressArgs) -> Result<(), CliError> {
         .map_or(DEFAULT_SWEEP.to_owned(), |p| p.display().to_string());
     print!("{}", report::render(&report, &sweep_arg, 20));
     if shard != Shard::ALL {
-        println!("\n(the report covers shard {shard} only; merge the shards for the whole sweep)");
+        println!(
+            "\n(the report covers shard {shard} only, so its thresholds do not set the exit code: merge the shards, then \
+             `gradbed stress SWEEP --out MERGED --resume` reports on and gates the whole sweep)"
+        );
     }
     let summary_path = sibling(&args.out, ".summary.json");
     std::fs::File::create(&summary_path)
@@ -323,7 +326,7 @@ pub(super) fn stress(args: StressArgs) -> Result<(), CliError> {
             Err(e) => eprintln!("gradbed stress: warning: no plots: {e}"),
         }
     }
-    if !report.thresholds_pass() {
+    if shard == Shard::ALL && !report.thresholds_pass() {
         let breached: Vec<&str> = report
             .thresholds
             .iter()

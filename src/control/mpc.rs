@@ -60,13 +60,40 @@ impl MpcParams {
     }
 }
 
+/// The horizon's QP: the Hessian and the constraint matrix depend only on the tunables
+/// and the model, so the solver is set up once; each step updates the linear term and
+/// the bounds (Clarabel's data updates keep the KKT system's symbolic factorization).
+struct Qp {
+    solver: DefaultSolver<f64>,
+    /// Linear term, updated each step.
+    lin: Vec<f64>,
+    /// Constraint bounds, updated each step.
+    rhs: Vec<f64>,
+}
+
+impl std::fmt::Debug for Qp {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Qp")
+            .field("variables", &self.lin.len())
+            .finish_non_exhaustive()
+    }
+}
+
+/// Gap and feasibility tolerance of the QP (Clarabel's defaults are 1e-8): forces are
+/// in kN, so 1e-6 is a milli-newton, far below what the pedals resolve.
+const QP_TOLERANCE: f64 = 1e-6;
+
+/// Forces in the QP are in kN, for conditioning.
+const KN: f64 = 1000.0;
+
 /// The MPC controller.
-#[derive(Debug, Clone)]
+#[derive(Debug)]
 pub struct Mpc {
     params: MpcParams,
     model: LongitudinalModel,
     clock: PlanClock,
     last_force_n: f64,
+    qp: Option<Qp>,
     /// Solves that did not reach optimality (the last good force is kept).
     pub failed_solves: u64,
 }
@@ -79,32 +106,28 @@ impl Mpc {
             model,
             clock: PlanClock::default(),
             last_force_n: 0.0,
+            qp: None,
             failed_solves: 0,
         }
     }
 
-    /// Solves the horizon's QP; returns the first force, N.
-    fn solve(&mut self, plan: &Plan, elapsed_s: f64, m: &Measurements) -> Option<f64> {
+    /// Speed gain per kN of force per model step.
+    fn gain(&self) -> f64 {
+        self.params.step_s * KN / self.model.mass_kg
+    }
+
+    /// Sets up the QP: Hessian (upper triangle), constraint matrix with its rows in
+    /// the order [`Mpc::update_bounds`] fills, and a solver that accepts data updates.
+    fn setup(&self) -> Option<Qp> {
         let p = &self.params;
         let n = p.horizon_steps;
-        let h = p.step_s;
-        const KN: f64 = 1000.0;
-        let b = h * KN / self.model.mass_kg; // speed gain per kN per step
-        let d = STANDARD_GRAVITY_MPS2 * m.grade_rad.sin()
-            + self.model.rolling_resistance * STANDARD_GRAVITY_MPS2 * m.grade_rad.cos();
-        // Offset e_k = v_0 - h d k - r_k for k = 1..N, so v_k - r_k = e_k + b sum_{j<k} F_j.
-        let offset: Vec<f64> = (1..=n)
-            .map(|k| m.speed_mps - h * d * k as f64 - plan.profile_mps(elapsed_s + h * k as f64))
-            .collect();
-        // Hessian (upper triangle) and linear term, in kN.
+        let b = self.gain();
         let mut hess = vec![vec![0.0; n]; n];
-        let mut lin = vec![0.0; n];
         for i in 0..n {
             for (j, h_ij) in hess[i].iter_mut().enumerate().skip(i) {
                 // (B^T B)_{ij} = b^2 * #{k : k >= max(i, j)} over the horizon's rows.
                 *h_ij += 2.0 * p.speed_weight * b * b * (n - j) as f64;
             }
-            lin[i] += 2.0 * p.speed_weight * b * offset[i..].iter().sum::<f64>();
             hess[i][i] += 2.0 * p.effort_weight;
             // Smoothness: (F_i - F_{i-1})^2 with F_{-1} the last applied force.
             hess[i][i] += 2.0 * p.smoothness_weight * if i + 1 < n { 2.0 } else { 1.0 };
@@ -112,36 +135,6 @@ impl Mpc {
                 hess[i][i + 1] -= 2.0 * p.smoothness_weight;
             }
         }
-        lin[0] -= 2.0 * p.smoothness_weight * self.last_force_n / KN;
-        let f_max = self.model.max_drive_force_n(m.speed_mps) / KN;
-        let f_min = -self.model.max_brake_force_n(m.speed_mps) / KN;
-        let rate = p.force_rate_limit_n_per_s * h / KN;
-        // A x <= b rows: bounds, then rate limits.
-        let mut triplets = (Vec::new(), Vec::new(), Vec::new());
-        let mut rhs = Vec::new();
-        let mut row = 0;
-        let mut push = |entries: &[(usize, f64)], bound: f64, rhs: &mut Vec<f64>| {
-            for &(col, v) in entries {
-                triplets.0.push(row);
-                triplets.1.push(col);
-                triplets.2.push(v);
-            }
-            rhs.push(bound);
-            row += 1;
-        };
-        for i in 0..n {
-            push(&[(i, 1.0)], f_max, &mut rhs);
-            push(&[(i, -1.0)], -f_min, &mut rhs);
-            if i == 0 {
-                push(&[(0, 1.0)], rate + self.last_force_n / KN, &mut rhs);
-                push(&[(0, -1.0)], rate - self.last_force_n / KN, &mut rhs);
-            } else {
-                push(&[(i, 1.0), (i - 1, -1.0)], rate, &mut rhs);
-                push(&[(i, -1.0), (i - 1, 1.0)], rate, &mut rhs);
-            }
-        }
-        let rows = rhs.len();
-        let a = CscMatrix::new_from_triplets(rows, n, triplets.0, triplets.1, triplets.2);
         let (mut pi, mut pj, mut pv) = (Vec::new(), Vec::new(), Vec::new());
         for (i, hrow) in hess.iter().enumerate() {
             for (j, &v) in hrow.iter().enumerate().skip(i) {
@@ -153,11 +146,89 @@ impl Mpc {
             }
         }
         let hessian = CscMatrix::new_from_triplets(n, n, pi, pj, pv);
-        let settings = DefaultSettingsBuilder::default().verbose(false).build().ok()?;
-        let mut solver = DefaultSolver::new(&hessian, &lin, &a, &rhs, &[NonnegativeConeT(rows)], settings).ok()?;
-        solver.solve();
-        match solver.solution.status {
-            SolverStatus::Solved | SolverStatus::AlmostSolved => Some(solver.solution.x[0] * KN),
+        // A x <= b rows, per step i: F_i <= max, -F_i <= -min, then the rate limits
+        // (against the last applied force for i = 0).
+        let (mut ai, mut aj, mut av) = (Vec::new(), Vec::new(), Vec::new());
+        let mut row = 0;
+        let mut push = |entries: &[(usize, f64)]| {
+            for &(col, v) in entries {
+                ai.push(row);
+                aj.push(col);
+                av.push(v);
+            }
+            row += 1;
+        };
+        for i in 0..n {
+            push(&[(i, 1.0)]);
+            push(&[(i, -1.0)]);
+            if i == 0 {
+                push(&[(0, 1.0)]);
+                push(&[(0, -1.0)]);
+            } else {
+                push(&[(i, 1.0), (i - 1, -1.0)]);
+                push(&[(i, -1.0), (i - 1, 1.0)]);
+            }
+        }
+        let rows = row;
+        let a = CscMatrix::new_from_triplets(rows, n, ai, aj, av);
+        let lin = vec![0.0; n];
+        let rhs = vec![1.0; rows];
+        let settings = DefaultSettingsBuilder::default()
+            .verbose(false)
+            .presolve_enable(false)
+            .input_sparse_dropzeros(false)
+            .tol_gap_abs(QP_TOLERANCE)
+            .tol_gap_rel(QP_TOLERANCE)
+            .tol_feas(QP_TOLERANCE)
+            .iterative_refinement_enable(false)
+            .build()
+            .ok()?;
+        let solver = DefaultSolver::new(&hessian, &lin, &a, &rhs, &[NonnegativeConeT(rows)], settings).ok()?;
+        Some(Qp { solver, lin, rhs })
+    }
+
+    /// Solves the horizon's QP; returns the first force, N.
+    fn solve(&mut self, plan: &Plan, elapsed_s: f64, m: &Measurements) -> Option<f64> {
+        if self.qp.is_none() {
+            self.qp = self.setup();
+        }
+        let p = &self.params;
+        let n = p.horizon_steps;
+        let h = p.step_s;
+        let b = self.gain();
+        let d = STANDARD_GRAVITY_MPS2 * m.grade_rad.sin()
+            + self.model.rolling_resistance * STANDARD_GRAVITY_MPS2 * m.grade_rad.cos();
+        let f_max = self.model.max_drive_force_n(m.speed_mps) / KN;
+        let f_min = -self.model.max_brake_force_n(m.speed_mps) / KN;
+        let rate = p.force_rate_limit_n_per_s * h / KN;
+        let last_kn = self.last_force_n / KN;
+        let qp = self.qp.as_mut()?;
+        // Offset e_k = v_0 - h d k - r_k for k = 1..N, so v_k - r_k = e_k + b sum_{j<k} F_j;
+        // the linear term is 2 q b sum_{k >= i} e_k (suffix sums).
+        let mut suffix = 0.0;
+        for i in (0..n).rev() {
+            let k = (i + 1) as f64;
+            suffix += m.speed_mps - h * d * k - plan.profile_mps(elapsed_s + h * k);
+            qp.lin[i] = 2.0 * p.speed_weight * b * suffix;
+        }
+        qp.lin[0] -= 2.0 * p.smoothness_weight * last_kn;
+        for i in 0..n {
+            let r = &mut qp.rhs[4 * i..4 * i + 4];
+            r[0] = f_max;
+            r[1] = -f_min;
+            if i == 0 {
+                r[2] = rate + last_kn;
+                r[3] = rate - last_kn;
+            } else {
+                r[2] = rate;
+                r[3] = rate;
+            }
+        }
+        qp.solver.update_q(&qp.lin).ok()?;
+        qp.solver.update_b(&qp.rhs).ok()?;
+        qp.solver.solve();
+        match qp.solver.solution.status {
+            SolverStatus::Solved | SolverStatus::AlmostSolved => Some(qp.solver.solution.x[0] * KN),
             _ => None,
         }
     }

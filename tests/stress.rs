@@ -1,0 +1,665 @@
+//! `gradbed stress` and `gradbed merge` end to end: results do not depend on the thread
+//! count, a killed sweep resumes to the uninterrupted result, shards merge to the
+//! canonical file, bad sweep files are refused before any run, thresholds set the exit
+//! code, and `gradbed run --sweep --case` replays a run exactly.
+//!
+//! Every sweep here drives short step scenarios written to a temporary directory, with
+//! the fast controllers only (ga-sdc and pid), so the whole file runs in seconds.
+
+mod common;
+
+use std::collections::BTreeSet;
+use std::fs;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Output, Stdio};
+use std::sync::OnceLock;
+use std::time::{Duration, Instant};
+
+use serde_json::Value;
+use tempfile::TempDir;
+
+use common::{describe, gradbed};
+
+/// A temporary directory holding scenarios, sweeps and result files.
+struct Dir {
+    tmp: TempDir,
+}
+
+impl Dir {
+    fn new() -> Self {
+        Self {
+            tmp: tempfile::tempdir().expect("create a temporary directory"),
+        }
+    }
+
+    /// `name` inside the directory.
+    fn path(&self, name: &str) -> PathBuf {
+        self.tmp.path().join(name)
+    }
+
+    /// Writes `text` to `name` and returns its path.
+    fn write(&self, name: &str, text: &str) -> PathBuf {
+        let path = self.path(name);
+        fs::write(&path, text).unwrap_or_else(|e| panic!("cannot write {}: {e}", path.display()));
+        path
+    }
+
+    /// A step scenario to 3 m/s within 1 s, held until `duration_s`.
+    fn scenario(&self, name: &str, duration_s: f64) -> PathBuf {
+        self.write(
+            name,
+            &format!(
+                "description = \"{duration_s} s step\"\n\
+                 planner_rate_hz = 10.0\n\
+                 lookahead_s = 1.0\n\
+                 min_horizon_s = 0.5\n\
+                 segments = [\n    \
+                     {{ until_s = 1.0, target_mps = 3.0, shape = \"step\" }},\n    \
+                     {{ until_s = {duration_s:.1}, target_mps = 3.0, shape = \"step\" }},\n\
+                 ]\n"
+            ),
+        )
+    }
+}
+
+/// The text of a sweep over `scenario` with `samples` draws, the `[axes]` lines `axes`
+/// (besides the scenario) and any `[[thresholds]]` tables in `thresholds`.
+fn sweep_text(scenario: &Path, seed: u64, samples: u64, axes: &str, thresholds: &str) -> String {
+    format!(
+        "description = \"integration test\"\n\
+         seed = {seed}\n\
+         samples = {samples}\n\
+         failure_rms_error_kmh = 50.0\n\
+         [axes]\n\
+         scenario = ['{}']\n\
+         {axes}\n\
+         {thresholds}",
+        scenario.display()
+    )
+}
+
+/// The grid most tests use: both fast controllers, a flat and a hilly road, and a drawn
+/// model mass error (so the draws and the common random numbers are exercised too).
+const AXES: &str = "controller = [\"ga-sdc\", \"pid\"]\n\
+                    grade_amplitude_pct = [0.0, 6.0]\n\
+                    mass_error_pct = { uniform = [-10, 10] }\n";
+
+fn s(path: &Path) -> &str {
+    path.to_str().expect("temporary paths are UTF-8")
+}
+
+/// `gradbed stress SWEEP --out OUT --no-plots` with `extra` flags.
+fn stress(sweep: &Path, out: &Path, extra: &[&str]) -> Output {
+    let mut args = vec!["stress", s(sweep), "--out", s(out), "--no-plots"];
+    args.extend_from_slice(extra);
+    gradbed(&args)
+}
+
+/// Asserts that `out` exited with `code`.
+fn assert_exit(out: &Output, code: i32, what: &str) {
+    assert_eq!(out.status.code(), Some(code), "{what}: {}", describe(out));
+}
+
+fn stdout(out: &Output) -> String {
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
+fn stderr(out: &Output) -> String {
+    String::from_utf8_lossy(&out.stderr).into_owned()
+}
+
+/// The lines of a complete result file sorted by run index, each checked to be a JSON
+/// object with the record's fields; panics on a torn last line or a duplicated index.
+fn canonical_lines(path: &Path) -> Vec<String> {
+    let text = fs::read_to_string(path).unwrap_or_else(|e| panic!("cannot read {}: {e}", path.display()));
+    assert!(
+        text.is_empty() || text.ends_with('\n'),
+        "{}: the last line is torn",
+        path.display()
+    );
+    let mut keyed: Vec<(u64, String)> = text
+        .lines()
+        .enumerate()
+        .map(|(i, line)| {
+            let v: Value = serde_json::from_str(line)
+                .unwrap_or_else(|e| panic!("{} line {}: not JSON ({e}): {line}", path.display(), i + 1));
+            for field in ["sweep", "index", "sample", "seed", "params", "metrics", "error"] {
+                assert!(
+                    v.get(field).is_some(),
+                    "{} line {}: no `{field}`: {line}",
+                    path.display(),
+                    i + 1
+                );
+            }
+            let index = v["index"].as_u64().expect("index is a whole number");
+            (index, line.to_owned())
+        })
+        .collect();
+    keyed.sort_by_key(|(i, _)| *i);
+    for w in keyed.windows(2) {
+        assert_ne!(w[0].0, w[1].0, "{}: run {} appears twice", path.display(), w[0].0);
+    }
+    keyed.into_iter().map(|(_, line)| line).collect()
+}
+
+/// The run indices of sorted lines.
+fn indices(lines: &[String]) -> Vec<u64> {
+    lines
+        .iter()
+        .map(|l| {
+            serde_json::from_str::<Value>(l).expect("JSON")["index"]
+                .as_u64()
+                .expect("index")
+        })
+        .collect()
+}
+
+/// Number of complete (newline-terminated) lines in `text`.
+fn complete_lines(text: &str) -> usize {
+    text.matches('\n').count()
+}
+
+/// The kill-and-interrupt sweep: a 10 s scenario, 2 x 2 cells x 12 draws = 48 runs, a
+/// few seconds at one job (about 55 ms a run in release), so a child can be stopped
+/// midway; no thresholds, so a complete run exits 0.
+struct LongSweep {
+    dir: Dir,
+    sweep: PathBuf,
+    /// Sorted lines of an uninterrupted run.
+    reference: Vec<String>,
+}
+
+const LONG_RUNS: usize = 48;
+
+/// The long sweep and its uninterrupted result, made once for the tests that share it.
+fn long_sweep() -> &'static LongSweep {
+    static LONG: OnceLock<LongSweep> = OnceLock::new();
+    LONG.get_or_init(|| {
+        let dir = Dir::new();
+        let scenario = dir.scenario("ten-seconds.toml", 10.0);
+        let sweep = dir.write("long.toml", &sweep_text(&scenario, 11, 12, AXES, ""));
+        let out = dir.path("reference.jsonl");
+        let run = stress(&sweep, &out, &["--jobs", "2"]);
+        assert_exit(&run, 0, "the uninterrupted long sweep");
+        let reference = canonical_lines(&out);
+        assert_eq!(reference.len(), LONG_RUNS);
+        LongSweep { dir, sweep, reference }
+    })
+}
+
+/// Starts `gradbed stress SWEEP --out OUT --jobs 1 --no-plots` as a child process.
+fn spawn_stress(sweep: &Path, out: &Path) -> Child {
+    Command::new(env!("CARGO_BIN_EXE_gradbed"))
+        .args(["stress", s(sweep), "--out", s(out), "--jobs", "1", "--no-plots"])
+        .current_dir(common::root())
+        .env_remove("GRADBED_DATA_DIR")
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("start gradbed stress")
+}
+
+/// Waits until `out` holds at least `lines` complete lines while `child` still runs;
+/// panics if the child ends first (the sweep is then too small to test an interruption).
+fn wait_for_lines(child: &mut Child, out: &Path, lines: usize) {
+    let started = Instant::now();
+    loop {
+        if let Some(status) = child.try_wait().expect("poll the child") {
+            panic!(
+                "gradbed stress ended ({status}) before it could be stopped with {lines} lines written: make the sweep longer"
+            );
+        }
+        if fs::read_to_string(out).is_ok_and(|t| complete_lines(&t) >= lines) {
+            return;
+        }
+        if started.elapsed() > Duration::from_secs(120) {
+            let _ = child.kill();
+            panic!("not {lines} result lines after 120 s");
+        }
+        std::thread::sleep(Duration::from_millis(2));
+    }
+}
+
+/// The same sweep at `--jobs 1` and `--jobs 2` writes the same lines (only their order
+/// may differ), with every run of the sweep exactly once.
+#[test]
+fn thread_count_does_not_change_the_results() {
+    let dir = Dir::new();
+    let scenario = dir.scenario("short.toml", 3.0);
+    let sweep = dir.write(
+        "sweep.toml",
+        &sweep_text(
+            &scenario,
+            3,
+            3,
+            "controller = [\"ga-sdc\", \"pid\"]\n\
+             grade_amplitude_pct = [0.0, 4.0, 8.0]\n\
+             mass_error_pct = { uniform = [-10, 10] }\n\
+             noise_scale = [1.0, 2.0]\n",
+            "",
+        ),
+    );
+    let runs = 2 * 3 * 2 * 3;
+    let (one, two) = (dir.path("jobs1.jsonl"), dir.path("jobs2.jsonl"));
+    assert_exit(&stress(&sweep, &one, &["--jobs", "1"]), 0, "--jobs 1");
+    assert_exit(&stress(&sweep, &two, &["--jobs", "2"]), 0, "--jobs 2");
+    let (a, b) = (canonical_lines(&one), canonical_lines(&two));
+    assert_eq!(a.len(), runs);
+    assert_eq!(indices(&a), (0..runs as u64).collect::<Vec<_>>());
+    assert!(a == b, "--jobs 1 and --jobs 2 wrote different lines");
+    // Each record is the case its index names: draw = index % samples, one sweep
+    // fingerprint, and a draw's seed shared by every cell (common random numbers).
+    let records: Vec<Value> = a.iter().map(|l| serde_json::from_str(l).expect("JSON")).collect();
+    let fingerprints: BTreeSet<&str> = records.iter().map(|r| r["sweep"].as_str().expect("sweep")).collect();
+    assert_eq!(fingerprints.len(), 1, "{fingerprints:?}");
+    for r in &records {
+        let index = r["index"].as_u64().expect("index");
+        assert_eq!(r["sample"].as_u64(), Some(index % 3), "run {index}");
+        assert_eq!(r["seed"], records[(index % 3) as usize]["seed"], "run {index}");
+        assert_eq!(
+            r["params"]["mass_error_pct"],
+            records[(index % 3) as usize]["params"]["mass_error_pct"],
+            "run {index}"
+        );
+        assert!(r["error"].is_null(), "run {index} failed: {}", r["error"]);
+    }
+}
+
+/// A result file is never overwritten: without `--resume` an existing `--out` is
+/// refused with exit 2 and left as it was.
+#[test]
+fn existing_results_are_not_overwritten() {
+    let dir = Dir::new();
+    let scenario = dir.scenario("short.toml", 3.0);
+    let sweep = dir.write(
+        "sweep.toml",
+        &sweep_text(&scenario, 3, 1, "controller = [\"pid\"]\n", ""),
+    );
+    let out = dir.write("out.jsonl", "not results\n");
+    let run = stress(&sweep, &out, &["--jobs", "1"]);
+    assert_exit(&run, 2, "an existing --out");
+    assert!(stderr(&run).contains("already exists"), "{}", describe(&run));
+    assert_eq!(fs::read_to_string(&out).expect("read"), "not results\n");
+}
+
+/// A sweep killed (SIGKILL) midway, with a torn partial line appended, resumes with
+/// `--resume` to exactly the lines of an uninterrupted run: the complete lines are kept
+/// verbatim, the torn one is dropped, only the missing runs are made, and no run appears
+/// twice. Resuming the complete file again runs nothing and changes nothing.
+#[test]
+fn killed_sweep_resumes_to_the_uninterrupted_result() {
+    let long = long_sweep();
+    let out = long.dir.path("killed.jsonl");
+    let mut child = spawn_stress(&long.sweep, &out);
+    // A quarter of the runs: enough kept lines that resume must keep them verbatim.
+    wait_for_lines(&mut child, &out, LONG_RUNS / 4);
+    child.kill().expect("kill the sweep");
+    let status = child.wait().expect("reap the sweep");
+    assert!(status.code().is_none(), "the sweep finished before the kill: {status}");
+    let killed = fs::read_to_string(&out).expect("read the killed file");
+    let done = complete_lines(&killed);
+    assert!(
+        (1..LONG_RUNS).contains(&done),
+        "the killed file has {done} complete lines of {LONG_RUNS}"
+    );
+    eprintln!("killed after {done} of {LONG_RUNS} runs");
+    let kept = &killed[..killed.rfind('\n').map_or(0, |i| i + 1)];
+    let torn = "{\"sweep\":\"ab";
+    fs::OpenOptions::new()
+        .append(true)
+        .open(&out)
+        .and_then(|mut f| f.write_all(torn.as_bytes()))
+        .expect("append a torn line");
+    let torn_bytes = killed.len() - kept.len() + torn.len();
+
+    let resumed = stress(&long.sweep, &out, &["--jobs", "2", "--resume"]);
+    assert_exit(&resumed, 0, "--resume after a kill");
+    let text = stdout(&resumed);
+    assert!(
+        text.contains(&format!("dropped a torn last line ({torn_bytes} bytes)")),
+        "{}",
+        describe(&resumed)
+    );
+    assert!(
+        text.contains(&format!("{done} runs already done, {} run now", LONG_RUNS - done)),
+        "{}",
+        describe(&resumed)
+    );
+    let after = fs::read_to_string(&out).expect("read the resumed file");
+    assert!(
+        after.starts_with(kept),
+        "resume rewrote the lines written before the kill"
+    );
+    assert!(
+        canonical_lines(&out) == long.reference,
+        "the resumed result differs from the uninterrupted one"
+    );
+
+    let again = stress(&long.sweep, &out, &["--jobs", "2", "--resume"]);
+    assert_exit(&again, 0, "--resume on a complete file");
+    assert!(
+        stdout(&again).contains(&format!("{LONG_RUNS} runs already done, 0 run now")),
+        "{}",
+        describe(&again)
+    );
+    assert_eq!(
+        fs::read_to_string(&out).expect("read"),
+        after,
+        "a complete --resume changed the file"
+    );
+}
+
+/// Ctrl-C (SIGINT) stops a sweep with exit 1 and records no run it cut short: resuming
+/// gives exactly the lines of an uninterrupted run.
+#[cfg(unix)]
+#[test]
+fn interrupted_sweep_exits_1_and_resumes_to_the_uninterrupted_result() {
+    let long = long_sweep();
+    let out = long.dir.path("interrupted.jsonl");
+    let mut child = spawn_stress(&long.sweep, &out);
+    wait_for_lines(&mut child, &out, 1);
+    let signal = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .expect("run kill -INT");
+    assert!(signal.success(), "kill -INT failed: {signal}");
+    let stopped = child.wait_with_output().expect("wait for the sweep");
+    assert_exit(&stopped, 1, "an interrupted sweep");
+    assert!(
+        stderr(&stopped).contains("rerun with --resume"),
+        "{}",
+        describe(&stopped)
+    );
+    let done = canonical_lines(&out).len();
+    eprintln!("interrupted after {done} of {LONG_RUNS} runs");
+    assert!(
+        done < LONG_RUNS,
+        "the sweep finished ({done} runs) before the interrupt took effect"
+    );
+
+    let resumed = stress(&long.sweep, &out, &["--jobs", "2", "--resume"]);
+    assert_exit(&resumed, 0, "--resume after an interrupt");
+    assert!(
+        stdout(&resumed).contains(&format!("{done} runs already done, {} run now", LONG_RUNS - done)),
+        "{}",
+        describe(&resumed)
+    );
+    assert!(
+        canonical_lines(&out) == long.reference,
+        "the resumed result differs from the uninterrupted one"
+    );
+}
+
+/// Shards 1/3, 2/3 and 3/3 each run exactly their runs (index = K - 1 mod 3), and
+/// `gradbed merge` of the three, given in any order, is byte for byte the unsharded
+/// sweep merged alone (its canonical form: one line per run, by index). Merge refuses an
+/// existing output and the results of another sweep.
+#[test]
+fn merged_shards_equal_the_unsharded_sweep() {
+    let dir = Dir::new();
+    let scenario = dir.scenario("short.toml", 3.0);
+    // 2 x 2 cells x 5 draws = 20 runs: the shards are uneven (7, 7, 6).
+    let sweep = dir.write("sweep.toml", &sweep_text(&scenario, 5, 5, AXES, ""));
+    let shards: Vec<PathBuf> = (1..=3)
+        .map(|k| {
+            let out = dir.path(&format!("shard{k}.jsonl"));
+            let run = stress(&sweep, &out, &["--jobs", "2", "--shard", &format!("{k}/3")]);
+            assert_exit(&run, 0, &format!("shard {k}/3"));
+            let expected: Vec<u64> = (0..20).filter(|i| i % 3 == k - 1).collect();
+            assert_eq!(indices(&canonical_lines(&out)), expected, "shard {k}/3");
+            out
+        })
+        .collect();
+    let merged = dir.path("merged.jsonl");
+    let run = gradbed(&[
+        "merge",
+        s(&shards[2]),
+        s(&shards[0]),
+        s(&shards[1]),
+        "--out",
+        s(&merged),
+    ]);
+    assert_exit(&run, 0, "merge of the shards");
+
+    let whole = dir.path("whole.jsonl");
+    assert_exit(&stress(&sweep, &whole, &["--jobs", "2"]), 0, "the unsharded sweep");
+    let canonical = dir.path("canonical.jsonl");
+    assert_exit(
+        &gradbed(&["merge", s(&whole), "--out", s(&canonical)]),
+        0,
+        "merge of the unsharded file",
+    );
+    let (merged_bytes, canonical_bytes) = (fs::read(&merged).expect("read"), fs::read(&canonical).expect("read"));
+    assert!(
+        merged_bytes == canonical_bytes,
+        "the merged shards differ from the canonical unsharded file"
+    );
+    // The canonical file is the sorted lines, in order.
+    let sorted = canonical_lines(&whole);
+    assert_eq!(indices(&sorted), (0..20).collect::<Vec<u64>>());
+    assert_eq!(
+        String::from_utf8(canonical_bytes).expect("UTF-8"),
+        sorted.join("\n") + "\n"
+    );
+
+    // A merge never overwrites.
+    let again = gradbed(&["merge", s(&shards[0]), "--out", s(&merged)]);
+    assert_exit(&again, 2, "merge onto an existing file");
+    assert_eq!(fs::read(&merged).expect("read"), merged_bytes);
+    // Results of another sweep (another seed) do not merge.
+    let other_sweep = dir.write("other.toml", &sweep_text(&scenario, 6, 5, AXES, ""));
+    let other = dir.path("other.jsonl");
+    assert_exit(
+        &stress(&other_sweep, &other, &["--jobs", "2", "--shard", "1/3"]),
+        0,
+        "the other sweep",
+    );
+    let mixed = dir.path("mixed.jsonl");
+    let run = gradbed(&["merge", s(&shards[1]), s(&other), "--out", s(&mixed)]);
+    assert_exit(&run, 2, "merge of two sweeps' results");
+    assert!(stderr(&run).contains("not this sweep"), "{}", describe(&run));
+    assert!(!mixed.exists(), "a failed merge wrote {}", mixed.display());
+}
+
+/// Bad sweep files are refused with exit 2 before any run starts (no result file is
+/// created), and the message names the sweep file and the key at fault.
+#[test]
+fn bad_sweeps_are_refused_before_any_run() {
+    let dir = Dir::new();
+    let scenario = dir.scenario("short.toml", 3.0);
+    let good = "controller = [\"ga-sdc\", \"pid\"]\ngrade_amplitude_pct = [0.0, 6.0]\n";
+    let cases: &[(&str, &str, &str, &str)] = &[
+        (
+            "an empty list",
+            "grade_amplitude_pct = []",
+            "",
+            "key `axes.grade_amplitude_pct`",
+        ),
+        (
+            "an inverted range",
+            "grade_amplitude_pct = { from = 8, to = 2, step = 1 }",
+            "",
+            "key `axes.grade_amplitude_pct`",
+        ),
+        (
+            "an unknown controller",
+            "controller = [\"ga-sdc\", \"bang-bang\"]",
+            "",
+            "key `axes.controller[1]`",
+        ),
+        ("an unknown axis", "slope_pct = [1.0, 2.0]", "", "key `axes.slope_pct`"),
+        (
+            "a value out of range",
+            "grade_amplitude_pct = [0.0, 45.0]",
+            "",
+            "key `axes.grade_amplitude_pct[1]`",
+        ),
+        (
+            "an inverted distribution",
+            "mass_error_pct = { uniform = [10, -10] }",
+            "",
+            "key `axes.mass_error_pct.uniform`",
+        ),
+        (
+            "a value listed twice",
+            "grade_amplitude_pct = [2.0, 4.0, 2.0]",
+            "",
+            "key `axes.grade_amplitude_pct[2]`",
+        ),
+        (
+            "an unknown threshold metric",
+            "",
+            "[[thresholds]]\nmetric = \"rms\"\nstatistic = \"p95\"\nmax = 1.0\n",
+            "key `thresholds[0].metric`",
+        ),
+    ];
+    let mut wrong = Vec::new();
+    for (n, (label, axis, thresholds, key)) in cases.iter().enumerate() {
+        // The bad line replaces the good one of its axis (TOML forbids duplicate keys).
+        let name = axis.split(" =").next().unwrap_or_default();
+        let axes: String = good
+            .lines()
+            .filter(|l| name.is_empty() || !l.starts_with(name))
+            .chain(std::iter::once(*axis))
+            .map(|l| format!("{l}\n"))
+            .collect();
+        let sweep = dir.write(&format!("bad{n}.toml"), &sweep_text(&scenario, 1, 1, &axes, thresholds));
+        let out = dir.path(&format!("bad{n}.jsonl"));
+        let run = stress(&sweep, &out, &["--jobs", "1"]);
+        let message = stderr(&run);
+        eprintln!("{label}: {}", message.trim());
+        if run.status.code() != Some(2) {
+            wrong.push(format!("{label}: expected exit 2: {}", describe(&run)));
+        }
+        if out.exists() {
+            wrong.push(format!("{label}: {} was created", out.display()));
+        }
+        if !message.contains(s(&sweep)) {
+            wrong.push(format!(
+                "{label}: the message does not name {}: {message}",
+                sweep.display()
+            ));
+        }
+        if !message.contains(key) {
+            wrong.push(format!("{label}: the message does not name {key}: {message}"));
+        }
+    }
+    // A scenario file that does not exist is refused too, naming the missing file.
+    let missing = dir.path("no-such-scenario.toml");
+    let sweep = dir.write("missing.toml", &sweep_text(&missing, 1, 1, good, ""));
+    let out = dir.path("missing.jsonl");
+    let run = stress(&sweep, &out, &["--jobs", "1"]);
+    if run.status.code() != Some(2) || out.exists() || !stderr(&run).contains(s(&missing)) {
+        wrong.push(format!("a missing scenario: {}", describe(&run)));
+    }
+    assert!(wrong.is_empty(), "{}", wrong.join("\n"));
+}
+
+/// A breached threshold exits 1 and names the breached cells (controller and axis
+/// value); the same sweep with a generous limit exits 0. Thresholds are not part of the
+/// sweep's fingerprint, so the breached results resume under the generous limit with no
+/// rerun and pass.
+#[test]
+fn thresholds_decide_the_exit_code() {
+    let dir = Dir::new();
+    let scenario = dir.scenario("short.toml", 3.0);
+    let threshold = |max: &str| {
+        format!(
+            "[[thresholds]]\ncontroller = \"ga-sdc\"\nmetric = \"rms_error_kmh\"\nstatistic = \"p95\"\n\
+             max = {max}\nper = [\"grade_amplitude_pct\"]\nwhere = {{ grade_amplitude_pct = {{ max = 8.0 }} }}\n"
+        )
+    };
+    let strict = dir.write("strict.toml", &sweep_text(&scenario, 3, 2, AXES, &threshold("0.0001")));
+    let generous = dir.write(
+        "generous.toml",
+        &sweep_text(&scenario, 3, 2, AXES, &threshold("1000.0")),
+    );
+
+    let out = dir.path("strict.jsonl");
+    let run = stress(&strict, &out, &["--jobs", "2"]);
+    assert_exit(&run, 1, "a breached threshold");
+    let text = stdout(&run) + &stderr(&run);
+    for fragment in [
+        "BREACHED",
+        "ga-sdc [grade_amplitude_pct = 0]",
+        "ga-sdc [grade_amplitude_pct = 6]",
+        "thresholds breached",
+    ] {
+        assert!(text.contains(fragment), "no `{fragment}`: {}", describe(&run));
+    }
+    assert!(
+        !text.contains("pid [grade_amplitude_pct"),
+        "a ga-sdc threshold judged pid: {}",
+        describe(&run)
+    );
+    assert_eq!(
+        canonical_lines(&out).len(),
+        8,
+        "a breached sweep still writes every run"
+    );
+    let summary: Value = serde_json::from_str(&fs::read_to_string(dir.path("strict.summary.json")).expect("summary"))
+        .expect("summary JSON");
+    assert_eq!(summary["thresholds"][0]["pass"], Value::Bool(false), "{summary}");
+    assert_eq!(summary["thresholds"][0]["cells"].as_array().map(Vec::len), Some(2));
+
+    let run = stress(&generous, &dir.path("generous.jsonl"), &["--jobs", "2"]);
+    assert_exit(&run, 0, "a generous threshold");
+    assert!(!stdout(&run).contains("BREACHED"), "{}", describe(&run));
+    assert!(stdout(&run).contains(": met"), "{}", describe(&run));
+
+    let run = stress(&generous, &out, &["--jobs", "2", "--resume"]);
+    assert_exit(&run, 0, "the breached results judged by the generous threshold");
+    assert!(
+        stdout(&run).contains("8 runs already done, 0 run now"),
+        "{}",
+        describe(&run)
+    );
+}
+
+/// `gradbed run --sweep SWEEP --case N` replays run N of the sweep: the same seed and
+/// exactly the same metrics as its result line (all but the wall-clock compute times).
+#[test]
+fn run_replays_a_sweep_case_exactly() {
+    let dir = Dir::new();
+    let scenario = dir.scenario("short.toml", 3.0);
+    let sweep = dir.write("sweep.toml", &sweep_text(&scenario, 3, 2, AXES, ""));
+    let out = dir.path("results.jsonl");
+    assert_exit(&stress(&sweep, &out, &["--jobs", "2"]), 0, "the sweep");
+    let records: Vec<Value> = canonical_lines(&out)
+        .iter()
+        .map(|l| serde_json::from_str(l).expect("JSON"))
+        .collect();
+    // Run 3: ga-sdc on the 6 % road, draw 1; run 4: pid on the flat road, draw 0.
+    for n in [3usize, 4] {
+        let record = &records[n];
+        let json = dir.path(&format!("replay{n}.json"));
+        let run = gradbed(&[
+            "run",
+            "--sweep",
+            s(&sweep),
+            "--case",
+            &n.to_string(),
+            "--no-record",
+            "--json",
+            s(&json),
+        ]);
+        assert_exit(&run, 0, &format!("replay of run {n}"));
+        let replay: Value = serde_json::from_str(&fs::read_to_string(&json).expect("replay JSON")).expect("JSON");
+        assert_eq!(replay["controller"], record["params"]["controller"], "run {n}");
+        assert_eq!(replay["seed"], record["seed"], "run {n}");
+        let rms = |v: &Value| v["metrics"]["rms_error_kmh"].as_f64();
+        assert!(rms(record).is_some(), "run {n} has no RMS error: {record}");
+        assert_eq!(rms(&replay), rms(record), "run {n}: RMS error");
+        let metrics = record["metrics"].as_object().expect("metrics");
+        for (name, value) in metrics {
+            if !name.starts_with("control_step_ns") {
+                assert_eq!(&replay["metrics"][name], value, "run {n}: {name}");
+            }
+        }
+    }
+    // A case the sweep does not define is bad input.
+    let run = gradbed(&["run", "--sweep", s(&sweep), "--case", "8", "--no-record"]);
+    assert_exit(&run, 2, "--case beyond the sweep");
+    assert!(stderr(&run).contains("defines runs 0 to 7"), "{}", describe(&run));
+}
