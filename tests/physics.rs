@@ -457,3 +457,56 @@ fn identical_runs_give_bit_identical_traces() {
         }
     }
 }
+
+/// A pedal dead time of 50 ms delays the actuator's whole response by exactly 50 ms:
+/// the pedal stays released for the first 50 ms after a full-pedal command, and from
+/// then on its position equals the undelayed car's 50 ms earlier, bit for bit (the lag
+/// and rate limit see the same commands, shifted).
+#[test]
+fn actuator_dead_time_shifts_the_pedal_response() {
+    let mut vehicle = common::vehicle("e2o");
+    let full = |_: &VehicleState| DriverCommand { pedal: 1.0, brake: 0.0 };
+    let prompt = run_trace(&vehicle, Terrain::flat(), 1.0, 0.0, full);
+    vehicle.actuators.pedal.dead_time_s = 0.05;
+    let delayed = run_trace(&vehicle, Terrain::flat(), 1.0, 0.0, full);
+    let shift = (0.05 / SAMPLE_S).round() as usize;
+    assert!(prompt[shift].pedal > 0.1, "the undelayed pedal has moved by 50 ms");
+    for s in &delayed[..=shift] {
+        assert_eq!(s.pedal, 0.0, "pedal moved at t = {} s, inside the dead time", s.t_s);
+    }
+    for (d, p) in delayed[shift..].iter().zip(&prompt) {
+        assert_eq!(
+            d.pedal.to_bits(),
+            p.pedal.to_bits(),
+            "t = {} s: delayed pedal {} vs undelayed {} at t - 50 ms",
+            d.t_s,
+            d.pedal,
+            p.pedal
+        );
+    }
+}
+
+/// The sweeps' generated roads have the grade they are asked for: the sine road's slope
+/// peaks at exactly the given peak slope (at x = 0, a whole wavelength on, and nowhere
+/// above it), and the fractal road's slope never exceeds its bound.
+#[test]
+fn generated_roads_peak_at_the_asked_grade() {
+    let sine = Terrain::sine_road(0.08, 110.0);
+    for x in [0.0, 110.0, 220.0] {
+        assert!((sine.profile.slope(x) - 0.08).abs() < 1e-12, "slope at {x} m");
+    }
+    let max_sine = (0..20_000)
+        .map(|i| sine.profile.slope(i as f64 * 0.05).abs())
+        .fold(0.0, f64::max);
+    assert!(max_sine <= 0.08 + 1e-12, "sine slope reaches {max_sine}");
+    for seed in 0..5 {
+        let fractal = Terrain::fractal_road(seed, 0.06, 160.0);
+        let max = (0..40_000)
+            .map(|i| fractal.profile.slope(i as f64 * 0.05).abs())
+            .fold(0.0, f64::max);
+        assert!(
+            max <= 0.06 + 1e-12 && max > 0.02,
+            "seed {seed}: fractal slope peaks at {max}"
+        );
+    }
+}

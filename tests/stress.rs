@@ -16,6 +16,7 @@ use std::process::{Child, Command, Output, Stdio};
 use std::sync::OnceLock;
 use std::time::{Duration, Instant};
 
+use gradbed::stress::results::RunRecord;
 use serde_json::Value;
 use tempfile::TempDir;
 
@@ -110,7 +111,9 @@ fn stderr(out: &Output) -> String {
 }
 
 /// The lines of a complete result file sorted by run index, each checked to be a JSON
-/// object with the record's fields; panics on a torn last line or a duplicated index.
+/// object with the record's fields that reads back as a [`RunRecord`] and writes out as
+/// the same text (merge rewrites lines from the records it reads); panics on a torn last
+/// line or a duplicated index.
 fn canonical_lines(path: &Path) -> Vec<String> {
     let text = fs::read_to_string(path).unwrap_or_else(|e| panic!("cannot read {}: {e}", path.display()));
     assert!(
@@ -132,8 +135,16 @@ fn canonical_lines(path: &Path) -> Vec<String> {
                     i + 1
                 );
             }
-            let index = v["index"].as_u64().expect("index is a whole number");
-            (index, line.to_owned())
+            let record: RunRecord = serde_json::from_str(line)
+                .unwrap_or_else(|e| panic!("{} line {}: not a run record ({e}): {line}", path.display(), i + 1));
+            assert_eq!(
+                record.line(),
+                format!("{line}\n"),
+                "{} line {}: the record does not write back as the same text",
+                path.display(),
+                i + 1
+            );
+            (record.index, line.to_owned())
         })
         .collect();
     keyed.sort_by_key(|(i, _)| *i);
@@ -603,10 +614,22 @@ fn thresholds_decide_the_exit_code() {
     assert_eq!(summary["thresholds"][0]["pass"], Value::Bool(false), "{summary}");
     assert_eq!(summary["thresholds"][0]["cells"].as_array().map(Vec::len), Some(2));
 
-    let run = stress(&generous, &dir.path("generous.jsonl"), &["--jobs", "2"]);
+    // This run also writes its plots (or says why it cannot).
+    let generous_out = dir.path("generous.jsonl");
+    let run = gradbed(&["stress", s(&generous), "--out", s(&generous_out), "--jobs", "2"]);
     assert_exit(&run, 0, "a generous threshold");
     assert!(!stdout(&run).contains("BREACHED"), "{}", describe(&run));
     assert!(stdout(&run).contains(": met"), "{}", describe(&run));
+    if !stderr(&run).contains("no plots") {
+        for plot in [
+            "generous-rms_error_kmh-vs-grade_amplitude_pct.png",
+            "generous-rms_error_kmh-vs-grade_amplitude_pct.svg",
+            "generous-heatmap-ga-sdc.png",
+            "generous-heatmap-pid.svg",
+        ] {
+            assert!(dir.path(plot).is_file(), "no plot {plot}: {}", describe(&run));
+        }
+    }
 
     let run = stress(&generous, &out, &["--jobs", "2", "--resume"]);
     assert_exit(&run, 0, "the breached results judged by the generous threshold");
@@ -614,6 +637,64 @@ fn thresholds_decide_the_exit_code() {
         stdout(&run).contains("8 runs already done, 0 run now"),
         "{}",
         describe(&run)
+    );
+
+    // A shard's report covers only its runs, so its thresholds do not set its exit code;
+    // resuming the merged shards reports on, and gates, the whole sweep.
+    let shards: Vec<PathBuf> = (1..=2)
+        .map(|k| {
+            let shard = dir.path(&format!("strict-shard{k}.jsonl"));
+            let run = stress(&strict, &shard, &["--jobs", "1", "--shard", &format!("{k}/2")]);
+            assert_exit(&run, 0, &format!("shard {k}/2 of the strict sweep"));
+            assert!(stdout(&run).contains("BREACHED"), "{}", describe(&run));
+            shard
+        })
+        .collect();
+    let merged = dir.path("strict-merged.jsonl");
+    assert_exit(
+        &gradbed(&["merge", s(&shards[0]), s(&shards[1]), "--out", s(&merged)]),
+        0,
+        "merge of the strict shards",
+    );
+    let run = stress(&strict, &merged, &["--jobs", "2", "--resume"]);
+    assert_exit(&run, 1, "the merged strict shards");
+    assert!(
+        stdout(&run).contains("8 runs already done, 0 run now"),
+        "{}",
+        describe(&run)
+    );
+    assert!(
+        stdout(&run).contains("ga-sdc [grade_amplitude_pct = 6]"),
+        "{}",
+        describe(&run)
+    );
+}
+
+/// `--resume` refuses the results of another sweep with exit 2 and leaves them as they
+/// were: another seed, or the same sweep file after a scenario it names was edited (the
+/// fingerprint covers the data files' bytes).
+#[test]
+fn resume_refuses_results_of_another_sweep() {
+    let dir = Dir::new();
+    let scenario = dir.scenario("short.toml", 3.0);
+    let sweep = dir.write("sweep.toml", &sweep_text(&scenario, 3, 2, AXES, ""));
+    let out = dir.path("results.jsonl");
+    assert_exit(&stress(&sweep, &out, &["--jobs", "2"]), 0, "the sweep");
+    let before = fs::read(&out).expect("read");
+
+    let reseeded = dir.write("reseeded.toml", &sweep_text(&scenario, 4, 2, AXES, ""));
+    let run = stress(&reseeded, &out, &["--jobs", "2", "--resume"]);
+    assert_exit(&run, 2, "--resume with another seed");
+    assert!(stderr(&run).contains("not this sweep"), "{}", describe(&run));
+
+    let text = fs::read_to_string(&scenario).expect("read the scenario");
+    fs::write(&scenario, format!("# edited\n{text}")).expect("edit the scenario");
+    let run = stress(&sweep, &out, &["--jobs", "2", "--resume"]);
+    assert_exit(&run, 2, "--resume after a scenario edit");
+    assert!(stderr(&run).contains("not this sweep"), "{}", describe(&run));
+    assert!(
+        fs::read(&out).expect("read") == before,
+        "a refused --resume changed the file"
     );
 }
 
