@@ -201,3 +201,87 @@ pub fn merge(paths: &[PathBuf]) -> Result<(BTreeMap<u64, RunRecord>, Vec<usize>)
     }
     Ok((all, torn))
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn record(sweep: &str, index: u64, rms: f64) -> RunRecord {
+        RunRecord {
+            sweep: sweep.into(),
+            index,
+            sample: 0,
+            seed: 9,
+            params: CaseParams {
+                vehicle: "e2o".into(),
+                scenario: "set-point".into(),
+                controller: "ga-sdc".into(),
+                road: "sine".into(),
+                grade_amplitude_pct: 8.0,
+                wavelength_m: 110.0,
+                mass_error_pct: 0.0,
+                rolling_resistance_error_pct: 0.0,
+                friction_scale: 1.0,
+                noise_scale: 1.0,
+                actuator_delay_s: 0.0,
+                planner_rate_hz: None,
+            },
+            metrics: Metrics {
+                rms_error_kmh: Some(rms),
+                ..Default::default()
+            },
+            error: None,
+        }
+    }
+
+    /// A line parses back to the same record, so merging re-serialises bit-identically.
+    #[test]
+    fn lines_round_trip() {
+        let r = record("ab", 3, 0.1 + 0.2);
+        let back: RunRecord = serde_json::from_str(r.line().trim_end()).unwrap();
+        assert_eq!(back, r);
+        assert_eq!(back.line(), r.line());
+    }
+
+    /// A torn last line is reported and cut off before appending; complete lines stay.
+    #[test]
+    fn torn_last_line_is_cut_before_appending() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("r.jsonl");
+        let text = format!(
+            "{}{}{{\"sweep\":\"ab\",\"ind",
+            record("ab", 0, 1.0).line(),
+            record("ab", 1, 2.0).line()
+        );
+        std::fs::write(&path, &text).unwrap();
+        let existing = read(&path, Some("ab")).unwrap();
+        assert_eq!(existing.records.len(), 2);
+        assert_eq!(existing.torn_bytes, "{\"sweep\":\"ab\",\"ind".len());
+        let mut f = open_for_append(&path, &existing).unwrap();
+        append(&mut f, &path, &record("ab", 2, 3.0)).unwrap();
+        drop(f);
+        let again = read(&path, Some("ab")).unwrap();
+        assert_eq!((again.records.len(), again.torn_bytes), (3, 0));
+    }
+
+    /// Lines of another sweep, and two different results for one run, are refused.
+    #[test]
+    fn other_sweeps_and_conflicts_are_refused() {
+        let dir = tempfile::tempdir().unwrap();
+        let a = dir.path().join("a.jsonl");
+        std::fs::write(&a, record("ab", 0, 1.0).line()).unwrap();
+        assert!(matches!(
+            read(&a, Some("cd")),
+            Err(ResultsError::OtherSweep { line: 1, .. })
+        ));
+        let b = dir.path().join("b.jsonl");
+        std::fs::write(&b, record("ab", 0, 1.5).line()).unwrap();
+        assert!(matches!(
+            merge(&[a.clone(), b]),
+            Err(ResultsError::Conflict { index: 0, .. })
+        ));
+        let c = dir.path().join("c.jsonl");
+        std::fs::write(&c, record("cd", 1, 1.0).line()).unwrap();
+        assert!(matches!(merge(&[a, c]), Err(ResultsError::OtherSweep { .. })));
+    }
+}
