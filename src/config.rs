@@ -13,12 +13,12 @@ use serde::de::DeserializeOwned;
 #[derive(Debug, thiserror::Error)]
 pub enum ConfigError {
     /// The file could not be read.
-    #[error("{path}: cannot read: {source}")]
+    #[error("{path}: cannot read: {error}")]
     Read {
         /// The file.
         path: PathBuf,
-        /// The underlying I/O error.
-        source: std::io::Error,
+        /// The underlying I/O error (in the message, so not a chained source).
+        error: std::io::Error,
     },
     /// The file is not valid TOML for its schema (unknown key, wrong type, missing key).
     #[error("{path}: {key_hint}{message}")]
@@ -68,9 +68,9 @@ pub enum ConfigError {
 
 /// Reads and deserializes a TOML file, naming the key at fault in parse errors.
 pub fn read_toml<T: DeserializeOwned>(path: &Path) -> Result<T, ConfigError> {
-    let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read {
+    let text = std::fs::read_to_string(path).map_err(|error| ConfigError::Read {
         path: path.to_owned(),
-        source,
+        error,
     })?;
     toml::from_str(&text).map_err(|err| {
         let key_hint = err

@@ -86,7 +86,7 @@ pub struct RunArgs {
     #[arg(long = "control-rate", default_value_t = DEFAULT_CONTROL_RATE_HZ, value_parser = super::f64_in(1.0, 1000.0))]
     pub control_rate_hz: f64,
     /// Replay run `--case` of this sweep file (instead of the flags above).
-    #[arg(long, requires = "case", conflicts_with_all = ["vehicle", "terrain", "scenario", "controller", "seed"])]
+    #[arg(long, requires = "case", conflicts_with_all = ["vehicle", "terrain", "scenario", "controller", "seed", "control_rate_hz"])]
     pub sweep: Option<PathBuf>,
     /// The run index to replay (see `--sweep`).
     #[arg(long, requires = "sweep")]

@@ -79,15 +79,20 @@ impl PreparedSweep {
     /// bad name or file is reported before any run starts.
     pub fn load(path: &Path) -> Result<Self, CliError> {
         let sweep = Sweep::load(path).map_err(CliError::bad_input)?;
-        let in_sweep = |e: CliError| CliError {
-            code: e.code,
-            error: e.error.context(format!("{}: a file the sweep names", path.display())),
+        // Errors in a file the sweep names say which key of the sweep named it.
+        let at = |axis: &str, i: usize, name: &str| {
+            let key = format!("{}: key `axes.{axis}[{i}]` = \"{name}\"", path.display());
+            move |e: CliError| CliError {
+                code: e.code,
+                error: e.error.context(key.clone()),
+            }
         };
         let mut data_files = Vec::new();
         let mut vehicles = BTreeMap::new();
-        for name in sweep.names(AxisName::Vehicle) {
-            let p = data_path("vehicle", "vehicles", &name).map_err(in_sweep)?;
-            let v = VehicleParams::load(&p).map_err(CliError::bad_input)?;
+        for (i, name) in sweep.names(AxisName::Vehicle).into_iter().enumerate() {
+            let ctx = at("vehicle", i, &name);
+            let p = data_path("vehicle", "vehicles", &name).map_err(&ctx)?;
+            let v = VehicleParams::load(&p).map_err(CliError::bad_input).map_err(&ctx)?;
             let stem = p
                 .file_stem()
                 .map(|s| s.to_string_lossy().into_owned())
@@ -96,14 +101,16 @@ impl PreparedSweep {
             vehicles.insert(name, (stem, p, v));
         }
         let mut scenarios = BTreeMap::new();
-        for name in sweep.names(AxisName::Scenario) {
-            let p = data_path("scenario", "scenarios", &name).map_err(in_sweep)?;
-            let s = Scenario::load(&p).map_err(CliError::bad_input)?;
+        for (i, name) in sweep.names(AxisName::Scenario).into_iter().enumerate() {
+            let ctx = at("scenario", i, &name);
+            let p = data_path("scenario", "scenarios", &name).map_err(&ctx)?;
+            let s = Scenario::load(&p).map_err(CliError::bad_input).map_err(&ctx)?;
             data_files.push((format!("scenario {name}"), read_bytes(&p)?));
             scenarios.insert(name, s);
         }
         // Every controller must build for every vehicle (PID gains exist, files parse).
-        for c in sweep.names(AxisName::Controller) {
+        for (i, c) in sweep.names(AxisName::Controller).into_iter().enumerate() {
+            let in_sweep = at("controller", i, &c);
             let kind = ControllerKind::from_name(&c).ok_or_else(|| {
                 CliError::bad_input(anyhow!(
                     "{}: unknown controller `{c}`; known: {}",
@@ -112,7 +119,7 @@ impl PreparedSweep {
                 ))
             })?;
             for (stem, _, v) in vehicles.values() {
-                build_controller_with_model(kind, stem, LongitudinalModel::from_vehicle(v)).map_err(in_sweep)?;
+                build_controller_with_model(kind, stem, LongitudinalModel::from_vehicle(v)).map_err(&in_sweep)?;
                 let file = match kind {
                     ControllerKind::GaSdc => crate::config::data_dir().join("controllers/ga-sdc.toml"),
                     ControllerKind::Mpc => crate::config::data_dir().join("controllers/mpc.toml"),

@@ -115,6 +115,18 @@ pub enum ExecError {
     /// The result file is unusable.
     #[error(transparent)]
     Results(#[from] ResultsError),
+    /// The result file holds a run that is not in this sweep or shard.
+    #[error("{path} holds run {index}, which is not in shard {shard} of this sweep ({runs} runs): resume it with the shard that wrote it")]
+    WrongShard {
+        /// The file.
+        path: PathBuf,
+        /// The stray run.
+        index: u64,
+        /// The shard asked for.
+        shard: Shard,
+        /// Runs in the sweep.
+        runs: u64,
+    },
     /// The thread pool could not start.
     #[error("cannot start {jobs} worker threads: {message}")]
     Pool {
@@ -142,9 +154,9 @@ pub fn execute(
     } else {
         results::Existing::default()
     };
-    let io = |source| ResultsError::Io {
+    let io = |error| ResultsError::Io {
         path: out.to_owned(),
-        source,
+        error,
     };
     if !out.exists() {
         std::fs::File::create(out).map_err(io)?;

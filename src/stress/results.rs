@@ -50,12 +50,12 @@ impl RunRecord {
 #[derive(Debug, thiserror::Error)]
 pub enum ResultsError {
     /// The file could not be read or written.
-    #[error("{path}: {source}")]
+    #[error("{path}: {error}")]
     Io {
         /// The file.
         path: PathBuf,
-        /// The I/O error.
-        source: std::io::Error,
+        /// The I/O error (in the message, so not a chained source).
+        error: std::io::Error,
     },
     /// A complete line is not a run record.
     #[error("{path}: line {line}: not a gradbed stress record: {message}")]
@@ -90,9 +90,9 @@ pub enum ResultsError {
 }
 
 fn io(path: &Path) -> impl Fn(std::io::Error) -> ResultsError + '_ {
-    move |source| ResultsError::Io {
+    move |error| ResultsError::Io {
         path: path.to_owned(),
-        source,
+        error,
     }
 }
 

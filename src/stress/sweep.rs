@@ -416,6 +416,9 @@ impl Sweep {
             .enumerate()
             .map(|(i, t)| parse_threshold(&c, i, t))
             .collect::<Result<Vec<_>, _>>()?;
+        for (i, t) in thresholds.iter().enumerate() {
+            check_threshold_names(&c, i, t, &axes)?;
+        }
         let plots = parse_plots(&c, file.plots.as_ref(), &axes)?;
         Ok(Self {
             path: path.to_owned(),
@@ -754,6 +757,43 @@ fn parse_threshold(c: &Checker, i: usize, t: &ThresholdFile) -> Result<Threshold
         per,
         filters,
     })
+}
+
+/// A threshold may only name controllers and text values the sweep runs, so a typo is
+/// bad input, not a threshold that matches nothing.
+fn check_threshold_names(c: &Checker, i: usize, t: &Threshold, axes: &[Axis]) -> Result<(), ConfigError> {
+    let values = |name: AxisName| -> Vec<String> {
+        axes.iter()
+            .find(|a| a.name == name)
+            .and_then(|a| match &a.values {
+                AxisValues::Text(v) => Some(v.clone()),
+                _ => None,
+            })
+            .unwrap_or_default()
+    };
+    if let Some(ctrl) = &t.controller {
+        let swept = values(AxisName::Controller);
+        if !swept.contains(ctrl) {
+            return Err(c.error(
+                &format!("thresholds[{i}].controller"),
+                format!("\"{ctrl}\""),
+                format!("is not in the sweep's controllers ({})", swept.join(", ")),
+            ));
+        }
+    }
+    for (axis, filter) in &t.filters {
+        if let Filter::Names(names) = filter {
+            let swept = values(*axis);
+            if let Some(bad) = names.iter().find(|n| !swept.contains(n)) {
+                return Err(c.error(
+                    &format!("thresholds[{i}].where.{}", axis.key()),
+                    format!("\"{bad}\""),
+                    format!("is not a value the sweep runs ({})", swept.join(", ")),
+                ));
+            }
+        }
+    }
+    Ok(())
 }
 
 fn parse_plots(c: &Checker, p: Option<&PlotsFile>, axes: &[Axis]) -> Result<PlotSpec, ConfigError> {

@@ -239,9 +239,9 @@ pub fn read_profile_csv(path: &Path) -> Result<(Vec<f64>, Vec<f64>), ConfigError
         line,
         message,
     };
-    let file = std::fs::File::open(path).map_err(|source| ConfigError::Read {
+    let file = std::fs::File::open(path).map_err(|error| ConfigError::Read {
         path: path.to_owned(),
-        source,
+        error,
     })?;
     let mut reader = csv::ReaderBuilder::new().trim(csv::Trim::All).from_reader(file);
     let headers = reader
