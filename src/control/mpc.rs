@@ -3,7 +3,8 @@
 //!
 //! Model over the horizon (step h, N steps): `v_{k+1} = v_k + h (F_k / M - d)`, with
 //! `d = g sin(theta) + mu_r g cos(theta)` from the estimated grade held constant.
-//! Decision variables: the wheel forces `F_0..F_{N-1}`. Cost:
+//! Decision variables: the wheel forces `F_0..F_{N-1}` and the speeds `v_1..v_N` they
+//! make (the sparse form: the model is a set of equality rows). Cost:
 //! `sum_k q (v_k - r_k)^2 + rho F_k^2 + sigma (F_k - F_{k-1})^2`, the reference `r_k`
 //! the planner's profile. Constraints: the motor's and the brakes' force range at the
 //! current speed, and a force rate limit. The first force goes through the same
@@ -12,7 +13,7 @@
 use std::path::Path;
 
 use clarabel::algebra::CscMatrix;
-use clarabel::solver::{DefaultSettingsBuilder, DefaultSolver, IPSolver, NonnegativeConeT, SolverStatus};
+use clarabel::solver::{DefaultSettingsBuilder, DefaultSolver, IPSolver, NonnegativeConeT, SolverStatus, ZeroConeT};
 use serde::Deserialize;
 
 use super::model::LongitudinalModel;
@@ -116,38 +117,38 @@ impl Mpc {
         self.params.step_s * KN / self.model.mass_kg
     }
 
-    /// Sets up the QP: Hessian (upper triangle), constraint matrix with its rows in
-    /// the order [`Mpc::update_bounds`] fills, and a solver that accepts data updates.
+    /// Sets up the QP in its sparse form: the variables are the forces `F_0..F_{N-1}`
+    /// (kN) then the speeds `v_1..v_N`, tied by the model as equality rows, so the
+    /// Hessian is tridiagonal and the KKT system banded (the condensed form, forces
+    /// only, has a dense Hessian and costs several times more per solve). Rows: N
+    /// equalities `v_{k+1} - v_k - b F_k = -h d` (with `v_0` the measured speed), then
+    /// per step `F_i <= max`, `-F_i <= -min` and the two rate limits (against the last
+    /// applied force for i = 0). The matrices are fixed; [`Mpc::solve`] updates the
+    /// linear term and the right-hand sides.
     fn setup(&self) -> Option<Qp> {
         let p = &self.params;
         let n = p.horizon_steps;
         let b = self.gain();
-        let mut hess = vec![vec![0.0; n]; n];
-        for i in 0..n {
-            for (j, h_ij) in hess[i].iter_mut().enumerate().skip(i) {
-                // (B^T B)_{ij} = b^2 * #{k : k >= max(i, j)} over the horizon's rows.
-                *h_ij += 2.0 * p.speed_weight * b * b * (n - j) as f64;
-            }
-            hess[i][i] += 2.0 * p.effort_weight;
-            // Smoothness: (F_i - F_{i-1})^2 with F_{-1} the last applied force.
-            hess[i][i] += 2.0 * p.smoothness_weight * if i + 1 < n { 2.0 } else { 1.0 };
-            if i + 1 < n {
-                hess[i][i + 1] -= 2.0 * p.smoothness_weight;
-            }
-        }
+        let speed = |k: usize| n + k - 1; // column of v_k, k = 1..N
+                                          // Hessian, upper triangle: effort and smoothness on the forces, tracking on the speeds.
         let (mut pi, mut pj, mut pv) = (Vec::new(), Vec::new(), Vec::new());
-        for (i, hrow) in hess.iter().enumerate() {
-            for (j, &v) in hrow.iter().enumerate().skip(i) {
-                if v != 0.0 {
-                    pi.push(i);
-                    pj.push(j);
-                    pv.push(v);
-                }
+        for i in 0..n {
+            let smooth = if i + 1 < n { 2.0 } else { 1.0 };
+            pi.push(i);
+            pj.push(i);
+            pv.push(2.0 * p.effort_weight + 2.0 * p.smoothness_weight * smooth);
+            if i + 1 < n && p.smoothness_weight != 0.0 {
+                pi.push(i);
+                pj.push(i + 1);
+                pv.push(-2.0 * p.smoothness_weight);
             }
         }
-        let hessian = CscMatrix::new_from_triplets(n, n, pi, pj, pv);
-        // A x <= b rows, per step i: F_i <= max, -F_i <= -min, then the rate limits
-        // (against the last applied force for i = 0).
+        for k in 1..=n {
+            pi.push(speed(k));
+            pj.push(speed(k));
+            pv.push(2.0 * p.speed_weight);
+        }
+        let hessian = CscMatrix::new_from_triplets(2 * n, 2 * n, pi, pj, pv);
         let (mut ai, mut aj, mut av) = (Vec::new(), Vec::new(), Vec::new());
         let mut row = 0;
         let mut push = |entries: &[(usize, f64)]| {
@@ -158,6 +159,13 @@ impl Mpc {
             }
             row += 1;
         };
+        for k in 1..=n {
+            if k == 1 {
+                push(&[(speed(1), 1.0), (0, -b)]);
+            } else {
+                push(&[(speed(k), 1.0), (speed(k - 1), -1.0), (k - 1, -b)]);
+            }
+        }
         for i in 0..n {
             push(&[(i, 1.0)]);
             push(&[(i, -1.0)]);
@@ -170,8 +178,8 @@ impl Mpc {
             }
         }
         let rows = row;
-        let a = CscMatrix::new_from_triplets(rows, n, ai, aj, av);
-        let lin = vec![0.0; n];
+        let a = CscMatrix::new_from_triplets(rows, 2 * n, ai, aj, av);
+        let lin = vec![0.0; 2 * n];
         let rhs = vec![1.0; rows];
         let settings = DefaultSettingsBuilder::default()
             .verbose(false)
@@ -183,7 +191,8 @@ impl Mpc {
             .iterative_refinement_enable(false)
             .build()
             .ok()?;
-        let solver = DefaultSolver::new(&hessian, &lin, &a, &rhs, &[NonnegativeConeT(rows)], settings).ok()?;
+        let cones = [ZeroConeT(n), NonnegativeConeT(rows - n)];
+        let solver = DefaultSolver::new(&hessian, &lin, &a, &rhs, &cones, settings).ok()?;
         Some(Qp { solver, lin, rhs })
     }
 
@@ -195,7 +204,6 @@ impl Mpc {
         let p = &self.params;
         let n = p.horizon_steps;
         let h = p.step_s;
-        let b = self.gain();
         let d = STANDARD_GRAVITY_MPS2 * m.grade_rad.sin()
             + self.model.rolling_resistance * STANDARD_GRAVITY_MPS2 * m.grade_rad.cos();
         let f_max = self.model.max_drive_force_n(m.speed_mps) / KN;
@@ -203,17 +211,18 @@ impl Mpc {
         let rate = p.force_rate_limit_n_per_s * h / KN;
         let last_kn = self.last_force_n / KN;
         let qp = self.qp.as_mut()?;
-        // Offset e_k = v_0 - h d k - r_k for k = 1..N, so v_k - r_k = e_k + b sum_{j<k} F_j;
-        // the linear term is 2 q b sum_{k >= i} e_k (suffix sums).
-        let mut suffix = 0.0;
-        for i in (0..n).rev() {
-            let k = (i + 1) as f64;
-            suffix += m.speed_mps - h * d * k - plan.profile_mps(elapsed_s + h * k);
-            qp.lin[i] = 2.0 * p.speed_weight * b * suffix;
+        // Linear term: smoothness against the last applied force on F_0, and
+        // -2 q r_k on v_k (the reference the planner's profile at step k).
+        qp.lin[..n].fill(0.0);
+        qp.lin[0] = -2.0 * p.smoothness_weight * last_kn;
+        for k in 1..=n {
+            qp.lin[n + k - 1] = -2.0 * p.speed_weight * plan.profile_mps(elapsed_s + h * k as f64);
         }
-        qp.lin[0] -= 2.0 * p.smoothness_weight * last_kn;
+        // Model rows: v_1 - b F_0 = v_0 - h d, v_{k+1} - v_k - b F_k = -h d.
+        qp.rhs[0] = m.speed_mps - h * d;
+        qp.rhs[1..n].fill(-h * d);
         for i in 0..n {
-            let r = &mut qp.rhs[4 * i..4 * i + 4];
+            let r = &mut qp.rhs[n + 4 * i..n + 4 * i + 4];
             r[0] = f_max;
             r[1] = -f_min;
             if i == 0 {
