@@ -199,6 +199,60 @@ pub fn build_controller(
     build_controller_with_model(kind, vehicle_name, LongitudinalModel::from_vehicle(vehicle))
 }
 
+/// A controller's settings, loaded from its file: build as many controllers from it as
+/// needed without reading the file again.
+#[derive(Debug, Clone)]
+pub enum ControllerSettings {
+    /// `controllers/ga-sdc.toml`.
+    GaSdc(GaSdcParams),
+    /// `controllers/pid-VEHICLE.toml`; `true` with slope feedforward.
+    Pid(PidParams, bool),
+    /// `controllers/mpc.toml`.
+    Mpc(MpcParams),
+}
+
+impl ControllerSettings {
+    /// The file `kind`'s settings come from for vehicle `vehicle_name`.
+    pub fn path(kind: ControllerKind, vehicle_name: &str) -> PathBuf {
+        match kind {
+            ControllerKind::GaSdc => crate::config::data_dir().join("controllers/ga-sdc.toml"),
+            ControllerKind::Mpc => crate::config::data_dir().join("controllers/mpc.toml"),
+            ControllerKind::Pid | ControllerKind::PidFf => pid_gains_path(vehicle_name),
+        }
+    }
+
+    /// Loads `kind`'s settings for vehicle `vehicle_name` (the PID's gains are those
+    /// tuned for it).
+    pub fn load(kind: ControllerKind, vehicle_name: &str) -> Result<Self, CliError> {
+        let path = Self::path(kind, vehicle_name);
+        Ok(match kind {
+            ControllerKind::GaSdc => Self::GaSdc(GaSdcParams::load(&path).map_err(CliError::bad_input)?),
+            ControllerKind::Pid | ControllerKind::PidFf => {
+                if !path.is_file() {
+                    return Err(CliError::bad_input(anyhow::anyhow!(
+                        "no PID gains for vehicle `{vehicle_name}` ({} is missing): run `gradbed tune --vehicle {vehicle_name}` first",
+                        path.display()
+                    )));
+                }
+                Self::Pid(
+                    PidParams::load(&path).map_err(CliError::bad_input)?,
+                    kind == ControllerKind::PidFf,
+                )
+            }
+            ControllerKind::Mpc => Self::Mpc(MpcParams::load(&path).map_err(CliError::bad_input)?),
+        })
+    }
+
+    /// A controller with these settings and `model` as its model of the car.
+    pub fn build(&self, model: LongitudinalModel) -> Box<dyn Controller> {
+        match self {
+            Self::GaSdc(p) => Box::new(GaSdc::new(p.clone(), model)),
+            Self::Pid(p, feedforward) => Box::new(Pid::new(p.clone(), model, *feedforward)),
+            Self::Mpc(p) => Box::new(Mpc::new(p.clone(), model)),
+        }
+    }
+}
+
 /// Builds a controller from the shipped controller files (the PID's gains are those
 /// tuned for `vehicle_name`) with `model` as its model of the car.
 pub fn build_controller_with_model(
@@ -206,30 +260,7 @@ pub fn build_controller_with_model(
     vehicle_name: &str,
     model: LongitudinalModel,
 ) -> Result<Box<dyn Controller>, CliError> {
-    Ok(match kind {
-        ControllerKind::GaSdc => {
-            let path = crate::config::data_dir().join("controllers/ga-sdc.toml");
-            Box::new(GaSdc::new(
-                GaSdcParams::load(&path).map_err(CliError::bad_input)?,
-                model,
-            ))
-        }
-        ControllerKind::Pid | ControllerKind::PidFf => {
-            let path = pid_gains_path(vehicle_name);
-            if !path.is_file() {
-                return Err(CliError::bad_input(anyhow::anyhow!(
-                    "no PID gains for vehicle `{vehicle_name}` ({} is missing): run `gradbed tune --vehicle {vehicle_name}` first",
-                    path.display()
-                )));
-            }
-            let gains = PidParams::load(&path).map_err(CliError::bad_input)?;
-            Box::new(Pid::new(gains, model, kind == ControllerKind::PidFf))
-        }
-        ControllerKind::Mpc => {
-            let path = crate::config::data_dir().join("controllers/mpc.toml");
-            Box::new(Mpc::new(MpcParams::load(&path).map_err(CliError::bad_input)?, model))
-        }
-    })
+    Ok(ControllerSettings::load(kind, vehicle_name)?.build(model))
 }
 
 /// Runs one closed-loop case; `trace_out` receives the trace rows.

@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 use anyhow::{anyhow, Context};
 use clap::Args;
 
-use super::run::{build_controller_with_model, pid_gains_path, run_case, ControllerKind, RunInputs};
+use super::run::{run_case, ControllerKind, ControllerSettings, RunInputs};
 use super::{data_path, CliError};
 use crate::control::model::LongitudinalModel;
 use crate::plan::Scenario;
@@ -64,6 +64,8 @@ pub struct PreparedSweep {
     vehicles: BTreeMap<String, (String, PathBuf, VehicleParams)>,
     /// Scenarios by NAME.
     scenarios: BTreeMap<String, Scenario>,
+    /// Controller settings by (controller name, vehicle file stem), loaded once.
+    controllers: BTreeMap<(String, String), ControllerSettings>,
     /// The data files the runs read, for the fingerprint.
     data_files: Vec<(String, Vec<u8>)>,
 }
@@ -108,7 +110,9 @@ impl PreparedSweep {
             data_files.push((format!("scenario {name}"), read_bytes(&p)?));
             scenarios.insert(name, s);
         }
-        // Every controller must build for every vehicle (PID gains exist, files parse).
+        // Every controller's settings for every vehicle, loaded once (PID gains exist,
+        // files parse); runs build their controllers from these.
+        let mut controllers = BTreeMap::new();
         for (i, c) in sweep.names(AxisName::Controller).into_iter().enumerate() {
             let in_sweep = at("controller", i, &c);
             let kind = ControllerKind::from_name(&c).ok_or_else(|| {
@@ -118,14 +122,11 @@ impl PreparedSweep {
                     CONTROLLERS.join(", ")
                 ))
             })?;
-            for (stem, _, v) in vehicles.values() {
-                build_controller_with_model(kind, stem, LongitudinalModel::from_vehicle(v)).map_err(&in_sweep)?;
-                let file = match kind {
-                    ControllerKind::GaSdc => crate::config::data_dir().join("controllers/ga-sdc.toml"),
-                    ControllerKind::Mpc => crate::config::data_dir().join("controllers/mpc.toml"),
-                    ControllerKind::Pid | ControllerKind::PidFf => pid_gains_path(stem),
-                };
+            for (stem, _, _) in vehicles.values() {
+                let settings = ControllerSettings::load(kind, stem).map_err(&in_sweep)?;
+                let file = ControllerSettings::path(kind, stem);
                 data_files.push((format!("controller {c} {stem}"), read_bytes(&file)?));
+                controllers.insert((c.clone(), stem.clone()), settings);
             }
         }
         data_files.sort();
@@ -134,6 +135,7 @@ impl PreparedSweep {
             sweep,
             vehicles,
             scenarios,
+            controllers,
             data_files,
         })
     }
@@ -177,9 +179,11 @@ impl PreparedSweep {
         if let Some(rate) = p.planner_rate_hz {
             scenario.planner_rate_hz = rate;
         }
-        let kind = ControllerKind::from_name(&p.controller)
-            .ok_or_else(|| CliError::bad_input(anyhow!("unknown controller `{}`", p.controller)))?;
-        let controller = build_controller_with_model(kind, stem, model)?;
+        let controller = self
+            .controllers
+            .get(&(p.controller.clone(), stem.clone()))
+            .ok_or_else(|| CliError::bad_input(anyhow!("controller `{}` is not in the sweep", p.controller)))?
+            .build(model);
         Ok((
             RunInputs {
                 vehicle_name: stem.clone(),

@@ -316,18 +316,18 @@ impl Perception {
 
     /// Whether a sensor samples after physics step `step` (1-based).
     pub fn due(&self, step: u64) -> bool {
-        step % self.imu_every_steps == 0 || step % self.encoder_every_steps == 0
+        step.is_multiple_of(self.imu_every_steps) || step.is_multiple_of(self.encoder_every_steps)
     }
 
     /// Samples the sensors that are due after physics step `step`, from `truth`, and
     /// updates the estimates.
     pub fn observe(&mut self, step: u64, truth: &VehicleState) {
-        if step % self.encoder_every_steps == 0 {
+        if step.is_multiple_of(self.encoder_every_steps) {
             let sample = self.encoders.sample(truth.t_s, truth.wheels.map(|w| w.angle_rad));
             self.estimator.on_encoders(&sample, self.encoders.period_s());
             self.last_encoders = Some(sample);
         }
-        if step % self.imu_every_steps == 0 {
+        if step.is_multiple_of(self.imu_every_steps) {
             self.sample_imu(truth);
         }
         self.estimator.m.t_s = step as f64 * self.dt_s;

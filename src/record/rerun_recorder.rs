@@ -246,7 +246,7 @@ impl Recorder for RerunRecorder {
         if self.times.len() >= BATCH_ROWS {
             self.flush_columns();
         }
-        if self.rows_seen % self.pose_every_rows == 0 {
+        if self.rows_seen.is_multiple_of(self.pose_every_rows) {
             let s = row.state;
             let p = s.world_from_chassis.translation;
             let q = s.world_from_chassis.rotation;
@@ -276,7 +276,7 @@ impl Recorder for RerunRecorder {
             }
             self.trail.push([p.x as f32, p.y as f32, p.z as f32]);
             let frames = self.rows_seen / self.pose_every_rows;
-            if frames % TRAIL_EVERY_FRAMES == 0 {
+            if frames.is_multiple_of(TRAIL_EVERY_FRAMES) {
                 // The path so far, thinned to at most TRAIL_POINTS points.
                 let stride = self.trail.len().div_ceil(TRAIL_POINTS).max(1);
                 let mut path: Vec<[f32; 3]> = self.trail.iter().step_by(stride).copied().collect();

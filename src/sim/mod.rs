@@ -460,7 +460,7 @@ impl Simulation {
             * velocity;
         body.add_force(drag, true);
 
-        if self.step_index % PROXIMITY_CHECK_STEPS == 0 {
+        if self.step_index.is_multiple_of(PROXIMITY_CHECK_STEPS) {
             self.gate_body_collider();
         }
         self.world.step();

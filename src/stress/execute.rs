@@ -146,34 +146,34 @@ pub fn execute(
     opts: ExecOptions,
     runner: &CaseRunner,
 ) -> Result<ExecSummary, ExecError> {
-    let existing = if out.exists() {
-        if !opts.resume {
-            return Err(ExecError::Exists(out.to_owned()));
-        }
-        results::read(out, Some(fingerprint))?
-    } else {
-        results::Existing::default()
-    };
-    let io = |error| ResultsError::Io {
-        path: out.to_owned(),
-        error,
-    };
-    if !out.exists() {
-        std::fs::File::create(out).map_err(io)?;
+    if out.exists() && !opts.resume {
+        return Err(ExecError::Exists(out.to_owned()));
     }
-    let mut file = results::open_for_append(out, &existing)?;
-    let shard_indices: Vec<u64> = (0..sweep.runs()).filter(|&i| opts.shard.contains(i)).collect();
-    if let Some(stray) = existing
+    let (mut file, existing) = results::open_locked(out, fingerprint)?;
+    if let Some(&stray) = existing
         .records
         .keys()
         .find(|&&i| i >= sweep.runs() || !opts.shard.contains(i))
     {
-        return Err(ExecError::Results(ResultsError::Corrupt {
+        return Err(ExecError::WrongShard {
             path: out.to_owned(),
-            line: 0,
-            message: format!("run {stray} is not in shard {} of this sweep", opts.shard),
+            index: stray,
+            shard: opts.shard,
+            runs: sweep.runs(),
+        });
+    }
+    // Every line must be what this sweep's run would be: same parameters and seed.
+    if let Some(r) = existing.records.values().find(|r| {
+        let case = sweep.case(r.index);
+        case.params != r.params || case.seed != r.seed || case.sample != r.sample
+    }) {
+        return Err(ExecError::Results(ResultsError::Mismatch {
+            path: out.to_owned(),
+            index: r.index,
         }));
     }
+    results::cut_torn_line(&mut file, out, &existing)?;
+    let shard_indices: Vec<u64> = (0..sweep.runs()).filter(|&i| opts.shard.contains(i)).collect();
     let pending: Vec<u64> = shard_indices
         .iter()
         .copied()
@@ -210,11 +210,19 @@ pub fn execute(
                         return;
                     }
                     let case = sweep.case(index);
+                    // A panic in one run (a bug) is that run's recorded failure, not the
+                    // sweep's end.
+                    let outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| runner(&case)))
+                        .unwrap_or_else(|panic| CaseOutcome::Done {
+                            metrics: Box::default(),
+                            error: Some(format!("the run panicked: {}", panic_message(&panic))),
+                            sim_time_s: 0.0,
+                        });
                     if let CaseOutcome::Done {
                         mut metrics,
                         error,
                         sim_time_s,
-                    } = runner(&case)
+                    } = outcome
                     {
                         metrics.control_step_ns_median = None;
                         metrics.control_step_ns_p99 = None;
@@ -256,6 +264,14 @@ pub fn execute(
     summary.wall_s = started.elapsed().as_secs_f64();
     summary.interrupted = summary.ran < pending.len() as u64;
     Ok(summary)
+}
+
+fn panic_message(panic: &Box<dyn std::any::Any + Send>) -> String {
+    panic
+        .downcast_ref::<&str>()
+        .map(|s| s.to_string())
+        .or_else(|| panic.downcast_ref::<String>().cloned())
+        .unwrap_or_else(|| "(no message)".to_owned())
 }
 
 /// A progress bar with ETA on a terminal; plain lines every 10 s otherwise.
@@ -311,5 +327,46 @@ impl Progress {
         if let Some(bar) = &self.bar {
             bar.finish_and_clear();
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::io::Write;
+
+    /// A run that panics becomes that run's recorded failure; every other run is
+    /// written, and the file has one whole line per run.
+    #[test]
+    fn a_panicking_run_is_recorded_not_fatal() {
+        let mut f = tempfile::NamedTempFile::new().unwrap();
+        f.write_all(
+            b"description = \"t\"\nseed = 1\nsamples = 3\nfailure_rms_error_kmh = 1.0\n[axes]\ncontroller = [\"pid\"]\n",
+        )
+        .unwrap();
+        let sweep = Sweep::load(f.path()).unwrap();
+        let dir = tempfile::tempdir().unwrap();
+        let out = dir.path().join("r.jsonl");
+        let runner = |case: &Case| {
+            if case.index == 1 {
+                panic!("boom in run 1");
+            }
+            CaseOutcome::Done {
+                metrics: Box::default(),
+                error: None,
+                sim_time_s: 1.0,
+            }
+        };
+        let opts = ExecOptions {
+            jobs: 2,
+            resume: false,
+            shard: Shard::ALL,
+        };
+        let summary = execute(&sweep, "ab", &out, opts, &runner).unwrap();
+        assert_eq!((summary.ran, summary.interrupted), (3, false));
+        let records = results::read(&out, Some("ab")).unwrap().records;
+        assert_eq!(records.len(), 3);
+        assert!(records[&1].error.as_deref().unwrap().contains("boom in run 1"));
+        assert!(records[&0].error.is_none() && records[&2].error.is_none());
     }
 }

@@ -184,15 +184,20 @@ impl Sweep {
         }
     }
 
-    /// A fingerprint of everything that decides the runs' results: the sweep's seed,
-    /// samples, rates and axes, and the bytes of the data files the runs read
-    /// (`data_files`, e.g. vehicles, scenarios, controller settings). Thresholds, plots
-    /// and the failure rule are left out, so changing them needs no rerun.
+    /// A fingerprint of the inputs that decide the runs' results: gradbed's version, the
+    /// sweep's seed, samples, rates and axes, and the bytes of the data files the runs
+    /// read (`data_files`, e.g. vehicles, scenarios, controller settings). Thresholds,
+    /// plots and the failure rule are left out, so changing them needs no rerun. The
+    /// code is not in it beyond the version: results of a changed build go to a new file.
     pub fn fingerprint(&self, data_files: &[(String, Vec<u8>)]) -> String {
         let mut h = Sha256::new();
         h.update(format!(
-            "gradbed-sweep-v1 seed={} samples={} control_rate_hz={} cell_size_m={}\n",
-            self.seed, self.samples, self.control_rate_hz, self.cell_size_m
+            "gradbed-sweep-v1 gradbed={} seed={} samples={} control_rate_hz={} cell_size_m={}\n",
+            env!("CARGO_PKG_VERSION"),
+            self.seed,
+            self.samples,
+            self.control_rate_hz,
+            self.cell_size_m
         ));
         for axis in &self.axes {
             h.update(format!("{}={:?}\n", axis.name.key(), axis.values));
@@ -291,5 +296,39 @@ mod tests {
                 ..s.case(403).params
             }
         );
+    }
+
+    fn load_err(text: &str) -> String {
+        let mut f = tempfile::NamedTempFile::new().unwrap();
+        f.write_all(text.as_bytes()).unwrap();
+        Sweep::load(f.path()).unwrap_err().to_string()
+    }
+
+    /// Step ranges end exactly at `to` despite rounding; a range that repeats a value
+    /// or makes too many values is refused with the key named.
+    #[test]
+    fn ranges_are_exact_and_checked() {
+        let head = "description = \"t\"\nseed = 1\nfailure_rms_error_kmh = 1.0\n[axes]\n";
+        let s = sweep(&format!(
+            "{head}friction_scale = {{ from = 0.1, to = 0.3, step = 0.1 }}\n"
+        ));
+        let AxisValues::Numbers(v) = &s.axis(AxisName::FrictionScale).values else {
+            panic!()
+        };
+        assert_eq!(v.len(), 3);
+        assert_eq!(*v.last().unwrap(), 0.3);
+        let e = load_err(&format!(
+            "{head}grade_amplitude_pct = {{ from = 2, to = 2, count = 3 }}\n"
+        ));
+        assert!(e.contains("axes.grade_amplitude_pct[1]") && e.contains("twice"), "{e}");
+        let e = load_err(&format!(
+            "{head}grade_amplitude_pct = {{ from = 0, to = 10, step = 1e-20 }}\n"
+        ));
+        assert!(
+            e.contains("axes.grade_amplitude_pct.step") && e.contains("more than"),
+            "{e}"
+        );
+        let e = load_err(&format!("{head}[plots]\nx = \"controller\"\n"));
+        assert!(e.contains("plots.x") && e.contains("numeric"), "{e}");
     }
 }

@@ -13,6 +13,7 @@ use std::sync::OnceLock;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::colors::colormaps::ViridisRGB;
+use plotters::style::text_anchor::{HPos, Pos, VPos};
 
 use super::report::{groups, metric, Stats};
 use super::results::RunRecord;
@@ -217,64 +218,56 @@ fn draw_heatmap<DB: DrawingBackend>(
         .values()
         .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| (a.min(v), b.max(v)));
     let hi = if hi > lo { hi } else { lo + 1e-9 };
+    let (nx, ny) = (xs.len() as u32, ys.len() as u32);
     let mut chart = ChartBuilder::on(&root)
         .caption(title, ("sans-serif", 22))
         .margin(16)
-        .x_label_area_size(44)
+        .x_label_area_size(48)
         .y_label_area_size(90)
-        .build_cartesian_2d(0.0..xs.len() as f64, 0.0..ys.len() as f64)
+        .build_cartesian_2d((0..nx).into_segmented(), (0..ny).into_segmented())
         .map_err(err)?;
-    let label = |labels: &[String], v: f64| -> String {
-        let k = v.floor();
-        if (v - k - 0.5).abs() < 1e-6 && k >= 0.0 {
-            labels.get(k as usize).cloned().unwrap_or_default()
-        } else {
-            String::new()
-        }
+    let centre = |labels: &[String], v: &SegmentValue<u32>| match v {
+        SegmentValue::CenterOf(i) => labels.get(*i as usize).cloned().unwrap_or_default(),
+        _ => String::new(),
     };
-    let x_centres: Vec<f64> = (0..xs.len()).map(|i| i as f64 + 0.5).collect();
-    let y_centres: Vec<f64> = (0..ys.len()).map(|j| j as f64 + 0.5).collect();
     chart
         .configure_mesh()
         .disable_mesh()
         .x_desc(x_desc)
         .y_desc(y_desc)
-        .x_labels(0)
-        .y_labels(0)
+        .x_labels(xs.len())
+        .y_labels(ys.len())
+        .x_label_formatter(&|v| centre(xs, v))
+        .y_label_formatter(&|v| centre(ys, v))
+        .label_style(("sans-serif", 14))
         .draw()
         .map_err(err)?;
     chart
         .draw_series(cells.iter().map(|(&(i, j), &v)| {
+            let (i, j) = (i as u32, j as u32);
             let color = ViridisRGB::get_color_normalized(v, lo, hi);
-            Rectangle::new([(i as f64, j as f64), (i as f64 + 1.0, j as f64 + 1.0)], color.filled())
+            Rectangle::new(
+                [
+                    (SegmentValue::Exact(i), SegmentValue::Exact(j)),
+                    (SegmentValue::Exact(i + 1), SegmentValue::Exact(j + 1)),
+                ],
+                color.filled(),
+            )
         }))
         .map_err(err)?;
     chart
         .draw_series(cells.iter().map(|(&(i, j), &v)| {
-            let dark = (v - lo) / (hi - lo) > 0.6;
-            let color = if dark { BLACK } else { WHITE };
+            let color = if (v - lo) / (hi - lo) > 0.6 { BLACK } else { WHITE };
+            let style = ("sans-serif", 14)
+                .into_font()
+                .color(&color)
+                .pos(Pos::new(HPos::Center, VPos::Center));
             Text::new(
                 format!("{v:.2}"),
-                (i as f64 + 0.38, j as f64 + 0.55),
-                ("sans-serif", 14).into_font().color(&color),
+                (SegmentValue::CenterOf(i as u32), SegmentValue::CenterOf(j as u32)),
+                style,
             )
         }))
-        .map_err(err)?;
-    // Axis value labels at the cell centres.
-    let style = ("sans-serif", 14).into_font();
-    chart
-        .draw_series(
-            x_centres
-                .iter()
-                .map(|&x| Text::new(label(xs, x), (x - 0.1, -0.04 * ys.len() as f64), style.clone())),
-        )
-        .map_err(err)?;
-    chart
-        .draw_series(
-            y_centres
-                .iter()
-                .map(|&y| Text::new(label(ys, y), (-0.16 * xs.len() as f64, y), style.clone())),
-        )
         .map_err(err)?;
     root.present().map_err(err)
 }

@@ -27,12 +27,15 @@ pub fn metric(m: &Metrics, name: &str) -> Option<f64> {
     }
 }
 
-/// The value of `name` in a run, or +infinity when the run failed in the physics or the
-/// metric is missing: a broken run never passes a threshold.
-pub fn metric_or_inf(r: &RunRecord, name: &str) -> f64 {
+/// The value of `name` in a run for a threshold: +infinity when the run failed in the
+/// physics (a broken run never passes), `None` when the metric does not apply to the
+/// run's scenario (e.g. overshoot without a set-point).
+pub fn threshold_value(r: &RunRecord, name: &str) -> Option<f64> {
     match (&r.error, metric(&r.metrics, name)) {
-        (None, Some(x)) if x.is_finite() => x,
-        _ => f64::INFINITY,
+        (Some(_), _) => Some(f64::INFINITY),
+        (None, Some(x)) if x.is_finite() => Some(x),
+        (None, Some(_)) => Some(f64::INFINITY),
+        (None, None) => None,
     }
 }
 
@@ -106,17 +109,27 @@ pub struct Group<'a> {
     pub runs: Vec<&'a RunRecord>,
 }
 
+/// The range a drawn axis's bins cover, fixed by its distribution (not by the draws,
+/// so every subset of runs, shard and plot bins alike): a uniform's interval; a
+/// normal's mean +- 3 std within the axis's allowed range (the end bins take the rest).
+fn bin_range(d: super::Distribution, axis: AxisName) -> (f64, f64) {
+    match d {
+        super::Distribution::Uniform { lo, hi } => (lo, hi),
+        super::Distribution::Normal { mean, std } => {
+            let (lo, hi) = match axis.kind() {
+                super::AxisKind::Number { lo, hi, .. } => (lo, hi),
+                super::AxisKind::Text => (f64::NEG_INFINITY, f64::INFINITY),
+            };
+            ((mean - 3.0 * std).max(lo), (mean + 3.0 * std).min(hi))
+        }
+    }
+}
+
 /// The runs grouped by their value of `axis`, in the axis's order.
 pub fn groups<'a>(sweep: &Sweep, axis: AxisName, runs: &[&'a RunRecord]) -> Vec<Group<'a>> {
     match &sweep.axis(axis).values {
-        AxisValues::Distribution(_) => {
-            let xs: Vec<f64> = runs.iter().filter_map(|r| r.params.number(axis)).collect();
-            let (lo, hi) = xs
-                .iter()
-                .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| (a.min(x), b.max(x)));
-            if xs.is_empty() {
-                return Vec::new();
-            }
+        AxisValues::Distribution(d) => {
+            let (lo, hi) = bin_range(*d, axis);
             let width = ((hi - lo) / DRAWN_AXIS_BINS as f64).max(1e-12);
             let mut bins: Vec<Group> = (0..DRAWN_AXIS_BINS)
                 .map(|k| {
@@ -130,7 +143,7 @@ pub fn groups<'a>(sweep: &Sweep, axis: AxisName, runs: &[&'a RunRecord]) -> Vec<
                 .collect();
             for r in runs {
                 if let Some(x) = r.params.number(axis) {
-                    let k = (((x - lo) / width) as usize).min(DRAWN_AXIS_BINS - 1);
+                    let k = (((x - lo) / width).max(0.0) as usize).min(DRAWN_AXIS_BINS - 1);
                     bins[k].runs.push(r);
                 }
             }
@@ -366,15 +379,16 @@ fn verdict(sweep: &Sweep, t: &Threshold, all: &[&RunRecord], controllers: &[Stri
                 .collect();
         }
         for (cell, runs) in parts {
-            if runs.is_empty() {
+            let values: Vec<f64> = runs.iter().filter_map(|r| threshold_value(r, &t.metric)).collect();
+            if values.is_empty() {
                 continue;
             }
-            let values: Vec<f64> = runs.iter().map(|r| metric_or_inf(r, &t.metric)).collect();
+            let n = values.len();
             let value = Stats::of(values).map_or(f64::INFINITY, |s| s.get(t.statistic));
             cells.push(CellVerdict {
                 controller: c.clone(),
                 cell,
-                n: runs.len(),
+                n,
                 value,
                 pass: value <= t.max,
             });

@@ -7,7 +7,7 @@
 
 use std::collections::BTreeMap;
 use std::fs::{File, OpenOptions};
-use std::io::{Read, Seek, Write};
+use std::io::{Read, Write};
 use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
@@ -79,6 +79,20 @@ pub enum ResultsError {
         /// The line's.
         found: String,
     },
+    /// Another process holds the file.
+    #[error("{path} is locked by another gradbed stress writing to it: wait for it, or write to another file")]
+    Locked {
+        /// The file.
+        path: PathBuf,
+    },
+    /// A line's parameters or seed are not those of its run index in this sweep.
+    #[error("{path}: run {index} has other parameters or seed than this sweep's run {index}: it was written by another version of gradbed or sweep")]
+    Mismatch {
+        /// The file.
+        path: PathBuf,
+        /// Run index.
+        index: u64,
+    },
     /// Two lines for the same run disagree.
     #[error("{path}: run {index} appears twice with different results")]
     Conflict {
@@ -113,6 +127,33 @@ pub fn read(path: &Path, expected_sweep: Option<&str>) -> Result<Existing, Resul
     File::open(path)
         .and_then(|mut f| f.read_to_string(&mut text))
         .map_err(io(path))?;
+    parse(&text, path, expected_sweep)
+}
+
+/// Opens (creating it if need be) the result file `path` to continue it: takes an
+/// exclusive lock, so a second `gradbed stress` on the same file stops instead of
+/// interleaving its lines, and reads what the file holds.
+pub fn open_locked(path: &Path, expected_sweep: &str) -> Result<(File, Existing), ResultsError> {
+    let mut f = OpenOptions::new()
+        .read(true)
+        .append(true)
+        .create(true)
+        .open(path)
+        .map_err(io(path))?;
+    f.try_lock().map_err(|e| match e {
+        std::fs::TryLockError::WouldBlock => ResultsError::Locked { path: path.to_owned() },
+        std::fs::TryLockError::Error(error) => ResultsError::Io {
+            path: path.to_owned(),
+            error,
+        },
+    })?;
+    let mut text = String::new();
+    f.read_to_string(&mut text).map_err(io(path))?;
+    let existing = parse(&text, path, Some(expected_sweep))?;
+    Ok((f, existing))
+}
+
+fn parse(text: &str, path: &Path, expected_sweep: Option<&str>) -> Result<Existing, ResultsError> {
     let complete = text.rfind('\n').map_or(0, |i| i + 1);
     let mut out = Existing {
         torn_bytes: text.len() - complete,
@@ -159,16 +200,15 @@ fn insert(records: &mut BTreeMap<u64, RunRecord>, record: RunRecord, path: &Path
     }
 }
 
-/// Opens `path` for appending after [`read`]: a torn last line is cut off first, so
-/// the next line starts on a line of its own.
-pub fn open_for_append(path: &Path, existing: &Existing) -> Result<File, ResultsError> {
-    let mut f = OpenOptions::new().read(true).write(true).open(path).map_err(io(path))?;
+/// Cuts a torn last line off a file opened by [`open_locked`], so the next line
+/// starts on a line of its own (appends go to the end whatever the position).
+pub fn cut_torn_line(f: &mut File, path: &Path, existing: &Existing) -> Result<(), ResultsError> {
     if existing.torn_bytes > 0 {
         let len = f.metadata().map_err(io(path))?.len();
-        f.set_len(len - existing.torn_bytes as u64).map_err(io(path))?;
+        f.set_len(len.saturating_sub(existing.torn_bytes as u64))
+            .map_err(io(path))?;
     }
-    f.seek(std::io::SeekFrom::End(0)).map_err(io(path))?;
-    Ok(f)
+    Ok(())
 }
 
 /// Appends one record as a single write of the whole line.
@@ -257,7 +297,9 @@ mod tests {
         let existing = read(&path, Some("ab")).unwrap();
         assert_eq!(existing.records.len(), 2);
         assert_eq!(existing.torn_bytes, "{\"sweep\":\"ab\",\"ind".len());
-        let mut f = open_for_append(&path, &existing).unwrap();
+        let (mut f, existing2) = open_locked(&path, "ab").unwrap();
+        assert_eq!(existing2.torn_bytes, existing.torn_bytes);
+        cut_torn_line(&mut f, &path, &existing2).unwrap();
         append(&mut f, &path, &record("ab", 2, 3.0)).unwrap();
         drop(f);
         let again = read(&path, Some("ab")).unwrap();
@@ -283,5 +325,16 @@ mod tests {
         let c = dir.path().join("c.jsonl");
         std::fs::write(&c, record("cd", 1, 1.0).line()).unwrap();
         assert!(matches!(merge(&[a, c]), Err(ResultsError::OtherSweep { .. })));
+    }
+
+    /// A second writer on a result file is refused while the first holds it.
+    #[test]
+    fn a_second_writer_is_refused() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("r.jsonl");
+        let (first, _) = open_locked(&path, "ab").unwrap();
+        assert!(matches!(open_locked(&path, "ab"), Err(ResultsError::Locked { .. })));
+        drop(first);
+        assert!(open_locked(&path, "ab").is_ok());
     }
 }

@@ -137,7 +137,7 @@ pub const CONTROLLERS: [&str; 4] = ["ga-sdc", "pid", "pid-ff", "mpc"];
 /// The generated roads a sweep accepts.
 pub const ROADS: [&str; 2] = ["sine", "fractal"];
 /// Most runs a sweep may define.
-pub const MAX_RUNS: u64 = 10_000_000;
+pub const MAX_RUNS: u64 = 1_000_000;
 
 /// A numeric distribution, drawn once per sample.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -501,7 +501,10 @@ fn parse_axis(c: &Checker, name: AxisName, v: &toml::Value) -> Result<AxisValues
                     }
                     out
                 }
-                toml::Value::Table(t) => return parse_table_axis(c, &key, t, lo, hi, unit),
+                toml::Value::Table(t) => match parse_table_axis(c, &key, t, lo, hi, unit)? {
+                    AxisValues::Numbers(v) => v,
+                    other => return Ok(other),
+                },
                 other => match as_number(other) {
                     Some(x) => vec![c.range(&key, x, lo, hi, unit)?],
                     None => {
@@ -623,11 +626,18 @@ fn parse_table_axis(
                     if !(step.is_finite() && step > 0.0) {
                         return Err(c.error(&format!("{key}.step"), step, "must be a positive number"));
                     }
-                    let n = ((to - from) / step + 1e-9).floor() as u64 + 1;
-                    if n > MAX_RUNS {
-                        return Err(c.error(&format!("{key}.step"), step, "makes too many values"));
+                    let intervals = ((to - from) / step + 1e-9).floor();
+                    if intervals.is_nan() || intervals >= MAX_RUNS as f64 {
+                        return Err(c.error(
+                            &format!("{key}.step"),
+                            step,
+                            format!("makes more than {MAX_RUNS} values"),
+                        ));
                     }
-                    (0..n).map(|k| from + k as f64 * step).collect()
+                    let n = intervals as u64 + 1;
+                    // Values a rounding error past `to` (0.1 * 3) are `to` itself.
+                    let snap = |x: f64| if (x - to).abs() <= 1e-9 * to.abs().max(1.0) { to } else { x };
+                    (0..n).map(|k| snap(from + k as f64 * step)).collect()
                 }
                 ["count", "from", "to"] => {
                     let count = num("count")?;
@@ -699,6 +709,9 @@ fn parse_threshold(c: &Checker, i: usize, t: &ThresholdFile) -> Result<Threshold
         let k = format!("{}.{axis}", key("where"));
         let name = axis_key(c, &k, axis)?;
         let filter = match (name.kind(), rule) {
+            (AxisKind::Text, toml::Value::Array(a)) if a.is_empty() => {
+                return Err(c.error(&k, "[]", "must list at least one name"));
+            }
             (AxisKind::Text, toml::Value::Array(a)) => Filter::Names(
                 a.iter()
                     .map(|v| {
@@ -725,6 +738,11 @@ fn parse_threshold(c: &Checker, i: usize, t: &ThresholdFile) -> Result<Threshold
                     ));
                 }
                 let (min, max) = (bound("min")?, bound("max")?);
+                for (b, v) in [("min", min), ("max", max)] {
+                    if v.is_some_and(|x| !x.is_finite()) {
+                        return Err(c.error(&format!("{k}.{b}"), v.unwrap_or_default(), "must be a finite number"));
+                    }
+                }
                 if let (Some(lo), Some(hi)) = (min, max) {
                     if hi < lo {
                         return Err(c.error(&k, format!("min {lo} max {hi}"), "is an inverted range"));
@@ -802,7 +820,17 @@ fn parse_plots(c: &Checker, p: Option<&PlotsFile>, axes: &[Axis]) -> Result<Plot
         None => "rms_error_kmh".to_owned(),
     };
     let x = match p.and_then(|p| p.x.as_deref()) {
-        Some(x) => axis_key(c, "plots.x", x)?,
+        Some(x) => {
+            let a = axis_key(c, "plots.x", x)?;
+            if a.kind() == AxisKind::Text {
+                return Err(c.error(
+                    "plots.x",
+                    format!("\"{x}\""),
+                    "must be a numeric axis (the plot's x axis)",
+                ));
+            }
+            a
+        }
         None => AxisName::GradeAmplitudePct,
     };
     let swept_numeric: Vec<AxisName> = axes
