@@ -224,7 +224,9 @@ fn draw_heatmap<DB: DrawingBackend>(
         .margin(16)
         .x_label_area_size(48)
         .y_label_area_size(90)
-        .build_cartesian_2d((0..nx).into_segmented(), (0..ny).into_segmented())
+        // An integer range's segments include its end: 0..n-1 has n (one row of cells has
+        // an empty second segment, as plotters has no one-segment range).
+        .build_cartesian_2d((0..nx.max(2) - 1).into_segmented(), (0..ny.max(2) - 1).into_segmented())
         .map_err(err)?;
     let centre = |labels: &[String], v: &SegmentValue<u32>| match v {
         SegmentValue::CenterOf(i) => labels.get(*i as usize).cloned().unwrap_or_default(),
