@@ -137,13 +137,15 @@ impl Sweep {
     /// Run `index` (must be below [`Sweep::runs`]).
     ///
     /// The last axis in canonical order varies fastest over the grid cells; the draw is
-    /// innermost. Draw `k` uses ChaCha8 stream `k` of the sweep seed: its first word is
-    /// the run seed, then one value per distribution axis in canonical order.
+    /// innermost. The run's random numbers come from ChaCha8 stream `k` of the sweep
+    /// seed, `k` the draw number (with `common_draws`, the default) or the run index:
+    /// its first word is the run seed, then one value per distribution axis in
+    /// canonical order.
     pub fn case(&self, index: u64) -> Case {
         let sample = index % self.samples;
         let mut cell = index / self.samples;
         let mut rng = ChaCha8Rng::seed_from_u64(self.seed);
-        rng.set_stream(sample);
+        rng.set_stream(if self.common_draws { sample } else { index });
         let seed = rng.next_u64();
         let mut params = CaseParams {
             vehicle: String::new(),
@@ -192,10 +194,11 @@ impl Sweep {
     pub fn fingerprint(&self, data_files: &[(String, Vec<u8>)]) -> String {
         let mut h = Sha256::new();
         h.update(format!(
-            "gradbed-sweep-v1 gradbed={} seed={} samples={} control_rate_hz={} cell_size_m={}\n",
+            "gradbed-sweep-v1 gradbed={} seed={} samples={} common_draws={} control_rate_hz={} cell_size_m={}\n",
             env!("CARGO_PKG_VERSION"),
             self.seed,
             self.samples,
+            self.common_draws,
             self.control_rate_hz,
             self.cell_size_m
         ));
@@ -330,5 +333,18 @@ mod tests {
         );
         let e = load_err(&format!("{head}[plots]\nx = \"controller\"\n"));
         assert!(e.contains("plots.x") && e.contains("numeric"), "{e}");
+    }
+
+    /// With `common_draws = false` every run has its own seed and draws, from its run
+    /// index; still the same for the same index.
+    #[test]
+    fn independent_draws_follow_the_run_index() {
+        let s = sweep(
+            "description = \"t\"\nseed = 5\nsamples = 2\ncommon_draws = false\nfailure_rms_error_kmh = 1.0\n\
+             [axes]\ncontroller = [\"ga-sdc\", \"pid\"]\nmass_error_pct = { uniform = [-20, 20] }\n",
+        );
+        assert_ne!(s.case(0).seed, s.case(2).seed);
+        assert_ne!(s.case(0).params.mass_error_pct, s.case(2).params.mass_error_pct);
+        assert_eq!(s.case(3), s.case(3));
     }
 }

@@ -290,6 +290,11 @@ pub struct Sweep {
     pub seed: u64,
     /// Draws per grid cell.
     pub samples: u64,
+    /// `true` (default): draw k is the same in every grid cell (seed and drawn values
+    /// come from the draw number: common random numbers, so controllers and cells are
+    /// compared on the same roads and noise). `false`: every run has its own, from its
+    /// run index.
+    pub common_draws: bool,
     /// Control rate of every run, Hz.
     pub control_rate_hz: f64,
     /// Heightfield cell size of the generated roads, m.
@@ -311,6 +316,8 @@ struct SweepFile {
     seed: u64,
     #[serde(default)]
     samples: Option<u64>,
+    #[serde(default)]
+    common_draws: Option<bool>,
     #[serde(default)]
     control_rate_hz: Option<f64>,
     #[serde(default)]
@@ -425,6 +432,7 @@ impl Sweep {
             description: file.description,
             seed: file.seed,
             samples,
+            common_draws: file.common_draws.unwrap_or(true),
             control_rate_hz,
             cell_size_m,
             failure_rms_error_kmh,
