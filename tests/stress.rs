@@ -744,3 +744,33 @@ fn run_replays_a_sweep_case_exactly() {
     assert_exit(&run, 2, "--case beyond the sweep");
     assert!(stderr(&run).contains("defines runs 0 to 7"), "{}", describe(&run));
 }
+
+/// `--list` runs nothing and prints the shard's cases: one JSON line per run with the
+/// index, draw, seed and parameters the sweep then records for that run.
+#[test]
+fn list_prints_the_cases_the_sweep_runs() {
+    let dir = Dir::new();
+    let scenario = dir.scenario("short.toml", 2.0);
+    let sweep = dir.write("sweep.toml", &sweep_text(&scenario, 4, 2, AXES, ""));
+    let listed = gradbed(&["stress", s(&sweep), "--list"]);
+    assert_exit(&listed, 0, "--list");
+    let cases: Vec<Value> = stdout(&listed)
+        .lines()
+        .map(|l| serde_json::from_str(l).expect("a JSON line"))
+        .collect();
+    assert_eq!(cases.len(), 8);
+    let shard: Vec<Value> = stdout(&gradbed(&["stress", s(&sweep), "--list", "--shard", "2/3"]))
+        .lines()
+        .map(|l| serde_json::from_str(l).expect("a JSON line"))
+        .collect();
+    let shard_indices: Vec<u64> = shard.iter().map(|c| c["index"].as_u64().unwrap()).collect();
+    assert_eq!(shard_indices, vec![1, 4, 7]);
+    let out = dir.path("r.jsonl");
+    assert_exit(&stress(&sweep, &out, &[]), 0, "the sweep");
+    for (case, line) in cases.iter().zip(canonical_lines(&out)) {
+        let record: Value = serde_json::from_str(&line).unwrap();
+        for key in ["index", "sample", "seed", "params"] {
+            assert_eq!(case[key], record[key], "run {}: {key}", case["index"]);
+        }
+    }
+}

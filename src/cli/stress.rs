@@ -28,8 +28,12 @@ pub struct StressArgs {
     pub sweep: Option<PathBuf>,
     /// Result file (JSONL, one line per finished run); plots and the summary JSON go
     /// beside it.
-    #[arg(long)]
-    pub out: PathBuf,
+    #[arg(long, required_unless_present = "list")]
+    pub out: Option<PathBuf>,
+    /// Check the sweep and print its runs (index, draw, seed, parameters; one JSON line
+    /// each, of this shard) without running them.
+    #[arg(long, conflicts_with_all = ["resume", "jobs", "no_plots"])]
+    pub list: bool,
     /// Worker threads (default: the machine's cores).
     #[arg(long, value_parser = clap::value_parser!(u32).range(1..=1024))]
     pub jobs: Option<u32>,
@@ -256,6 +260,10 @@ pub(super) fn stress(args: StressArgs) -> Result<(), CliError> {
         .map(|j| j as usize)
         .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
     let shard = args.shard.unwrap_or(Shard::ALL);
+    let out = match (&args.out, args.list) {
+        (Some(out), false) => out.clone(),
+        _ => return list(sweep, shard),
+    };
     println!(
         "gradbed stress: {} ({}): {} cells x {} samples = {} runs{}, {jobs} jobs, sweep {fingerprint}",
         sweep_path.display(),
@@ -274,7 +282,7 @@ pub(super) fn stress(args: StressArgs) -> Result<(), CliError> {
         resume: args.resume,
         shard,
     };
-    let summary = execute(sweep, &fingerprint, &args.out, opts, &|case| prepared.run(case)).map_err(|e| match e {
+    let summary = execute(sweep, &fingerprint, &out, opts, &|case| prepared.run(case)).map_err(|e| match e {
         ExecError::Pool { .. } => CliError::run_failed(e),
         other => CliError::bad_input(other),
     })?;
@@ -298,10 +306,10 @@ pub(super) fn stress(args: StressArgs) -> Result<(), CliError> {
             "interrupted: {} of {} runs of this shard are in {}; rerun with --resume to finish",
             summary.already_done + summary.ran,
             summary.shard_runs,
-            args.out.display()
+            out.display()
         )));
     }
-    let records = results::read(&args.out, Some(&fingerprint))
+    let records = results::read(&out, Some(&fingerprint))
         .map_err(CliError::bad_input)?
         .records;
     let report = report::build(sweep, &fingerprint, &records, summary.shard_runs);
@@ -316,7 +324,7 @@ pub(super) fn stress(args: StressArgs) -> Result<(), CliError> {
              `gradbed stress SWEEP --out MERGED --resume` reports on and gates the whole sweep)"
         );
     }
-    let summary_path = sibling(&args.out, ".summary.json");
+    let summary_path = sibling(&out, ".summary.json");
     std::fs::File::create(&summary_path)
         .map_err(anyhow::Error::from)
         .and_then(|mut f| {
@@ -328,7 +336,7 @@ pub(super) fn stress(args: StressArgs) -> Result<(), CliError> {
         .map_err(CliError::bad_input)?;
     println!("\n  summary  {}", summary_path.display());
     if !args.no_plots {
-        match crate::stress::plot::write(sweep, &records, &args.out) {
+        match crate::stress::plot::write(sweep, &records, &out) {
             Ok(paths) => {
                 for p in paths {
                     println!("  plot     {}", p.display());
@@ -350,6 +358,24 @@ pub(super) fn stress(args: StressArgs) -> Result<(), CliError> {
             report.thresholds.len(),
             breached.join("; ")
         )));
+    }
+    Ok(())
+}
+
+/// `--list`: the shard's runs as JSON lines, nothing run.
+fn list(sweep: &Sweep, shard: Shard) -> Result<(), CliError> {
+    let mut stdout = std::io::stdout().lock();
+    for index in (0..sweep.runs()).filter(|&i| shard.contains(i)) {
+        let case = sweep.case(index);
+        let line = serde_json::json!({
+            "index": case.index,
+            "sample": case.sample,
+            "seed": case.seed,
+            "params": case.params,
+        });
+        if writeln!(stdout, "{line}").is_err() {
+            break; // a closed pipe (`| head`) ends the listing
+        }
     }
     Ok(())
 }
