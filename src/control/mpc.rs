@@ -41,6 +41,10 @@ pub struct MpcParams {
     pub force_rate_limit_n_per_s: f64,
     /// |F| below this coasts, N.
     pub coast_band_n: f64,
+    /// Re-solve the QP every this many seconds, applying the solved force sequence in
+    /// between (each force for its model step); absent: re-solve every control step.
+    #[serde(default)]
+    pub solve_period_s: Option<f64>,
 }
 
 impl MpcParams {
@@ -57,6 +61,15 @@ impl MpcParams {
         c.range("smoothness_weight", p.smoothness_weight, 0.0, 1e6, "")?;
         c.range_open_low("force_rate_limit_n_per_s", p.force_rate_limit_n_per_s, 0.0, 1e7, "N/s")?;
         c.range("coast_band_n", p.coast_band_n, 0.0, 1000.0, "N")?;
+        if let Some(period) = p.solve_period_s {
+            c.range_open_low(
+                "solve_period_s",
+                period,
+                0.0,
+                p.step_s * p.horizon_steps as f64,
+                "s (at most the horizon)",
+            )?;
+        }
         Ok(p)
     }
 }
@@ -95,8 +108,14 @@ pub struct Mpc {
     clock: PlanClock,
     last_force_n: f64,
     qp: Option<Qp>,
+    /// The last solve's forces F_0..F_{N-1}, N (empty before the first solve).
+    planned_forces_n: Vec<f64>,
+    /// Time since the last solve, s.
+    since_solve_s: f64,
     /// Solves that did not reach optimality (the last good force is kept).
     pub failed_solves: u64,
+    /// QP solves made.
+    pub solves: u64,
 }
 
 impl Mpc {
@@ -108,7 +127,10 @@ impl Mpc {
             clock: PlanClock::default(),
             last_force_n: 0.0,
             qp: None,
+            planned_forces_n: Vec::new(),
+            since_solve_s: 0.0,
             failed_solves: 0,
+            solves: 0,
         }
     }
 
@@ -196,7 +218,7 @@ impl Mpc {
         Some(Qp { solver, lin, rhs })
     }
 
-    /// Solves the horizon's QP; returns the first force, N.
+    /// Solves the horizon's QP into `planned_forces_n`; returns the first force, N.
     fn solve(&mut self, plan: &Plan, elapsed_s: f64, m: &Measurements) -> Option<f64> {
         if self.qp.is_none() {
             self.qp = self.setup();
@@ -233,11 +255,17 @@ impl Mpc {
                 r[3] = rate;
             }
         }
+        self.solves += 1;
         qp.solver.update_q(&qp.lin).ok()?;
         qp.solver.update_b(&qp.rhs).ok()?;
         qp.solver.solve();
         match qp.solver.solution.status {
-            SolverStatus::Solved | SolverStatus::AlmostSolved => Some(qp.solver.solution.x[0] * KN),
+            SolverStatus::Solved | SolverStatus::AlmostSolved => {
+                self.planned_forces_n.clear();
+                self.planned_forces_n
+                    .extend(qp.solver.solution.x[..n].iter().map(|f| f * KN));
+                Some(self.planned_forces_n[0])
+            }
             _ => None,
         }
     }
@@ -256,15 +284,71 @@ impl Controller for Mpc {
         let Some((plan, elapsed_s)) = self.clock.tick(dt_s) else {
             return ControlOutput::coast();
         };
-        let force = match self.solve(&plan, elapsed_s, m) {
-            Some(f) => f,
-            None => {
-                self.failed_solves += 1;
-                self.last_force_n
+        self.since_solve_s += dt_s;
+        let due = match self.params.solve_period_s {
+            None => true,
+            Some(period) => self.planned_forces_n.is_empty() || self.since_solve_s + 1e-9 >= period,
+        };
+        let force = if due {
+            self.since_solve_s = 0.0;
+            match self.solve(&plan, elapsed_s, m) {
+                Some(f) => f,
+                None => {
+                    self.failed_solves += 1;
+                    self.planned_forces_n.clear();
+                    self.last_force_n
+                }
             }
+        } else {
+            // Between solves: the solved sequence, each force for its model step.
+            let k = ((self.since_solve_s + 1e-9) / self.params.step_s) as usize;
+            self.planned_forces_n[k.min(self.planned_forces_n.len() - 1)]
         };
         self.last_force_n = force;
         self.model
             .output_for_force(force, m.speed_mps, self.params.coast_band_n)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::vehicle::VehicleParams;
+
+    fn mpc(solve_period_s: Option<f64>) -> Mpc {
+        let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+        let vehicle = VehicleParams::load(&root.join("vehicles/e2o.toml")).unwrap();
+        let mut params = MpcParams::load(&root.join("controllers/mpc.toml")).unwrap();
+        params.solve_period_s = solve_period_s;
+        Mpc::new(params, LongitudinalModel::from_vehicle(&vehicle))
+    }
+
+    /// Re-solved every control step by default; with `solve_period_s = 0.1` at 10 ms
+    /// steps, once per 10 steps, applying the solved sequence in between, which starts
+    /// with the force the every-step MPC applies at the same instant.
+    #[test]
+    fn solve_period_sets_how_often_the_qp_is_solved() {
+        let plan = Plan {
+            target_mps: 4.0,
+            horizon_s: 2.0,
+            issued_s: 0.0,
+            reference_mps: 4.0,
+        };
+        let m = Measurements {
+            speed_mps: 1.0,
+            grade_rad: 0.05,
+            ..Measurements::default()
+        };
+        let (mut every, mut periodic) = (mpc(None), mpc(Some(0.1)));
+        every.on_plan(&plan, &m);
+        periodic.on_plan(&plan, &m);
+        let first = (every.step(&m, 0.01), periodic.step(&m, 0.01));
+        assert_eq!(first.0, first.1);
+        for _ in 1..100 {
+            every.step(&m, 0.01);
+            periodic.step(&m, 0.01);
+        }
+        assert_eq!((every.solves, periodic.solves), (100, 10));
+        assert_eq!((every.failed_solves, periodic.failed_solves), (0, 0));
     }
 }
