@@ -67,6 +67,10 @@ pub struct BenchArgs {
     /// Number of timed runs.
     #[arg(long, default_value_t = 5)]
     pub repeats: u32,
+    /// Run rapier's whole pipeline every step, also while the chassis can touch nothing
+    /// (the default advances it directly then: the same trajectory, cheaper).
+    #[arg(long = "pipeline-every-step")]
+    pub pipeline_every_step: bool,
 }
 
 fn vehicle_path(vehicle: &str) -> Result<PathBuf, CliError> {
@@ -216,7 +220,10 @@ pub(super) fn bench(args: BenchArgs) -> Result<(), CliError> {
     let command = DriverCommand { pedal: 0.7, brake: 0.0 };
     let mut factors = Vec::new();
     for _ in 0..args.repeats.max(1) {
-        let config = SimConfig::for_duration(&vehicle, args.duration_s, 0.0);
+        let config = SimConfig {
+            pipeline_every_step: args.pipeline_every_step,
+            ..SimConfig::for_duration(&vehicle, args.duration_s, 0.0)
+        };
         let wall = Instant::now();
         let mut sim = Simulation::new(vehicle.clone(), terrain.clone(), &config);
         run_with(&mut sim, args.duration_s, RunPeriods::default(), |_| command, |_| {})
@@ -225,11 +232,16 @@ pub(super) fn bench(args: BenchArgs) -> Result<(), CliError> {
     }
     factors.sort_by(f64::total_cmp);
     println!(
-        "gradbed bench: {} s open-loop drive of {} on {} at {:.0} Hz physics, {} runs (including world setup)",
+        "gradbed bench: {} s open-loop drive of {} on {} at {:.0} Hz physics{}, {} runs (including world setup)",
         args.duration_s,
         vehicle.name,
         terrain.name,
         crate::sim::DEFAULT_PHYSICS_RATE_HZ,
+        if args.pipeline_every_step {
+            ", rapier's pipeline every step"
+        } else {
+            ""
+        },
         factors.len()
     );
     println!(
