@@ -555,3 +555,60 @@ fn free_body_steps_match_the_rapier_pipeline() {
         worst[3]
     );
 }
+
+/// Bottoming out is a real rapier contact also when the chassis reaches the road after
+/// free-body steps: on a road of 6 m waves 0.24 m high the underbody scrapes the
+/// crests (rapier's narrow phase reports the box touching the road in over 50 steps),
+/// the run ends without a physics failure, and the whole trace still matches the one
+/// with rapier's pipeline every step to within 1e-6 (m, m/s, rad) at every 10 ms
+/// sample (measured: 3.5e-9).
+#[test]
+fn bottoming_out_after_free_body_steps_is_a_rapier_contact() {
+    use gradbed::terrain::profile::{Profile, Sine};
+    let vehicle = common::vehicle("e2o");
+    let mut terrain = Terrain::from_profile(
+        "washboard",
+        Profile::sines(vec![Sine {
+            amplitude_m: 0.12,
+            wavelength_m: 6.0,
+            phase_rad: 0.0,
+        }]),
+    );
+    terrain.cell_size_m = 0.1;
+    let run = |pipeline_every_step: bool| {
+        let config = SimConfig {
+            pipeline_every_step,
+            ..SimConfig::for_duration(&vehicle, 8.0, 3.0)
+        };
+        let mut sim = Simulation::new(vehicle.clone(), terrain.clone(), &config);
+        let (mut trace, mut touched, mut free) = (Vec::new(), 0usize, 0usize);
+        for step in 0..8000 {
+            sim.step(&DriverCommand { pedal: 0.4, brake: 0.0 })
+                .expect("no physics failure");
+            touched += usize::from(sim.body_touches_road());
+            free += usize::from(!sim.body_collider_live());
+            if step % 10 == 9 {
+                trace.push(sim.state());
+            }
+        }
+        (trace, touched, free)
+    };
+    let (fast, touched, free) = run(false);
+    let (pipeline, touched_pipeline, _) = run(true);
+    assert!(touched > 50, "the underbody touched the road in only {touched} steps");
+    assert!(free > 100, "only {free} steps were free-body steps");
+    assert_eq!(touched, touched_pipeline, "contact steps differ between the paths");
+    let mut worst = 0.0f64;
+    for (a, b) in fast.iter().zip(&pipeline) {
+        for d in [
+            a.x_m - b.x_m,
+            a.z_m - b.z_m,
+            a.v_mps - b.v_mps,
+            a.pitch_rad - b.pitch_rad,
+        ] {
+            worst = worst.max(d.abs());
+        }
+    }
+    assert!(worst < 1e-6, "traces differ by up to {worst:e}");
+    println!("{touched} contact steps, {free} free-body steps, worst difference {worst:e}");
+}

@@ -552,6 +552,17 @@ impl Simulation {
         self.world.colliders[self.body_collider].is_enabled()
     }
 
+    /// Whether the body's collision box touches the road (bottoming out), as rapier's
+    /// narrow phase found at the last pipeline step.
+    pub fn body_touches_road(&self) -> bool {
+        self.body_collider_live()
+            && self
+                .world
+                .narrow_phase
+                .contact_pair(self.ground, self.body_collider)
+                .is_some_and(|pair| pair.has_any_active_contact())
+    }
+
     fn check(&self) -> Result<(), SimError> {
         let body = &self.world.bodies[self.chassis];
         let p = body.translation();
