@@ -515,7 +515,7 @@ fn generated_roads_peak_at_the_asked_grade() {
 /// pipeline (`SimConfig::pipeline_every_step = false`, the default). That path is the
 /// same rigid-body update: driving 20 s over the undulating road at pedal 0.7, the trace
 /// matches the one with the pipeline every step to rounding, within 1e-9 (m, m/s, rad)
-/// in station, height, speed and pitch at every 10 ms sample (measured: 2e-12).
+/// in station, height, speed and pitch at every 10 ms sample (measured: 2e-14).
 #[test]
 fn free_body_steps_match_the_rapier_pipeline() {
     let vehicle = common::vehicle("e2o");
@@ -561,7 +561,7 @@ fn free_body_steps_match_the_rapier_pipeline() {
 /// crests (rapier's narrow phase reports the box touching the road in over 50 steps),
 /// the run ends without a physics failure, and the whole trace still matches the one
 /// with rapier's pipeline every step to within 1e-6 (m, m/s, rad) at every 10 ms
-/// sample (measured: 3.5e-9).
+/// sample (measured: 3e-15).
 #[test]
 fn bottoming_out_after_free_body_steps_is_a_rapier_contact() {
     use gradbed::terrain::profile::{Profile, Sine};

@@ -48,6 +48,9 @@ const PROBE_HEIGHT_M: f64 = 50.0;
 
 /// rapier solver iterations per step (its default is 4).
 const SOLVER_ITERATIONS: usize = 1;
+// rapier splits a step into `num_solver_iterations` substeps; `advance_free_body` makes
+// the one-substep update.
+const _: () = assert!(SOLVER_ITERATIONS == 1, "advance_free_body assumes one solver substep");
 
 /// Settings of one simulation.
 #[derive(Debug, Clone, PartialEq)]
@@ -507,22 +510,35 @@ impl Simulation {
 
     /// Advances the chassis by one step while it can touch nothing (its collision box
     /// gated off): the update rapier's pipeline makes for a dynamic body with no
-    /// contacts and no joints, without the pipeline's per-step set-up (62 % of a step,
-    /// for one body). Semi-implicit Euler: `v += dt (F / m + g)`; the angular velocity
-    /// from rapier's own gyroscopic correction, `+ dt I_world^-1 tau`; the pose by the
-    /// exponential map of the new velocities (the centre of mass is the body origin).
-    /// The user forces and torques are then cleared, as after a pipeline step. A test
-    /// (tests/physics.rs) checks the trajectory against the pipeline's.
+    /// contacts and no joints (one substep, no damping, the centre of mass at the body
+    /// origin, as this simulation builds it), without the pipeline's per-step set-up
+    /// (62 % of a step, for one body). Semi-implicit Euler: `v += dt (F / m + g)`;
+    /// `w += dt I_world^-1 tau`, then rapier's gyroscopic correction; the pose by
+    /// rapier's linearised quaternion update. The user forces and torques are then
+    /// cleared, as after a pipeline step. `set_position` refreshes the world inertia.
+    /// While these steps run, the (disabled) body collider's stored pose lags the body;
+    /// rapier re-syncs it at the next pipeline step, before any contact is computed.
+    /// Tests (tests/physics.rs) check the trajectory against the pipeline's.
     fn advance_free_body(&mut self) {
         let dt = self.dt_s;
         let gravity = self.world.gravity;
         let body = &mut self.world.bodies[self.chassis];
-        let inv_inertia = body.mass_properties().effective_world_inv_inertia;
-        let linvel = body.linvel() + dt * (body.user_force() / body.mass() + gravity);
-        let angvel = body.angvel_with_gyroscopic_forces(dt) + dt * (inv_inertia * body.user_torque());
+        let mass_props = body.mass_properties();
+        let (inv_inertia, inv_mass) = (mass_props.effective_world_inv_inertia, mass_props.effective_inv_mass);
+        let linvel = body.linvel() + dt * (body.user_force() * inv_mass + gravity * body.gravity_scale());
+        // As rapier's solver: the torque's increment first, then the gyroscopic
+        // correction of the result.
+        body.set_angvel(body.angvel() + dt * (inv_inertia * body.user_torque()), false);
+        let angvel = if body.gyroscopic_forces_enabled() {
+            body.angvel_with_gyroscopic_forces(dt)
+        } else {
+            body.angvel()
+        };
+        // rapier's linearised rotation update: q <- normalize((w dt / 2, 1) q).
+        let half = angvel * (0.5 * dt);
         let mut pose = *body.position();
         pose.translation += linvel * dt;
-        pose.rotation = (Rotation::from_scaled_axis(angvel * dt) * pose.rotation).normalize();
+        pose.rotation = (Rotation::from_xyzw(half.x, half.y, half.z, 1.0) * pose.rotation).normalize();
         body.set_linvel(linvel, true);
         body.set_angvel(angvel, true);
         body.set_position(pose, true);
