@@ -16,6 +16,9 @@ use crate::sim::{SimError, Simulation, VehicleState};
 
 /// Default control rate, Hz.
 pub const DEFAULT_CONTROL_RATE_HZ: f64 = 100.0;
+/// Allowed control rates, Hz: at most the physics rate (a controller asked more often
+/// than the car is stepped sees nothing new).
+pub const CONTROL_RATE_RANGE_HZ: (f64, f64) = (1.0, 1000.0);
 
 /// One trace row of a closed-loop run.
 #[derive(Debug, Clone, Copy)]

@@ -57,6 +57,31 @@ pub struct Metrics {
     pub control_step_ns_p99: Option<f64>,
 }
 
+/// A metric's name and how to read it from [`Metrics`].
+pub type NamedMetric = (&'static str, fn(&Metrics) -> Option<f64>);
+
+impl Metrics {
+    /// The metrics a sweep's thresholds and plots can name, with their accessors (the
+    /// summary JSON's keys).
+    pub const BY_NAME: [NamedMetric; 7] = [
+        ("rms_error_kmh", |m| m.rms_error_kmh),
+        ("steady_state_error_kmh", |m| m.steady_state_error_kmh),
+        ("max_abs_error_kmh", |m| m.max_abs_error_kmh),
+        ("overshoot_pct", |m| m.overshoot_pct),
+        ("settling_time_s", |m| m.settling_time_s),
+        ("rms_jerk_mps3", |m| m.rms_jerk_mps3),
+        ("energy_wh", |m| m.energy_wh),
+    ];
+
+    /// The metric called `name` (a key of [`Metrics::BY_NAME`]), if it applies.
+    pub fn by_name(&self, name: &str) -> Option<f64> {
+        Self::BY_NAME
+            .iter()
+            .find(|(n, _)| *n == name)
+            .and_then(|(_, get)| get(self))
+    }
+}
+
 /// Computes the metrics of a run of `scenario` from its 10 ms rows and the controller's
 /// per-step compute times.
 pub fn compute(scenario: &Scenario, rows: &[MetricSample], step_ns: &[f64]) -> Metrics {

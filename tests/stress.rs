@@ -154,6 +154,13 @@ fn canonical_lines(path: &Path) -> Vec<String> {
     keyed.into_iter().map(|(_, line)| line).collect()
 }
 
+/// Each line of `text` parsed as JSON.
+fn json_lines(text: &str) -> Vec<Value> {
+    text.lines()
+        .map(|l| serde_json::from_str(l).expect("a JSON line"))
+        .collect()
+}
+
 /// The run indices of sorted lines.
 fn indices(lines: &[String]) -> Vec<u64> {
     lines
@@ -754,15 +761,9 @@ fn list_prints_the_cases_the_sweep_runs() {
     let sweep = dir.write("sweep.toml", &sweep_text(&scenario, 4, 2, AXES, ""));
     let listed = gradbed(&["stress", s(&sweep), "--list"]);
     assert_exit(&listed, 0, "--list");
-    let cases: Vec<Value> = stdout(&listed)
-        .lines()
-        .map(|l| serde_json::from_str(l).expect("a JSON line"))
-        .collect();
+    let cases = json_lines(&stdout(&listed));
     assert_eq!(cases.len(), 8);
-    let shard: Vec<Value> = stdout(&gradbed(&["stress", s(&sweep), "--list", "--shard", "2/3"]))
-        .lines()
-        .map(|l| serde_json::from_str(l).expect("a JSON line"))
-        .collect();
+    let shard = json_lines(&stdout(&gradbed(&["stress", s(&sweep), "--list", "--shard", "2/3"])));
     let shard_indices: Vec<u64> = shard.iter().map(|c| c["index"].as_u64().unwrap()).collect();
     assert_eq!(shard_indices, vec![1, 4, 7]);
     let out = dir.path("r.jsonl");

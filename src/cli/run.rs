@@ -9,7 +9,7 @@ use clap::{Args, ValueEnum};
 use serde::Serialize;
 
 use super::{data_path, CliError};
-use crate::closed_loop::{run_scenario, ClosedLoopRow, DEFAULT_CONTROL_RATE_HZ};
+use crate::closed_loop::{run_scenario, ClosedLoopRow, CONTROL_RATE_RANGE_HZ, DEFAULT_CONTROL_RATE_HZ};
 use crate::control::ga_sdc::{GaSdc, GaSdcParams};
 use crate::control::model::LongitudinalModel;
 use crate::control::mpc::{Mpc, MpcParams};
@@ -83,7 +83,7 @@ pub struct RunArgs {
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
     /// Control rate, Hz.
-    #[arg(long = "control-rate", default_value_t = DEFAULT_CONTROL_RATE_HZ, value_parser = super::f64_in(1.0, 1000.0))]
+    #[arg(long = "control-rate", default_value_t = DEFAULT_CONTROL_RATE_HZ, value_parser = super::f64_in(CONTROL_RATE_RANGE_HZ.0, CONTROL_RATE_RANGE_HZ.1))]
     pub control_rate_hz: f64,
     /// Replay run `--case` of this sweep file (instead of the flags above).
     #[arg(long, requires = "case", conflicts_with_all = ["vehicle", "terrain", "scenario", "controller", "seed", "control_rate_hz"])]
@@ -146,6 +146,9 @@ pub struct RunSummary {
     pub metrics: Metrics,
     /// The physics failure that ended the run early, if any.
     pub error: Option<String>,
+    /// Whether the run was stopped by an interrupt (Ctrl-C) rather than finishing.
+    #[serde(skip)]
+    pub interrupted: bool,
 }
 
 /// Everything a run needs, loaded and checked.
@@ -176,7 +179,8 @@ impl RunInputs {
     }
 }
 
-fn stem(path: &Path) -> String {
+/// A file's stem (`vehicles/e2o.toml` -> `e2o`), empty when it has none.
+pub(super) fn stem(path: &Path) -> String {
     path.file_stem()
         .map(|s| s.to_string_lossy().into_owned())
         .unwrap_or_default()
@@ -361,6 +365,10 @@ pub fn run_case(
         wall_time_s: result.wall_time_s,
         real_time_factor: result.sim_time_s / result.wall_time_s.max(1e-9),
         metrics: compute(&inputs.scenario, &result.samples, &result.step_ns),
+        interrupted: result
+            .error
+            .as_ref()
+            .is_some_and(|e| e.kind == crate::sim::SimErrorKind::Interrupted),
         error: result.error.map(|e| e.to_string()),
     })
 }

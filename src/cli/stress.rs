@@ -21,6 +21,9 @@ use crate::vehicle::VehicleParams;
 /// The sweep `gradbed stress` runs without one named.
 pub const DEFAULT_SWEEP: &str = "stress/default.toml";
 
+/// Failed runs the printed report lists (all are in the summary JSON).
+pub const MAX_FAILURES_PRINTED: usize = 20;
+
 /// Flags of `gradbed stress`.
 #[derive(Debug, Args, Clone)]
 pub struct StressArgs {
@@ -99,10 +102,7 @@ impl PreparedSweep {
             let ctx = at("vehicle", i, &name);
             let p = data_path("vehicle", "vehicles", &name).map_err(&ctx)?;
             let v = VehicleParams::load(&p).map_err(CliError::bad_input).map_err(&ctx)?;
-            let stem = p
-                .file_stem()
-                .map(|s| s.to_string_lossy().into_owned())
-                .unwrap_or_default();
+            let stem = super::run::stem(&p);
             data_files.push((format!("vehicle {name}"), read_bytes(&p)?));
             vehicles.insert(name, (stem, p, v));
         }
@@ -167,8 +167,9 @@ impl PreparedSweep {
         model.rolling_resistance *= 1.0 + p.rolling_resistance_error_pct / 100.0;
         let slope = p.grade_amplitude_pct / 100.0;
         let mut terrain = match p.road.as_str() {
+            "sine" => Terrain::sine_road(slope, p.wavelength_m),
             "fractal" => Terrain::fractal_road(case.seed, slope, p.wavelength_m),
-            _ => Terrain::sine_road(slope, p.wavelength_m),
+            other => return Err(CliError::bad_input(anyhow!("unknown road `{other}`"))),
         };
         terrain.cell_size_m = self.sweep.cell_size_m;
         terrain.surface.friction_scale = p.friction_scale;
@@ -220,7 +221,7 @@ impl PreparedSweep {
             None,
             None,
         ) {
-            Ok(s) if s.error.as_deref().is_some_and(is_interrupt) => CaseOutcome::Interrupted,
+            Ok(s) if s.interrupted => CaseOutcome::Interrupted,
             Ok(s) => CaseOutcome::Done {
                 metrics: Box::new(s.metrics),
                 error: s.error,
@@ -233,18 +234,6 @@ impl PreparedSweep {
             },
         }
     }
-}
-
-fn is_interrupt(error: &str) -> bool {
-    crate::drive::INTERRUPT.load(std::sync::atomic::Ordering::Relaxed) && error.contains("interrupted")
-}
-
-fn sibling(out: &Path, suffix: &str) -> PathBuf {
-    let stem = out
-        .file_stem()
-        .map(|s| s.to_string_lossy().into_owned())
-        .unwrap_or_else(|| "stress".into());
-    out.with_file_name(format!("{stem}{suffix}"))
 }
 
 pub(super) fn stress(args: StressArgs) -> Result<(), CliError> {
@@ -309,22 +298,19 @@ pub(super) fn stress(args: StressArgs) -> Result<(), CliError> {
             out.display()
         )));
     }
-    let records = results::read(&out, Some(&fingerprint))
-        .map_err(CliError::bad_input)?
-        .records;
-    let report = report::build(sweep, &fingerprint, &records, summary.shard_runs);
-    let sweep_arg = args
-        .sweep
-        .as_ref()
-        .map_or(DEFAULT_SWEEP.to_owned(), |p| p.display().to_string());
-    print!("{}", report::render(&report, &sweep_arg, 20));
+    let records = &summary.records;
+    let report = report::build(sweep, &fingerprint, records, summary.shard_runs);
+    print!(
+        "{}",
+        report::render(&report, &sweep_path.display().to_string(), MAX_FAILURES_PRINTED)
+    );
     if shard != Shard::ALL {
         println!(
             "\n(the report covers shard {shard} only, so its thresholds do not set the exit code: merge the shards, then \
              `gradbed stress SWEEP --out MERGED --resume` reports on and gates the whole sweep)"
         );
     }
-    let summary_path = sibling(&out, ".summary.json");
+    let summary_path = results::beside(&out, ".summary.json");
     std::fs::File::create(&summary_path)
         .map_err(anyhow::Error::from)
         .and_then(|mut f| {
@@ -336,7 +322,7 @@ pub(super) fn stress(args: StressArgs) -> Result<(), CliError> {
         .map_err(CliError::bad_input)?;
     println!("\n  summary  {}", summary_path.display());
     if !args.no_plots {
-        match crate::stress::plot::write(sweep, &records, &out) {
+        match crate::stress::plot::write(sweep, records, &out) {
             Ok(paths) => {
                 for p in paths {
                     println!("  plot     {}", p.display());
@@ -389,7 +375,7 @@ pub(super) fn merge(args: MergeArgs) -> Result<(), CliError> {
     }
     let (records, torn) = results::merge(&args.shards).map_err(CliError::bad_input)?;
     let text = results::canonical(records.values());
-    let tmp = sibling(&args.out, ".jsonl.partial");
+    let tmp = results::beside(&args.out, ".jsonl.partial");
     std::fs::write(&tmp, text)
         .and_then(|_| std::fs::rename(&tmp, &args.out))
         .with_context(|| format!("cannot write {}", args.out.display()))

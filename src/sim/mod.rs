@@ -18,7 +18,7 @@ use rapier3d::prelude::{
 };
 
 use crate::terrain::{build_heightfield, Terrain, TerrainExtent, RUN_UP_M};
-use crate::vehicle::actuator::{Actuator, DeadTime};
+use crate::vehicle::actuator::Actuator;
 use crate::vehicle::tire::{TireForces, TireInput, TireState};
 use crate::vehicle::VehicleParams;
 use crate::{AIR_DENSITY_KGPM3, STANDARD_GRAVITY_MPS2};
@@ -161,8 +161,6 @@ pub struct Simulation {
     step_index: u64,
     pedal: Actuator,
     brake: Actuator,
-    pedal_delay: DeadTime,
-    brake_delay: DeadTime,
     wheels: [Wheel; 4],
     wheel_xy_m: [(f64, f64); 4],
     wheel_inertia_kgm2: [f64; 4],
@@ -232,8 +230,8 @@ impl Simulation {
             .collect();
 
         let omega0 = config.initial_speed_mps / vehicle.wheel.radius_m;
-        let pedal_delay = DeadTime::new(vehicle.actuators.pedal.dead_time_s, dt_s);
-        let brake_delay = DeadTime::new(vehicle.actuators.brake.dead_time_s, dt_s);
+        let pedal = Actuator::new(&vehicle.actuators.pedal, dt_s);
+        let brake = Actuator::new(&vehicle.actuators.brake, dt_s);
         let mut sim = Self {
             wheel_xy_m: vehicle.wheel_xy_m(),
             wheel_inertia_kgm2: std::array::from_fn(|i| vehicle.effective_wheel_inertia_kgm2(i)),
@@ -250,10 +248,8 @@ impl Simulation {
             underbody_points_m,
             dt_s,
             step_index: 0,
-            pedal: Actuator::default(),
-            brake: Actuator::default(),
-            pedal_delay,
-            brake_delay,
+            pedal,
+            brake,
             wheels: [Wheel {
                 omega_radps: omega0,
                 ..Wheel::default()
@@ -348,12 +344,8 @@ impl Simulation {
         let heading = world_from_chassis.rotation * Vector::X;
 
         // Phase 2: advance.
-        let (pedal_command, brake_command) = (
-            self.pedal_delay.push(command.pedal),
-            self.brake_delay.push(command.brake),
-        );
-        self.pedal.advance(&v.actuators.pedal, pedal_command, dt);
-        self.brake.advance(&v.actuators.brake, brake_command, dt);
+        self.pedal.advance(&v.actuators.pedal, command.pedal, dt);
+        self.brake.advance(&v.actuators.brake, command.brake, dt);
         let driven = &self.driven;
         let driven_count = driven.iter().filter(|&&d| d).count() as f64;
         let mean_driven_omega = (0..4)

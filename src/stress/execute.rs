@@ -1,6 +1,7 @@
 //! Running a sweep: the shard's missing runs on a thread pool, each finished run
 //! streamed to the result file as one whole line.
 
+use std::collections::BTreeMap;
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::str::FromStr;
@@ -104,6 +105,8 @@ pub struct ExecSummary {
     pub sim_s: f64,
     /// Stopped by an interrupt before every run was made.
     pub interrupted: bool,
+    /// Every run the file now holds (those it had and those written now), by index.
+    pub records: BTreeMap<u64, RunRecord>,
 }
 
 /// Why a sweep could not run.
@@ -149,7 +152,7 @@ pub fn execute(
     if out.exists() && !opts.resume {
         return Err(ExecError::Exists(out.to_owned()));
     }
-    let (mut file, existing) = results::open_locked(out, fingerprint)?;
+    let (mut file, mut existing) = results::open_locked(out, fingerprint)?;
     if let Some(&stray) = existing
         .records
         .keys()
@@ -197,6 +200,7 @@ pub fn execute(
         wall_s: 0.0,
         sim_s: 0.0,
         interrupted: false,
+        records: BTreeMap::new(),
     };
     let mut write_error = None;
     std::thread::scope(|scope| {
@@ -248,6 +252,7 @@ pub fn execute(
                 Ok(()) => {
                     summary.ran += 1;
                     summary.sim_s += sim_time_s;
+                    existing.records.insert(record.index, record);
                     progress.inc();
                 }
                 Err(e) => {
@@ -263,6 +268,7 @@ pub fn execute(
     }
     summary.wall_s = started.elapsed().as_secs_f64();
     summary.interrupted = summary.ran < pending.len() as u64;
+    summary.records = existing.records;
     Ok(summary)
 }
 

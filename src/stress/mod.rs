@@ -28,7 +28,7 @@ use sha2::{Digest, Sha256};
 pub use sweep::{Axis, AxisKind, AxisName, AxisValues, Distribution, Sweep};
 
 /// The parameters of one run: a value for every axis.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct CaseParams {
     /// Vehicle NAME.
@@ -147,20 +147,7 @@ impl Sweep {
         let mut rng = ChaCha8Rng::seed_from_u64(self.seed);
         rng.set_stream(if self.common_draws { sample } else { index });
         let seed = rng.next_u64();
-        let mut params = CaseParams {
-            vehicle: String::new(),
-            scenario: String::new(),
-            controller: String::new(),
-            road: String::new(),
-            grade_amplitude_pct: 0.0,
-            wavelength_m: 0.0,
-            mass_error_pct: 0.0,
-            rolling_resistance_error_pct: 0.0,
-            friction_scale: 0.0,
-            noise_scale: 0.0,
-            actuator_delay_s: 0.0,
-            planner_rate_hz: None,
-        };
+        let mut params = CaseParams::default();
         // Grid: mixed radix, last axis fastest.
         for axis in self.axes.iter().rev() {
             let n = axis.values.grid_len() as u64;

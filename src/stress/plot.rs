@@ -15,7 +15,7 @@ use plotters::prelude::*;
 use plotters::style::colors::colormaps::ViridisRGB;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 
-use super::report::{groups, metric, Stats};
+use super::report::{clean_stats, groups};
 use super::results::RunRecord;
 use super::{AxisKind, AxisName, Sweep};
 
@@ -87,13 +87,7 @@ fn curves(sweep: &Sweep, records: &[&RunRecord], x: AxisName, metric_name: &str)
             let points = groups(sweep, x, &mine)
                 .into_iter()
                 .filter_map(|g| {
-                    let s = Stats::of(
-                        g.runs
-                            .iter()
-                            .filter(|r| r.error.is_none())
-                            .filter_map(|r| metric(&r.metrics, metric_name))
-                            .collect(),
-                    )?;
+                    let s = clean_stats(&g.runs, metric_name)?;
                     Some((g.x?, s.p5, s.p50, s.p95))
                 })
                 .collect();
@@ -192,13 +186,7 @@ fn grid(sweep: &Sweep, runs: &[&RunRecord], a: AxisName, b: AxisName, metric_nam
             let Some(j) = ys.iter().position(|y| *y == gb.label) else {
                 continue;
             };
-            let values: Vec<f64> = gb
-                .runs
-                .iter()
-                .filter(|r| r.error.is_none())
-                .filter_map(|r| metric(&r.metrics, metric_name))
-                .collect();
-            if let Some(s) = Stats::of(values) {
+            if let Some(s) = clean_stats(&gb.runs, metric_name) {
                 cells.insert((i, j), s.p50);
             }
         }
@@ -281,12 +269,12 @@ fn axis_desc(a: AxisName) -> String {
     }
 }
 
-/// Draws with `$draw(root, args..)` into `$base`'s folder as `$name.png` and
-/// `$name.svg`, pushing both paths to `$written`.
+/// Draws with `$draw(root, args..)` beside the result file `$base` as
+/// `STEM$suffix.png` and `STEM$suffix.svg`, pushing both paths to `$written`.
 macro_rules! png_and_svg {
-    ($base:expr, $name:expr, $written:expr, $draw:ident($($arg:expr),*)) => {{
-        let png = $base.with_file_name(format!("{}.png", $name));
-        let svg = $base.with_file_name(format!("{}.svg", $name));
+    ($base:expr, $suffix:expr, $written:expr, $draw:ident($($arg:expr),*)) => {{
+        let png = super::results::beside($base, &format!("{}.png", $suffix));
+        let svg = super::results::beside($base, &format!("{}.svg", $suffix));
         $draw(BitMapBackend::new(&png, PLOT_SIZE_PX).into_drawing_area(), $($arg),*)
             .map_err(|e| format!("{}: {e}", png.display()))?;
         $draw(SVGBackend::new(&svg, PLOT_SIZE_PX).into_drawing_area(), $($arg),*)
@@ -299,10 +287,6 @@ macro_rules! png_and_svg {
 /// returns the files written.
 pub fn write(sweep: &Sweep, records: &BTreeMap<u64, RunRecord>, results: &Path) -> Result<Vec<PathBuf>, String> {
     ensure_font()?;
-    let stem = results
-        .file_stem()
-        .map(|s| s.to_string_lossy().into_owned())
-        .unwrap_or_else(|| "stress".into());
     let all: Vec<&RunRecord> = records.values().collect();
     let spec = &sweep.plots;
     let mut written = Vec::new();
@@ -310,7 +294,7 @@ pub fn write(sweep: &Sweep, records: &BTreeMap<u64, RunRecord>, results: &Path) 
         let c = curves(sweep, &all, spec.x, &spec.metric);
         if !c.is_empty() {
             let title = format!("{} against {}", spec.metric, spec.x.key());
-            let name = format!("{stem}-{}-vs-{}", spec.metric, spec.x.key());
+            let name = format!("-{}-vs-{}", spec.metric, spec.x.key());
             let (xd, yd) = (axis_desc(spec.x), spec.metric.clone());
             png_and_svg!(results, name, written, draw_curves(&title, &xd, &yd, &c));
         }
@@ -323,7 +307,7 @@ pub fn write(sweep: &Sweep, records: &BTreeMap<u64, RunRecord>, results: &Path) 
                 continue;
             }
             let title = format!("{c}: median {} over {} and {}", spec.metric, a.key(), b.key());
-            let name = format!("{stem}-heatmap-{c}");
+            let name = format!("-heatmap-{c}");
             let (xd, yd) = (axis_desc(a), axis_desc(b));
             png_and_svg!(results, name, written, draw_heatmap(&title, &xd, &yd, &g));
         }

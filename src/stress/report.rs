@@ -8,30 +8,17 @@ use serde::Serialize;
 use super::results::RunRecord;
 use super::sweep::{Filter, Statistic, Threshold};
 use super::{AxisName, AxisValues, Sweep};
-use crate::metrics::Metrics;
 
 /// Number of equal-width bins a drawn (continuous) axis is grouped into.
 pub const DRAWN_AXIS_BINS: usize = 8;
-
-/// A metric of a run by name ([`super::sweep::METRICS`]).
-pub fn metric(m: &Metrics, name: &str) -> Option<f64> {
-    match name {
-        "rms_error_kmh" => m.rms_error_kmh,
-        "steady_state_error_kmh" => m.steady_state_error_kmh,
-        "max_abs_error_kmh" => m.max_abs_error_kmh,
-        "overshoot_pct" => m.overshoot_pct,
-        "settling_time_s" => m.settling_time_s,
-        "rms_jerk_mps3" => m.rms_jerk_mps3,
-        "energy_wh" => m.energy_wh,
-        _ => None,
-    }
-}
+/// The bins of a normally drawn axis cover its mean +- this many standard deviations.
+pub const NORMAL_BIN_SPAN_STD: f64 = 3.0;
 
 /// The value of `name` in a run for a threshold: +infinity when the run failed in the
 /// physics (a broken run never passes), `None` when the metric does not apply to the
 /// run's scenario (e.g. overshoot without a set-point).
 pub fn threshold_value(r: &RunRecord, name: &str) -> Option<f64> {
-    match (&r.error, metric(&r.metrics, name)) {
+    match (&r.error, r.metrics.by_name(name)) {
         (Some(_), _) => Some(f64::INFINITY),
         (None, Some(x)) if x.is_finite() => Some(x),
         (None, Some(_)) => Some(f64::INFINITY),
@@ -120,7 +107,10 @@ fn bin_range(d: super::Distribution, axis: AxisName) -> (f64, f64) {
                 super::AxisKind::Number { lo, hi, .. } => (lo, hi),
                 super::AxisKind::Text => (f64::NEG_INFINITY, f64::INFINITY),
             };
-            ((mean - 3.0 * std).max(lo), (mean + 3.0 * std).min(hi))
+            (
+                (mean - NORMAL_BIN_SPAN_STD * std).max(lo),
+                (mean + NORMAL_BIN_SPAN_STD * std).min(hi),
+            )
         }
     }
 }
@@ -266,11 +256,12 @@ impl Report {
     }
 }
 
-fn clean(runs: &[&RunRecord], name: &str) -> Option<Stats> {
+/// Statistics of metric `name` over the runs without a physics failure (tables, plots).
+pub fn clean_stats(runs: &[&RunRecord], name: &str) -> Option<Stats> {
     Stats::of(
         runs.iter()
             .filter(|r| r.error.is_none())
-            .filter_map(|r| metric(&r.metrics, name))
+            .filter_map(|r| r.metrics.by_name(name))
             .collect(),
     )
 }
@@ -299,8 +290,8 @@ pub fn build(sweep: &Sweep, fingerprint: &str, records: &BTreeMap<u64, RunRecord
                     value: g.label.clone(),
                     n: g.runs.len(),
                     physics_failures: g.runs.iter().filter(|r| r.error.is_some()).count(),
-                    rms_error_kmh: clean(&g.runs, "rms_error_kmh"),
-                    steady_state_error_kmh: clean(&g.runs, "steady_state_error_kmh"),
+                    rms_error_kmh: clean_stats(&g.runs, "rms_error_kmh"),
+                    steady_state_error_kmh: clean_stats(&g.runs, "steady_state_error_kmh"),
                 });
             }
         }

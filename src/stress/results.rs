@@ -15,6 +15,16 @@ use serde::{Deserialize, Serialize};
 use super::CaseParams;
 use crate::metrics::Metrics;
 
+/// A file beside the result file `results`: its stem followed by `suffix`
+/// (`R.jsonl`, `.summary.json` -> `R.summary.json`).
+pub fn beside(results: &Path, suffix: &str) -> PathBuf {
+    let stem = results
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "stress".into());
+    results.with_file_name(format!("{stem}{suffix}"))
+}
+
 /// One finished run.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]

@@ -198,17 +198,6 @@ impl Axis {
     }
 }
 
-/// A metric thresholds and plots can name (the summary JSON's metrics).
-pub const METRICS: [&str; 7] = [
-    "rms_error_kmh",
-    "steady_state_error_kmh",
-    "max_abs_error_kmh",
-    "overshoot_pct",
-    "settling_time_s",
-    "rms_jerk_mps3",
-    "energy_wh",
-];
-
 /// A statistic over a cell's runs.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
 #[serde(rename_all = "lowercase")]
@@ -256,7 +245,7 @@ pub struct Threshold {
     pub name: String,
     /// The controller it applies to (`None`: each controller, separately).
     pub controller: Option<String>,
-    /// A metric of [`METRICS`].
+    /// A metric of [`crate::metrics::Metrics::BY_NAME`].
     pub metric: String,
     /// The statistic over the cell's runs.
     pub statistic: Statistic,
@@ -358,8 +347,9 @@ struct PlotsFile {
     heatmap: Option<Vec<String>>,
 }
 
-/// Default heightfield cell size of generated roads, m (as `terrains/undulating.toml`).
-pub const DEFAULT_CELL_SIZE_M: f64 = 0.25;
+/// Default heightfield cell size of generated roads, m (as `terrains/undulating.toml`:
+/// fine enough that the chord grade stays within 0.07 degree of the road's).
+pub const GENERATED_ROAD_CELL_SIZE_M: f64 = 0.25;
 
 impl Sweep {
     /// Loads and checks a sweep file. Names (vehicles, scenarios) are checked against
@@ -371,18 +361,21 @@ impl Sweep {
         if samples == 0 {
             return Err(c.error("samples", 0, "must be at least 1"));
         }
+        let (rate_lo, rate_hi) = crate::closed_loop::CONTROL_RATE_RANGE_HZ;
         let control_rate_hz = c.range(
             "control_rate_hz",
-            file.control_rate_hz.unwrap_or(100.0),
-            1.0,
-            1000.0,
+            file.control_rate_hz
+                .unwrap_or(crate::closed_loop::DEFAULT_CONTROL_RATE_HZ),
+            rate_lo,
+            rate_hi,
             "Hz",
         )?;
+        let (cell_lo, cell_hi) = crate::terrain::CELL_SIZE_RANGE_M;
         let cell_size_m = c.range(
             "cell_size_m",
-            file.cell_size_m.unwrap_or(DEFAULT_CELL_SIZE_M),
-            0.05,
-            0.5,
+            file.cell_size_m.unwrap_or(GENERATED_ROAD_CELL_SIZE_M),
+            cell_lo,
+            cell_hi,
             "m",
         )?;
         let failure_rms_error_kmh =
@@ -682,13 +675,14 @@ fn axis_key(c: &Checker, key: &str, name: &str) -> Result<AxisName, ConfigError>
 }
 
 fn metric_name(c: &Checker, key: &str, metric: &str) -> Result<String, ConfigError> {
-    if METRICS.contains(&metric) {
+    let names: Vec<&str> = crate::metrics::Metrics::BY_NAME.iter().map(|(n, _)| *n).collect();
+    if names.contains(&metric) {
         Ok(metric.to_owned())
     } else {
         Err(c.error(
             key,
             format!("\"{metric}\""),
-            format!("must be one of {}", METRICS.join(", ")),
+            format!("must be one of {}", names.join(", ")),
         ))
     }
 }

@@ -13,6 +13,9 @@ use crate::config::{read_toml, Checker, ConfigError};
 
 /// Default heightfield cell size, m.
 pub const DEFAULT_CELL_SIZE_M: f64 = 0.5;
+/// Allowed heightfield cell sizes, m: finer costs memory for nothing, coarser than the
+/// issue's 0.5 m makes the chord grade depart from the road's.
+pub const CELL_SIZE_RANGE_M: (f64, f64) = (0.05, 0.5);
 /// Default width of the heightfield across the road, m.
 pub const DEFAULT_ROAD_WIDTH_M: f64 = 8.0;
 
@@ -80,8 +83,8 @@ impl Terrain {
         let cell_size_m = c.range(
             "cell_size_m",
             file.cell_size_m.unwrap_or(DEFAULT_CELL_SIZE_M),
-            0.05,
-            0.5,
+            CELL_SIZE_RANGE_M.0,
+            CELL_SIZE_RANGE_M.1,
             "m",
         )?;
         let road_width_m = c.range(

@@ -9,7 +9,9 @@ mod file;
 mod heightfield;
 pub mod profile;
 
-pub use file::{fractal_components, read_profile_csv, DEFAULT_CELL_SIZE_M, DEFAULT_ROAD_WIDTH_M, MAX_ABS_SLOPE};
+pub use file::{
+    fractal_components, read_profile_csv, CELL_SIZE_RANGE_M, DEFAULT_CELL_SIZE_M, DEFAULT_ROAD_WIDTH_M, MAX_ABS_SLOPE,
+};
 pub use heightfield::{build_heightfield, TerrainExtent};
 
 use std::path::PathBuf;

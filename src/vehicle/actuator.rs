@@ -45,18 +45,30 @@ impl ActuatorParams {
     }
 }
 
-/// A pedal's position, fraction of travel in [0, 1].
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
+/// A pedal actuator: its position, fraction of travel in [0, 1], and the commands still
+/// in its dead time.
+#[derive(Debug, Clone, Default, PartialEq)]
 pub struct Actuator {
     /// Current position.
     pub position: f64,
+    dead_time: DeadTime,
 }
 
 impl Actuator {
-    /// Moves toward `command` (clamped to [0, 1]) over `dt_s`: the exact first-order
-    /// response, then limited to the rate limit.
+    /// A released pedal whose commands take `p.dead_time_s` (whole steps of `dt_s`) to
+    /// arrive.
+    pub fn new(p: &ActuatorParams, dt_s: f64) -> Self {
+        Self {
+            position: 0.0,
+            dead_time: DeadTime::new(p.dead_time_s, dt_s),
+        }
+    }
+
+    /// Takes this step's `command` and moves toward the one its dead time delivers
+    /// (clamped to [0, 1]) over `dt_s`: the exact first-order response, then limited to
+    /// the rate limit.
     pub fn advance(&mut self, p: &ActuatorParams, command: f64, dt_s: f64) {
-        let command = command.clamp(0.0, 1.0);
+        let command = self.dead_time.push(command).clamp(0.0, 1.0);
         let step = if p.time_constant_s > 0.0 {
             (command - self.position) * -(-dt_s / p.time_constant_s).exp_m1()
         } else {
