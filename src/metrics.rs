@@ -57,28 +57,75 @@ pub struct Metrics {
     pub control_step_ns_p99: Option<f64>,
 }
 
-/// A metric's name and how to read it from [`Metrics`].
-pub type NamedMetric = (&'static str, fn(&Metrics) -> Option<f64>);
+/// The metrics a sweep's thresholds and plots can name (the summary JSON's keys).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum MetricName {
+    /// [`Metrics::rms_error_kmh`].
+    RmsErrorKmh,
+    /// [`Metrics::steady_state_error_kmh`].
+    SteadyStateErrorKmh,
+    /// [`Metrics::max_abs_error_kmh`].
+    MaxAbsErrorKmh,
+    /// [`Metrics::overshoot_pct`].
+    OvershootPct,
+    /// [`Metrics::settling_time_s`].
+    SettlingTimeS,
+    /// [`Metrics::rms_jerk_mps3`].
+    RmsJerkMps3,
+    /// [`Metrics::energy_wh`].
+    EnergyWh,
+}
 
-impl Metrics {
-    /// The metrics a sweep's thresholds and plots can name, with their accessors (the
-    /// summary JSON's keys).
-    pub const BY_NAME: [NamedMetric; 7] = [
-        ("rms_error_kmh", |m| m.rms_error_kmh),
-        ("steady_state_error_kmh", |m| m.steady_state_error_kmh),
-        ("max_abs_error_kmh", |m| m.max_abs_error_kmh),
-        ("overshoot_pct", |m| m.overshoot_pct),
-        ("settling_time_s", |m| m.settling_time_s),
-        ("rms_jerk_mps3", |m| m.rms_jerk_mps3),
-        ("energy_wh", |m| m.energy_wh),
+impl MetricName {
+    /// Every one, in the order messages list them.
+    pub const ALL: [MetricName; 7] = [
+        MetricName::RmsErrorKmh,
+        MetricName::SteadyStateErrorKmh,
+        MetricName::MaxAbsErrorKmh,
+        MetricName::OvershootPct,
+        MetricName::SettlingTimeS,
+        MetricName::RmsJerkMps3,
+        MetricName::EnergyWh,
     ];
 
-    /// The metric called `name` (a key of [`Metrics::BY_NAME`]), if it applies.
-    pub fn by_name(&self, name: &str) -> Option<f64> {
-        Self::BY_NAME
-            .iter()
-            .find(|(n, _)| *n == name)
-            .and_then(|(_, get)| get(self))
+    /// The name: the [`Metrics`] field (and serde's name for it).
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::RmsErrorKmh => "rms_error_kmh",
+            Self::SteadyStateErrorKmh => "steady_state_error_kmh",
+            Self::MaxAbsErrorKmh => "max_abs_error_kmh",
+            Self::OvershootPct => "overshoot_pct",
+            Self::SettlingTimeS => "settling_time_s",
+            Self::RmsJerkMps3 => "rms_jerk_mps3",
+            Self::EnergyWh => "energy_wh",
+        }
+    }
+
+    /// The metric called `name`.
+    pub fn from_name(name: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|m| m.name() == name)
+    }
+}
+
+impl std::fmt::Display for MetricName {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl Metrics {
+    /// The metric `name`, if it applies.
+    pub fn get(&self, name: MetricName) -> Option<f64> {
+        match name {
+            MetricName::RmsErrorKmh => self.rms_error_kmh,
+            MetricName::SteadyStateErrorKmh => self.steady_state_error_kmh,
+            MetricName::MaxAbsErrorKmh => self.max_abs_error_kmh,
+            MetricName::OvershootPct => self.overshoot_pct,
+            MetricName::SettlingTimeS => self.settling_time_s,
+            MetricName::RmsJerkMps3 => self.rms_jerk_mps3,
+            MetricName::EnergyWh => self.energy_wh,
+        }
     }
 }
 
@@ -144,4 +191,33 @@ pub fn compute(scenario: &Scenario, rows: &[MetricSample], step_ns: &[f64]) -> M
         m.control_step_ns_p99 = Some(at(0.99));
     }
     m
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A metric's name is serde's name for it and the name of the `Metrics` field it
+    /// reads (as the summary JSON writes it).
+    #[test]
+    fn metric_names_are_the_fields() {
+        let m = Metrics {
+            rms_error_kmh: Some(1.0),
+            steady_state_error_kmh: Some(2.0),
+            max_abs_error_kmh: Some(3.0),
+            overshoot_pct: Some(4.0),
+            settling_time_s: Some(5.0),
+            rms_jerk_mps3: Some(6.0),
+            energy_wh: Some(7.0),
+            ..Default::default()
+        };
+        let json = serde_json::to_value(&m).unwrap();
+        for name in MetricName::ALL {
+            assert_eq!(serde_json::to_value(name).unwrap(), name.name());
+            assert_eq!(serde_json::from_value::<MetricName>(name.name().into()).unwrap(), name);
+            assert_eq!(MetricName::from_name(name.name()), Some(name));
+            assert_eq!(json[name.name()].as_f64(), m.get(name), "{name}");
+        }
+        assert_eq!(MetricName::from_name("rms"), None);
+    }
 }

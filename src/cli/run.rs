@@ -419,7 +419,7 @@ pub fn print_summary(s: &RunSummary) {
 pub(super) fn run(args: RunArgs) -> Result<(), CliError> {
     let (inputs, mut controller, controller_name, seed, control_rate_hz) = match (&args.sweep, args.case) {
         (Some(path), Some(index)) => {
-            let prepared = super::stress::PreparedSweep::load(path)?;
+            let prepared = super::stress::PreparedSweep::load(path, &ControllerKind::ALL.map(ControllerKind::name))?;
             let runs = prepared.sweep.runs();
             if index >= runs {
                 return Err(CliError::bad_input(anyhow::anyhow!(

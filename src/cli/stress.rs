@@ -13,8 +13,7 @@ use super::{data_path, CliError};
 use crate::control::model::LongitudinalModel;
 use crate::plan::Scenario;
 use crate::stress::execute::{execute, CaseOutcome, ExecError, ExecOptions, Shard};
-use crate::stress::sweep::CONTROLLERS;
-use crate::stress::{report, results, AxisName, Case, Sweep};
+use crate::stress::{report, results, AxisName, Case, RoadKind, Sweep};
 use crate::terrain::Terrain;
 use crate::vehicle::VehicleParams;
 
@@ -85,9 +84,10 @@ fn read_bytes(path: &Path) -> Result<Vec<u8>, CliError> {
 
 impl PreparedSweep {
     /// Loads the sweep and every vehicle, scenario and controller file it names, so a
-    /// bad name or file is reported before any run starts.
-    pub fn load(path: &Path) -> Result<Self, CliError> {
-        let sweep = Sweep::load(path).map_err(CliError::bad_input)?;
+    /// bad name or file is reported before any run starts. `known_controllers` are
+    /// the controller names the sweep may use (and uses all of when it names none).
+    pub fn load(path: &Path, known_controllers: &[&str]) -> Result<Self, CliError> {
+        let sweep = Sweep::load(path, known_controllers).map_err(CliError::bad_input)?;
         // Errors in a file the sweep names say which key of the sweep named it.
         let at = |axis: &str, i: usize, name: &str| {
             let key = format!("{}: key `axes.{axis}[{i}]` = \"{name}\"", path.display());
@@ -98,7 +98,7 @@ impl PreparedSweep {
         };
         let mut data_files = Vec::new();
         let mut vehicles = BTreeMap::new();
-        for (i, name) in sweep.names(AxisName::Vehicle).into_iter().enumerate() {
+        for (i, name) in sweep.names(AxisName::VEHICLE).into_iter().enumerate() {
             let ctx = at("vehicle", i, &name);
             let p = data_path("vehicle", "vehicles", &name).map_err(&ctx)?;
             let v = VehicleParams::load(&p).map_err(CliError::bad_input).map_err(&ctx)?;
@@ -107,7 +107,7 @@ impl PreparedSweep {
             vehicles.insert(name, (stem, p, v));
         }
         let mut scenarios = BTreeMap::new();
-        for (i, name) in sweep.names(AxisName::Scenario).into_iter().enumerate() {
+        for (i, name) in sweep.names(AxisName::SCENARIO).into_iter().enumerate() {
             let ctx = at("scenario", i, &name);
             let p = data_path("scenario", "scenarios", &name).map_err(&ctx)?;
             let s = Scenario::load(&p).map_err(CliError::bad_input).map_err(&ctx)?;
@@ -117,13 +117,13 @@ impl PreparedSweep {
         // Every controller's settings for every vehicle, loaded once (PID gains exist,
         // files parse); runs build their controllers from these.
         let mut controllers = BTreeMap::new();
-        for (i, c) in sweep.names(AxisName::Controller).into_iter().enumerate() {
+        for (i, c) in sweep.names(AxisName::CONTROLLER).into_iter().enumerate() {
             let in_sweep = at("controller", i, &c);
             let kind = ControllerKind::from_name(&c).ok_or_else(|| {
                 CliError::bad_input(anyhow!(
                     "{}: unknown controller `{c}`; known: {}",
                     path.display(),
-                    CONTROLLERS.join(", ")
+                    known_controllers.join(", ")
                 ))
             })?;
             for (stem, _, _) in vehicles.values() {
@@ -166,10 +166,9 @@ impl PreparedSweep {
         model.mass_kg *= 1.0 + p.mass_error_pct / 100.0;
         model.rolling_resistance *= 1.0 + p.rolling_resistance_error_pct / 100.0;
         let slope = p.grade_amplitude_pct / 100.0;
-        let mut terrain = match p.road.as_str() {
-            "sine" => Terrain::sine_road(slope, p.wavelength_m),
-            "fractal" => Terrain::fractal_road(case.seed, slope, p.wavelength_m),
-            other => return Err(CliError::bad_input(anyhow!("unknown road `{other}`"))),
+        let mut terrain = match p.road {
+            RoadKind::Sine => Terrain::sine_road(slope, p.wavelength_m),
+            RoadKind::Fractal => Terrain::fractal_road(case.seed, slope, p.wavelength_m),
         };
         terrain.cell_size_m = self.sweep.cell_size_m;
         terrain.surface.friction_scale = p.friction_scale;
@@ -241,7 +240,7 @@ pub(super) fn stress(args: StressArgs) -> Result<(), CliError> {
         .sweep
         .clone()
         .unwrap_or_else(|| crate::config::data_dir().join(DEFAULT_SWEEP));
-    let prepared = PreparedSweep::load(&sweep_path)?;
+    let prepared = PreparedSweep::load(&sweep_path, &ControllerKind::ALL.map(ControllerKind::name))?;
     let sweep = &prepared.sweep;
     let fingerprint = prepared.fingerprint();
     let jobs = args
@@ -270,6 +269,7 @@ pub(super) fn stress(args: StressArgs) -> Result<(), CliError> {
         jobs,
         resume: args.resume,
         shard,
+        interrupt: &crate::drive::INTERRUPT,
     };
     let summary = execute(sweep, &fingerprint, &out, opts, &|case| prepared.run(case)).map_err(|e| match e {
         ExecError::Pool { .. } => CliError::run_failed(e),

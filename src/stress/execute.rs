@@ -13,7 +13,6 @@ use rayon::prelude::*;
 
 use super::results::{self, ResultsError, RunRecord};
 use super::{Case, Sweep};
-use crate::drive::INTERRUPT;
 use crate::metrics::Metrics;
 
 /// What running one case gave.
@@ -79,13 +78,16 @@ impl std::fmt::Display for Shard {
 
 /// How to run.
 #[derive(Debug, Clone, Copy)]
-pub struct ExecOptions {
+pub struct ExecOptions<'a> {
     /// Worker threads.
     pub jobs: usize,
     /// Continue an existing result file instead of refusing to touch it.
     pub resume: bool,
     /// Which share of the runs.
     pub shard: Shard,
+    /// Set (e.g. by a Ctrl-C handler) to stop: no new run starts, the runs under way
+    /// finish or stop early as their runner decides, and the summary says interrupted.
+    pub interrupt: &'a AtomicBool,
 }
 
 /// What a sweep execution did.
@@ -146,7 +148,7 @@ pub fn execute(
     sweep: &Sweep,
     fingerprint: &str,
     out: &Path,
-    opts: ExecOptions,
+    opts: ExecOptions<'_>,
     runner: &CaseRunner,
 ) -> Result<ExecSummary, ExecError> {
     if out.exists() && !opts.resume {
@@ -207,10 +209,11 @@ pub fn execute(
         let (tx, rx) = mpsc::channel::<(RunRecord, f64)>();
         let stop = &stop;
         let pending = &pending;
+        let interrupt = opts.interrupt;
         scope.spawn(move || {
             pool.install(|| {
                 pending.par_iter().for_each_with(tx, |tx, &index| {
-                    if stop.load(Ordering::Relaxed) || INTERRUPT.load(Ordering::Relaxed) {
+                    if stop.load(Ordering::Relaxed) || interrupt.load(Ordering::Relaxed) {
                         return;
                     }
                     let case = sweep.case(index);
@@ -350,7 +353,7 @@ mod tests {
             b"description = \"t\"\nseed = 1\nsamples = 3\nfailure_rms_error_kmh = 1.0\n[axes]\ncontroller = [\"pid\"]\n",
         )
         .unwrap();
-        let sweep = Sweep::load(f.path()).unwrap();
+        let sweep = Sweep::load(f.path(), &["pid"]).unwrap();
         let dir = tempfile::tempdir().unwrap();
         let out = dir.path().join("r.jsonl");
         let runner = |case: &Case| {
@@ -367,6 +370,7 @@ mod tests {
             jobs: 2,
             resume: false,
             shard: Shard::ALL,
+            interrupt: &AtomicBool::new(false),
         };
         let summary = execute(&sweep, "ab", &out, opts, &runner).unwrap();
         assert_eq!((summary.ran, summary.interrupted), (3, false));
@@ -374,5 +378,36 @@ mod tests {
         assert_eq!(records.len(), 3);
         assert!(records[&1].error.as_deref().unwrap().contains("boom in run 1"));
         assert!(records[&0].error.is_none() && records[&2].error.is_none());
+    }
+
+    /// A set interrupt flag starts no run: nothing is written and the summary says
+    /// interrupted; the same call with the flag clear makes every run.
+    #[test]
+    fn the_interrupt_flag_passed_in_stops_the_sweep() {
+        let mut f = tempfile::NamedTempFile::new().unwrap();
+        f.write_all(b"description = \"t\"\nseed = 1\nsamples = 4\nfailure_rms_error_kmh = 1.0\n")
+            .unwrap();
+        let sweep = Sweep::load(f.path(), &["pid", "mpc"]).unwrap();
+        assert_eq!(sweep.names(crate::stress::AxisName::CONTROLLER), ["pid", "mpc"]);
+        let dir = tempfile::tempdir().unwrap();
+        let out = dir.path().join("r.jsonl");
+        let runner = |_: &Case| CaseOutcome::Done {
+            metrics: Box::default(),
+            error: None,
+            sim_time_s: 1.0,
+        };
+        let interrupt = AtomicBool::new(true);
+        let opts = ExecOptions {
+            jobs: 2,
+            resume: true,
+            shard: Shard::ALL,
+            interrupt: &interrupt,
+        };
+        let summary = execute(&sweep, "ab", &out, opts, &runner).unwrap();
+        assert_eq!((summary.ran, summary.interrupted), (0, true));
+        assert!(results::read(&out, Some("ab")).unwrap().records.is_empty());
+        interrupt.store(false, Ordering::Relaxed);
+        let summary = execute(&sweep, "ab", &out, opts, &runner).unwrap();
+        assert_eq!((summary.ran, summary.interrupted), (8, false));
     }
 }

@@ -1,6 +1,7 @@
 //! Stress sweeps of gradient robustness: many closed-loop runs over axes of road
 //! difficulty and model error, in parallel, resumable, shardable, with a report.
 //!
+//! - [`axes`]: the axes a sweep can vary, one row each, and a run's [`CaseParams`].
 //! - [`sweep`]: the sweep file and its checks.
 //! - [`Sweep::case`]: run `index` of a sweep, its parameters and seed (pure: the same
 //!   index always gives the same case, whatever the thread count or order).
@@ -13,6 +14,7 @@
 //! The engine does not know how a case is simulated: the command line hands it a
 //! runner ([`execute::CaseRunner`]), so the engine's tests need no physics.
 
+pub mod axes;
 pub mod execute;
 pub mod plot;
 pub mod report;
@@ -22,102 +24,10 @@ pub mod sweep;
 use rand::{RngCore, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::Distribution as _;
-use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 
-pub use sweep::{Axis, AxisKind, AxisName, AxisValues, Distribution, Sweep};
-
-/// The parameters of one run: a value for every axis.
-#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct CaseParams {
-    /// Vehicle NAME.
-    pub vehicle: String,
-    /// Scenario NAME.
-    pub scenario: String,
-    /// Controller name.
-    pub controller: String,
-    /// Generated road kind: `sine` or `fractal`.
-    pub road: String,
-    /// Peak road grade, %.
-    pub grade_amplitude_pct: f64,
-    /// Road wavelength (fractal: longest), m.
-    pub wavelength_m: f64,
-    /// Controller model's mass error, %.
-    pub mass_error_pct: f64,
-    /// Controller model's rolling-resistance error, %.
-    pub rolling_resistance_error_pct: f64,
-    /// Road friction scale.
-    pub friction_scale: f64,
-    /// Sensor noise scale.
-    pub noise_scale: f64,
-    /// Added actuator dead time, s.
-    pub actuator_delay_s: f64,
-    /// Planner rate, Hz (`None`: the scenario's own).
-    pub planner_rate_hz: Option<f64>,
-}
-
-impl CaseParams {
-    /// The value of a numeric axis (`None` for text axes and a default planner rate).
-    pub fn number(&self, axis: AxisName) -> Option<f64> {
-        Some(match axis {
-            AxisName::GradeAmplitudePct => self.grade_amplitude_pct,
-            AxisName::WavelengthM => self.wavelength_m,
-            AxisName::MassErrorPct => self.mass_error_pct,
-            AxisName::RollingResistanceErrorPct => self.rolling_resistance_error_pct,
-            AxisName::FrictionScale => self.friction_scale,
-            AxisName::NoiseScale => self.noise_scale,
-            AxisName::ActuatorDelayS => self.actuator_delay_s,
-            AxisName::PlannerRateHz => return self.planner_rate_hz,
-            AxisName::Vehicle | AxisName::Scenario | AxisName::Controller | AxisName::Road => return None,
-        })
-    }
-
-    /// The value of a text axis (`None` for numeric axes).
-    pub fn text(&self, axis: AxisName) -> Option<&str> {
-        Some(match axis {
-            AxisName::Vehicle => &self.vehicle,
-            AxisName::Scenario => &self.scenario,
-            AxisName::Controller => &self.controller,
-            AxisName::Road => &self.road,
-            _ => return None,
-        })
-    }
-
-    /// The value of any axis, as text (numbers in Rust's shortest round-trip form).
-    pub fn label(&self, axis: AxisName) -> String {
-        match (self.text(axis), self.number(axis)) {
-            (Some(t), _) => t.to_owned(),
-            (None, Some(x)) => format!("{x}"),
-            (None, None) => "scenario's".to_owned(),
-        }
-    }
-
-    fn set_number(&mut self, axis: AxisName, x: f64) {
-        match axis {
-            AxisName::GradeAmplitudePct => self.grade_amplitude_pct = x,
-            AxisName::WavelengthM => self.wavelength_m = x,
-            AxisName::MassErrorPct => self.mass_error_pct = x,
-            AxisName::RollingResistanceErrorPct => self.rolling_resistance_error_pct = x,
-            AxisName::FrictionScale => self.friction_scale = x,
-            AxisName::NoiseScale => self.noise_scale = x,
-            AxisName::ActuatorDelayS => self.actuator_delay_s = x,
-            AxisName::PlannerRateHz => self.planner_rate_hz = Some(x),
-            AxisName::Vehicle | AxisName::Scenario | AxisName::Controller | AxisName::Road => {}
-        }
-    }
-
-    fn set_text(&mut self, axis: AxisName, s: &str) {
-        let slot = match axis {
-            AxisName::Vehicle => &mut self.vehicle,
-            AxisName::Scenario => &mut self.scenario,
-            AxisName::Controller => &mut self.controller,
-            AxisName::Road => &mut self.road,
-            _ => return,
-        };
-        s.clone_into(slot);
-    }
-}
+pub use axes::{AxisKind, AxisName, AxisSpec, CaseParams, RoadKind, AXES};
+pub use sweep::{Axis, AxisValues, Distribution, Sweep};
 
 /// One run of a sweep.
 #[derive(Debug, Clone, PartialEq)]
@@ -162,7 +72,7 @@ impl Sweep {
         // Draws, in canonical order.
         for axis in &self.axes {
             if let AxisValues::Distribution(d) = axis.values {
-                params.set_number(axis.name, draw(&mut rng, d, axis.name.kind()));
+                params.set_number(axis.name, draw(&mut rng, d, axis.name.range()));
             }
         }
         Case {
@@ -180,18 +90,7 @@ impl Sweep {
     /// code is not in it beyond the version: results of a changed build go to a new file.
     pub fn fingerprint(&self, data_files: &[(String, Vec<u8>)]) -> String {
         let mut h = Sha256::new();
-        h.update(format!(
-            "gradbed-sweep-v1 gradbed={} seed={} samples={} common_draws={} control_rate_hz={} cell_size_m={}\n",
-            env!("CARGO_PKG_VERSION"),
-            self.seed,
-            self.samples,
-            self.common_draws,
-            self.control_rate_hz,
-            self.cell_size_m
-        ));
-        for axis in &self.axes {
-            h.update(format!("{}={:?}\n", axis.name.key(), axis.values));
-        }
+        h.update(self.fingerprint_text());
         for (name, bytes) in data_files {
             h.update(format!("{name} {}\n", bytes.len()));
             h.update(bytes);
@@ -200,11 +99,29 @@ impl Sweep {
     }
 }
 
-fn draw(rng: &mut ChaCha8Rng, d: Distribution, kind: AxisKind) -> f64 {
-    let (lo, hi) = match kind {
-        AxisKind::Number { lo, hi, .. } => (lo, hi),
-        AxisKind::Text => (f64::NEG_INFINITY, f64::INFINITY),
-    };
+impl Sweep {
+    /// The sweep's part of the fingerprint's input: version, seed, sampling, rates, and
+    /// one line per axis, its values in their `Debug` form (which existing result files'
+    /// fingerprints were made from: it must not change).
+    fn fingerprint_text(&self) -> String {
+        let mut text = format!(
+            "gradbed-sweep-v1 gradbed={} seed={} samples={} common_draws={} control_rate_hz={} cell_size_m={}\n",
+            env!("CARGO_PKG_VERSION"),
+            self.seed,
+            self.samples,
+            self.common_draws,
+            self.control_rate_hz,
+            self.cell_size_m
+        );
+        for axis in &self.axes {
+            text.push_str(&format!("{}={:?}\n", axis.name.key(), axis.values));
+        }
+        text
+    }
+}
+
+fn draw(rng: &mut ChaCha8Rng, d: Distribution, range: Option<(f64, f64)>) -> f64 {
+    let (lo, hi) = range.unwrap_or((f64::NEG_INFINITY, f64::INFINITY));
     match d {
         Distribution::Uniform { lo, hi } => rand_distr::Uniform::new(lo, hi).map_or(lo, |u| u.sample(rng)),
         Distribution::Normal { mean, std } => {
@@ -232,8 +149,11 @@ mod tests {
     fn sweep(text: &str) -> Sweep {
         let mut f = tempfile::NamedTempFile::new().unwrap();
         f.write_all(text.as_bytes()).unwrap();
-        Sweep::load(f.path()).unwrap()
+        Sweep::load(f.path(), &CONTROLLERS).unwrap()
     }
+
+    /// The built-in controllers, as the command line passes them.
+    const CONTROLLERS: [&str; 4] = ["ga-sdc", "pid", "pid-ff", "mpc"];
 
     /// The grid numbers runs with the last axis fastest and the draw innermost; every
     /// cell's draw k has the same seed.
@@ -291,7 +211,7 @@ mod tests {
     fn load_err(text: &str) -> String {
         let mut f = tempfile::NamedTempFile::new().unwrap();
         f.write_all(text.as_bytes()).unwrap();
-        Sweep::load(f.path()).unwrap_err().to_string()
+        Sweep::load(f.path(), &CONTROLLERS).unwrap_err().to_string()
     }
 
     /// Step ranges end exactly at `to` despite rounding; a range that repeats a value
@@ -302,7 +222,7 @@ mod tests {
         let s = sweep(&format!(
             "{head}friction_scale = {{ from = 0.1, to = 0.3, step = 0.1 }}\n"
         ));
-        let AxisValues::Numbers(v) = &s.axis(AxisName::FrictionScale).values else {
+        let AxisValues::Numbers(v) = &s.axis(AxisName::from_key("friction_scale").unwrap()).values else {
             panic!()
         };
         assert_eq!(v.len(), 3);
@@ -333,5 +253,39 @@ mod tests {
         assert_ne!(s.case(0).seed, s.case(2).seed);
         assert_ne!(s.case(0).params.mass_error_pct, s.case(2).params.mass_error_pct);
         assert_eq!(s.case(3), s.case(3));
+    }
+
+    /// The fingerprint's input is exactly what it was before the axes became a table,
+    /// so the fingerprints of existing result files (and `--resume` of them) hold.
+    #[test]
+    fn fingerprint_input_is_unchanged() {
+        let s = sweep(
+            "description = \"t\"\nseed = 5\nsamples = 2\nfailure_rms_error_kmh = 1.0\n\
+             [axes]\ncontroller = [\"ga-sdc\", \"pid\"]\ngrade_amplitude_pct = { from = 0, to = 4, step = 2 }\n\
+             road = [\"fractal\", \"sine\"]\nmass_error_pct = { uniform = [-20, 20] }\n\
+             actuator_delay_s = { normal = [0.05, 0.02] }\n",
+        );
+        let expected = format!(
+            "gradbed-sweep-v1 gradbed={} seed=5 samples=2 common_draws=true control_rate_hz=100 cell_size_m=0.25\n\
+             vehicle=Text([\"e2o\"])\n\
+             scenario=Text([\"set-point\"])\n\
+             controller=Text([\"ga-sdc\", \"pid\"])\n\
+             road=Text([\"fractal\", \"sine\"])\n\
+             grade_amplitude_pct=Numbers([0.0, 2.0, 4.0])\n\
+             wavelength_m=Numbers([110.0])\n\
+             mass_error_pct=Distribution(Uniform {{ lo: -20.0, hi: 20.0 }})\n\
+             rolling_resistance_error_pct=Numbers([0.0])\n\
+             friction_scale=Numbers([1.0])\n\
+             noise_scale=Numbers([1.0])\n\
+             actuator_delay_s=Distribution(Normal {{ mean: 0.05, std: 0.02 }})\n\
+             planner_rate_hz=ScenarioDefault\n",
+            env!("CARGO_PKG_VERSION")
+        );
+        assert_eq!(s.fingerprint_text(), expected);
+        // An absent controller axis runs every controller passed in, in their order.
+        let s = sweep("description = \"t\"\nseed = 5\nfailure_rms_error_kmh = 1.0\n");
+        assert!(s
+            .fingerprint_text()
+            .contains("\ncontroller=Text([\"ga-sdc\", \"pid\", \"pid-ff\", \"mpc\"])\n"));
     }
 }

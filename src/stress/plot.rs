@@ -18,6 +18,7 @@ use plotters::style::text_anchor::{HPos, Pos, VPos};
 use super::report::{clean_stats, groups};
 use super::results::RunRecord;
 use super::{AxisKind, AxisName, Sweep};
+use crate::metrics::MetricName;
 
 /// Pixel size of the plots.
 pub const PLOT_SIZE_PX: (u32, u32) = (960, 600);
@@ -78,9 +79,9 @@ const SERIES_COLORS: [RGBColor; 6] = [
 /// One controller's curve: (x, p5, p50, p95) per group.
 type Curve = (String, Vec<(f64, f64, f64, f64)>);
 
-fn curves(sweep: &Sweep, records: &[&RunRecord], x: AxisName, metric_name: &str) -> Vec<Curve> {
+fn curves(sweep: &Sweep, records: &[&RunRecord], x: AxisName, metric_name: MetricName) -> Vec<Curve> {
     sweep
-        .names(AxisName::Controller)
+        .names(AxisName::CONTROLLER)
         .into_iter()
         .map(|c| {
             let mine: Vec<&RunRecord> = records.iter().copied().filter(|r| r.params.controller == c).collect();
@@ -173,7 +174,7 @@ fn draw_curves<DB: DrawingBackend>(
 /// A heatmap's cells: x labels, y labels, medians by (i, j).
 type Grid = (Vec<String>, Vec<String>, BTreeMap<(usize, usize), f64>);
 
-fn grid(sweep: &Sweep, runs: &[&RunRecord], a: AxisName, b: AxisName, metric_name: &str) -> Grid {
+fn grid(sweep: &Sweep, runs: &[&RunRecord], a: AxisName, b: AxisName, metric_name: MetricName) -> Grid {
     let ga = groups(sweep, a, runs);
     let xs: Vec<String> = ga.iter().map(|g| g.label.clone()).collect();
     let mut ys: Vec<String> = Vec::new();
@@ -263,7 +264,7 @@ fn draw_heatmap<DB: DrawingBackend>(
 }
 
 fn axis_desc(a: AxisName) -> String {
-    match a.kind() {
+    match *a.kind() {
         AxisKind::Number { unit, .. } if !unit.is_empty() => format!("{} ({unit})", a.key()),
         _ => a.key().to_owned(),
     }
@@ -290,19 +291,19 @@ pub fn write(sweep: &Sweep, records: &BTreeMap<u64, RunRecord>, results: &Path) 
     let all: Vec<&RunRecord> = records.values().collect();
     let spec = &sweep.plots;
     let mut written = Vec::new();
-    if matches!(spec.x.kind(), AxisKind::Number { .. }) {
-        let c = curves(sweep, &all, spec.x, &spec.metric);
+    if spec.x.is_numeric() {
+        let c = curves(sweep, &all, spec.x, spec.metric);
         if !c.is_empty() {
             let title = format!("{} against {}", spec.metric, spec.x.key());
             let name = format!("-{}-vs-{}", spec.metric, spec.x.key());
-            let (xd, yd) = (axis_desc(spec.x), spec.metric.clone());
+            let (xd, yd) = (axis_desc(spec.x), spec.metric.to_string());
             png_and_svg!(results, name, written, draw_curves(&title, &xd, &yd, &c));
         }
     }
     if let Some((a, b)) = spec.heatmap {
-        for c in sweep.names(AxisName::Controller) {
+        for c in sweep.names(AxisName::CONTROLLER) {
             let mine: Vec<&RunRecord> = all.iter().copied().filter(|r| r.params.controller == c).collect();
-            let g = grid(sweep, &mine, a, b, &spec.metric);
+            let g = grid(sweep, &mine, a, b, spec.metric);
             if g.2.is_empty() {
                 continue;
             }

@@ -8,6 +8,7 @@ use serde::Serialize;
 use super::results::RunRecord;
 use super::sweep::{Filter, Statistic, Threshold};
 use super::{AxisName, AxisValues, Sweep};
+use crate::metrics::MetricName;
 
 /// Number of equal-width bins a drawn (continuous) axis is grouped into.
 pub const DRAWN_AXIS_BINS: usize = 8;
@@ -17,8 +18,8 @@ pub const NORMAL_BIN_SPAN_STD: f64 = 3.0;
 /// The value of `name` in a run for a threshold: +infinity when the run failed in the
 /// physics (a broken run never passes), `None` when the metric does not apply to the
 /// run's scenario (e.g. overshoot without a set-point).
-pub fn threshold_value(r: &RunRecord, name: &str) -> Option<f64> {
-    match (&r.error, r.metrics.by_name(name)) {
+pub fn threshold_value(r: &RunRecord, name: MetricName) -> Option<f64> {
+    match (&r.error, r.metrics.get(name)) {
         (Some(_), _) => Some(f64::INFINITY),
         (None, Some(x)) if x.is_finite() => Some(x),
         (None, Some(_)) => Some(f64::INFINITY),
@@ -103,10 +104,7 @@ fn bin_range(d: super::Distribution, axis: AxisName) -> (f64, f64) {
     match d {
         super::Distribution::Uniform { lo, hi } => (lo, hi),
         super::Distribution::Normal { mean, std } => {
-            let (lo, hi) = match axis.kind() {
-                super::AxisKind::Number { lo, hi, .. } => (lo, hi),
-                super::AxisKind::Text => (f64::NEG_INFINITY, f64::INFINITY),
-            };
+            let (lo, hi) = axis.range().unwrap_or((f64::NEG_INFINITY, f64::INFINITY));
             (
                 (mean - NORMAL_BIN_SPAN_STD * std).max(lo),
                 (mean + NORMAL_BIN_SPAN_STD * std).min(hi),
@@ -221,7 +219,7 @@ pub struct ThresholdVerdict {
     /// The rule, in words.
     pub name: String,
     /// Metric.
-    pub metric: String,
+    pub metric: MetricName,
     /// Statistic.
     pub statistic: &'static str,
     /// Limit.
@@ -257,11 +255,11 @@ impl Report {
 }
 
 /// Statistics of metric `name` over the runs without a physics failure (tables, plots).
-pub fn clean_stats(runs: &[&RunRecord], name: &str) -> Option<Stats> {
+pub fn clean_stats(runs: &[&RunRecord], name: MetricName) -> Option<Stats> {
     Stats::of(
         runs.iter()
             .filter(|r| r.error.is_none())
-            .filter_map(|r| r.metrics.by_name(name))
+            .filter_map(|r| r.metrics.get(name))
             .collect(),
     )
 }
@@ -269,16 +267,16 @@ pub fn clean_stats(runs: &[&RunRecord], name: &str) -> Option<Stats> {
 /// Builds the report of `records` (all from `sweep`).
 pub fn build(sweep: &Sweep, fingerprint: &str, records: &BTreeMap<u64, RunRecord>, expected_runs: u64) -> Report {
     let all: Vec<&RunRecord> = records.values().collect();
-    let controllers = sweep.names(AxisName::Controller);
+    let controllers = sweep.names(AxisName::CONTROLLER);
     let mut tables = Vec::new();
     let mut axes: Vec<AxisName> = sweep
         .axes
         .iter()
-        .filter(|a| a.is_swept() && a.name != AxisName::Controller)
+        .filter(|a| a.is_swept() && a.name != AxisName::CONTROLLER)
         .map(|a| a.name)
         .collect();
     if axes.is_empty() {
-        axes.push(AxisName::Controller);
+        axes.push(AxisName::CONTROLLER);
     }
     for axis in axes {
         let mut rows = Vec::new();
@@ -290,8 +288,8 @@ pub fn build(sweep: &Sweep, fingerprint: &str, records: &BTreeMap<u64, RunRecord
                     value: g.label.clone(),
                     n: g.runs.len(),
                     physics_failures: g.runs.iter().filter(|r| r.error.is_some()).count(),
-                    rms_error_kmh: clean_stats(&g.runs, "rms_error_kmh"),
-                    steady_state_error_kmh: clean_stats(&g.runs, "steady_state_error_kmh"),
+                    rms_error_kmh: clean_stats(&g.runs, MetricName::RmsErrorKmh),
+                    steady_state_error_kmh: clean_stats(&g.runs, MetricName::SteadyStateErrorKmh),
                 });
             }
         }
@@ -370,7 +368,7 @@ fn verdict(sweep: &Sweep, t: &Threshold, all: &[&RunRecord], controllers: &[Stri
                 .collect();
         }
         for (cell, runs) in parts {
-            let values: Vec<f64> = runs.iter().filter_map(|r| threshold_value(r, &t.metric)).collect();
+            let values: Vec<f64> = runs.iter().filter_map(|r| threshold_value(r, t.metric)).collect();
             if values.is_empty() {
                 continue;
             }
@@ -387,7 +385,7 @@ fn verdict(sweep: &Sweep, t: &Threshold, all: &[&RunRecord], controllers: &[Stri
     }
     ThresholdVerdict {
         name: t.name.clone(),
-        metric: t.metric.clone(),
+        metric: t.metric,
         statistic: t.statistic.name(),
         max: t.max,
         pass: !cells.is_empty() && cells.iter().all(|c| c.pass),

@@ -266,7 +266,7 @@ mod tests {
                 vehicle: "e2o".into(),
                 scenario: "set-point".into(),
                 controller: "ga-sdc".into(),
-                road: "sine".into(),
+                road: crate::stress::RoadKind::Sine,
                 grade_amplitude_pct: 8.0,
                 wavelength_m: 110.0,
                 mass_error_pct: 0.0,

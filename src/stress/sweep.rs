@@ -5,137 +5,22 @@
 //! Lists and ranges make the grid; distributions are drawn afresh for each of the
 //! `samples` draws. A sweep runs every grid cell for every draw, so a pure grid has no
 //! distributions, a pure Monte Carlo sample has only single-valued lists, and both mix.
+//!
+//! The axes themselves (keys, ranges, defaults) are the rows of [`super::axes::AXES`].
+//! serde reads each axis's value into one of those shapes ([`AxisFile`]); the checks
+//! here then turn it into values, naming the file, the key and what is allowed.
 
+use std::collections::BTreeMap;
+use std::fmt;
+use std::marker::PhantomData;
 use std::path::{Path, PathBuf};
 
-use serde::Deserialize;
+use serde::{Deserialize, Deserializer};
 
+pub use super::axes::{AxisKind, AxisName, AxisSpec, Names, RoadKind, AXES};
 use crate::config::{read_toml, Checker, ConfigError};
+use crate::metrics::MetricName;
 
-/// The axes a sweep can vary, in the canonical order used to number runs.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
-pub enum AxisName {
-    /// Vehicle file NAME (text).
-    Vehicle,
-    /// Scenario file NAME (text).
-    Scenario,
-    /// Controller name (text).
-    Controller,
-    /// Generated road: `sine` or `fractal` (text).
-    Road,
-    /// Peak grade of the generated road, %.
-    GradeAmplitudePct,
-    /// Wavelength of the sine road, or the longest wavelength of the fractal road, m.
-    WavelengthM,
-    /// Controller model's mass error against the plant, % (+10: the model is 10 % heavy).
-    MassErrorPct,
-    /// Controller model's rolling-resistance coefficient error against the plant, %.
-    RollingResistanceErrorPct,
-    /// Road surface friction scale (1 dry asphalt, about 0.6 wet).
-    FrictionScale,
-    /// Multiplies every sensor noise, bias and fault rate (0: ideal sensors).
-    NoiseScale,
-    /// Dead time added to both pedal actuators of the plant, s.
-    ActuatorDelayS,
-    /// Planner publish rate, Hz (the scenario's own when the axis is absent).
-    PlannerRateHz,
-}
-
-/// What an axis takes.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum AxisKind {
-    /// Names.
-    Text,
-    /// Numbers in `[lo, hi]`, in `unit`.
-    Number {
-        /// Smallest allowed value.
-        lo: f64,
-        /// Largest allowed value.
-        hi: f64,
-        /// Unit, for messages.
-        unit: &'static str,
-    },
-}
-
-impl AxisName {
-    /// Every axis, in canonical order.
-    pub const ALL: [AxisName; 12] = [
-        AxisName::Vehicle,
-        AxisName::Scenario,
-        AxisName::Controller,
-        AxisName::Road,
-        AxisName::GradeAmplitudePct,
-        AxisName::WavelengthM,
-        AxisName::MassErrorPct,
-        AxisName::RollingResistanceErrorPct,
-        AxisName::FrictionScale,
-        AxisName::NoiseScale,
-        AxisName::ActuatorDelayS,
-        AxisName::PlannerRateHz,
-    ];
-
-    /// The key in the sweep file and in result records.
-    pub fn key(self) -> &'static str {
-        match self {
-            Self::Vehicle => "vehicle",
-            Self::Scenario => "scenario",
-            Self::Controller => "controller",
-            Self::Road => "road",
-            Self::GradeAmplitudePct => "grade_amplitude_pct",
-            Self::WavelengthM => "wavelength_m",
-            Self::MassErrorPct => "mass_error_pct",
-            Self::RollingResistanceErrorPct => "rolling_resistance_error_pct",
-            Self::FrictionScale => "friction_scale",
-            Self::NoiseScale => "noise_scale",
-            Self::ActuatorDelayS => "actuator_delay_s",
-            Self::PlannerRateHz => "planner_rate_hz",
-        }
-    }
-
-    /// The axis with this key.
-    pub fn from_key(key: &str) -> Option<Self> {
-        Self::ALL.into_iter().find(|a| a.key() == key)
-    }
-
-    /// Text or number, and the allowed range.
-    pub fn kind(self) -> AxisKind {
-        let number = |lo, hi, unit| AxisKind::Number { lo, hi, unit };
-        match self {
-            Self::Vehicle | Self::Scenario | Self::Controller | Self::Road => AxisKind::Text,
-            Self::GradeAmplitudePct => number(0.0, 30.0, "%"),
-            Self::WavelengthM => number(10.0, 5000.0, "m"),
-            Self::MassErrorPct => number(-50.0, 100.0, "%"),
-            Self::RollingResistanceErrorPct => number(-100.0, 300.0, "%"),
-            Self::FrictionScale => number(0.05, 2.0, ""),
-            Self::NoiseScale => number(0.0, 10.0, ""),
-            Self::ActuatorDelayS => number(0.0, crate::vehicle::actuator::MAX_DEAD_TIME_S, "s"),
-            Self::PlannerRateHz => number(0.5, 100.0, "Hz"),
-        }
-    }
-
-    /// The value an absent axis takes (`None` for the planner rate: the scenario's own).
-    fn default_values(self) -> AxisValues {
-        let text = |v: &[&str]| AxisValues::Text(v.iter().map(|s| s.to_string()).collect());
-        match self {
-            Self::Vehicle => text(&["e2o"]),
-            Self::Scenario => text(&["set-point"]),
-            Self::Controller => text(&CONTROLLERS),
-            Self::Road => text(&["sine"]),
-            Self::GradeAmplitudePct => AxisValues::Numbers(vec![8.0]),
-            Self::WavelengthM => AxisValues::Numbers(vec![110.0]),
-            Self::MassErrorPct | Self::RollingResistanceErrorPct | Self::ActuatorDelayS => {
-                AxisValues::Numbers(vec![0.0])
-            }
-            Self::FrictionScale | Self::NoiseScale => AxisValues::Numbers(vec![1.0]),
-            Self::PlannerRateHz => AxisValues::ScenarioDefault,
-        }
-    }
-}
-
-/// The controller names a sweep accepts.
-pub const CONTROLLERS: [&str; 4] = ["ga-sdc", "pid", "pid-ff", "mpc"];
-/// The generated roads a sweep accepts.
-pub const ROADS: [&str; 2] = ["sine", "fractal"];
 /// Most runs a sweep may define.
 pub const MAX_RUNS: u64 = 1_000_000;
 
@@ -245,8 +130,8 @@ pub struct Threshold {
     pub name: String,
     /// The controller it applies to (`None`: each controller, separately).
     pub controller: Option<String>,
-    /// A metric of [`crate::metrics::Metrics::BY_NAME`].
-    pub metric: String,
+    /// The metric.
+    pub metric: MetricName,
     /// The statistic over the cell's runs.
     pub statistic: Statistic,
     /// The limit, in the metric's unit.
@@ -261,7 +146,7 @@ pub struct Threshold {
 #[derive(Debug, Clone, PartialEq)]
 pub struct PlotSpec {
     /// The metric plotted.
-    pub metric: String,
+    pub metric: MetricName,
     /// The x axis of the metric-against-axis plot.
     pub x: AxisName,
     /// The two axes of the heatmaps, or `None` to skip them.
@@ -313,7 +198,7 @@ struct SweepFile {
     cell_size_m: Option<f64>,
     failure_rms_error_kmh: f64,
     #[serde(default)]
-    axes: toml::Table,
+    axes: BTreeMap<String, AxisFile>,
     #[serde(default)]
     thresholds: Vec<ThresholdFile>,
     #[serde(default)]
@@ -333,7 +218,7 @@ struct ThresholdFile {
     #[serde(default)]
     per: Vec<String>,
     #[serde(default, rename = "where")]
-    filters: toml::Table,
+    filters: BTreeMap<String, FilterFile>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -347,14 +232,181 @@ struct PlotsFile {
     heatmap: Option<Vec<String>>,
 }
 
+/// A number or a name, as written in a sweep file.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(untagged)]
+pub enum Scalar {
+    /// A number (TOML integers too).
+    Number(f64),
+    /// A name.
+    Name(String),
+}
+
+impl fmt::Display for Scalar {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Self::Number(x) => write!(f, "{x}"),
+            Self::Name(s) => write!(f, "\"{s}\""),
+        }
+    }
+}
+
+/// `T` read from a table only. serde also reads a struct from an array of its fields,
+/// which would make `[[1, 2]]` a `{ uniform = [1, 2] }`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Table<T>(pub T);
+
+impl<'de, T: Deserialize<'de>> Deserialize<'de> for Table<T> {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct Visitor<T>(PhantomData<T>);
+        impl<'de, T: Deserialize<'de>> serde::de::Visitor<'de> for Visitor<T> {
+            type Value = Table<T>;
+            fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+                f.write_str("a table")
+            }
+            fn visit_map<A: serde::de::MapAccess<'de>>(self, map: A) -> Result<Table<T>, A::Error> {
+                T::deserialize(serde::de::value::MapAccessDeserializer::new(map)).map(Table)
+            }
+        }
+        d.deserialize_map(Visitor(PhantomData))
+    }
+}
+
+/// `{ from, to, step }`.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StepRange {
+    /// First value.
+    pub from: f64,
+    /// Last value (when a whole number of steps from `from`).
+    pub to: f64,
+    /// Step.
+    pub step: f64,
+}
+
+/// `{ from, to, count }`.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CountRange {
+    /// First value.
+    pub from: f64,
+    /// Last value.
+    pub to: f64,
+    /// Number of values, evenly spaced (read as a number, so that `2.5` is refused by
+    /// the checks with the key named).
+    pub count: f64,
+}
+
+/// `{ uniform = [lo, hi] }`.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct UniformFile {
+    /// `[lo, hi]`.
+    pub uniform: (f64, f64),
+}
+
+/// `{ normal = [mean, std] }`.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct NormalFile {
+    /// `[mean, std]`.
+    pub normal: (f64, f64),
+}
+
+/// An axis's value as written in a sweep file, before its checks.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(untagged)]
+pub enum AxisFile {
+    /// One value.
+    One(Scalar),
+    /// A list of values.
+    List(Vec<Scalar>),
+    /// `{ from, to, step }`.
+    Step(Table<StepRange>),
+    /// `{ from, to, count }`.
+    Count(Table<CountRange>),
+    /// `{ uniform = [lo, hi] }`.
+    Uniform(Table<UniformFile>),
+    /// `{ normal = [mean, std] }`.
+    Normal(Table<NormalFile>),
+    /// None of these: refused by the checks, which say what is wrong where.
+    Other(toml::Value),
+}
+
+impl fmt::Display for AxisFile {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Self::One(s) => write!(f, "{s}"),
+            Self::List(v) => {
+                let items: Vec<String> = v.iter().map(Scalar::to_string).collect();
+                write!(f, "[{}]", items.join(", "))
+            }
+            Self::Step(Table(r)) => write!(f, "{{ from = {}, to = {}, step = {} }}", r.from, r.to, r.step),
+            Self::Count(Table(r)) => write!(f, "{{ from = {}, to = {}, count = {} }}", r.from, r.to, r.count),
+            Self::Uniform(Table(u)) => write!(f, "{{ uniform = [{}, {}] }}", u.uniform.0, u.uniform.1),
+            Self::Normal(Table(n)) => write!(f, "{{ normal = [{}, {}] }}", n.normal.0, n.normal.1),
+            Self::Other(v) => write!(f, "{v}"),
+        }
+    }
+}
+
+/// `{ min, max }`, either end optional.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RangeFile {
+    /// Lowest value included.
+    #[serde(default)]
+    pub min: Option<f64>,
+    /// Highest value included.
+    #[serde(default)]
+    pub max: Option<f64>,
+}
+
+/// A threshold's `where` rule for one axis, as written, before its checks.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(untagged)]
+pub enum FilterFile {
+    /// One name.
+    Name(String),
+    /// Names.
+    Names(Vec<String>),
+    /// A numeric range.
+    Range(Table<RangeFile>),
+    /// None of these: refused by the checks.
+    Other(toml::Value),
+}
+
+impl fmt::Display for FilterFile {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Self::Name(s) => write!(f, "\"{s}\""),
+            Self::Names(v) => {
+                let items: Vec<String> = v.iter().map(|s| format!("\"{s}\"")).collect();
+                write!(f, "[{}]", items.join(", "))
+            }
+            Self::Range(Table(r)) => {
+                let ends: Vec<String> = [("min", r.min), ("max", r.max)]
+                    .iter()
+                    .filter_map(|(k, v)| v.map(|v| format!("{k} = {v}")))
+                    .collect();
+                write!(f, "{{ {} }}", ends.join(", "))
+            }
+            Self::Other(v) => write!(f, "{v}"),
+        }
+    }
+}
+
 /// Default heightfield cell size of generated roads, m (as `terrains/undulating.toml`:
 /// fine enough that the chord grade stays within 0.07 degree of the road's).
 pub const GENERATED_ROAD_CELL_SIZE_M: f64 = 0.25;
 
 impl Sweep {
-    /// Loads and checks a sweep file. Names (vehicles, scenarios) are checked against
-    /// the data directory by the caller, which loads them.
-    pub fn load(path: &Path) -> Result<Self, ConfigError> {
+    /// Loads and checks a sweep file. `controllers` are the controller names the caller
+    /// can run: the `controller` axis and the thresholds may name only these, and an
+    /// absent `controller` axis runs all of them, in this order. Names of data files
+    /// (vehicles, scenarios) are checked by the caller, which loads them.
+    pub fn load<S: AsRef<str>>(path: &Path, controllers: &[S]) -> Result<Self, ConfigError> {
+        let controllers: Vec<String> = controllers.iter().map(|s| s.as_ref().to_owned()).collect();
         let file: SweepFile = read_toml(path)?;
         let c = Checker::new(path);
         let samples = file.samples.unwrap_or(1);
@@ -382,19 +434,18 @@ impl Sweep {
             c.range_open_low("failure_rms_error_kmh", file.failure_rms_error_kmh, 0.0, 1e3, "km/h")?;
         for key in file.axes.keys() {
             if AxisName::from_key(key).is_none() {
-                let known: Vec<&str> = AxisName::ALL.iter().map(|a| a.key()).collect();
                 return Err(c.error(
                     &format!("axes.{key}"),
                     "(an axis)",
-                    format!("unknown axis; known: {}", known.join(", ")),
+                    format!("unknown axis; known: {}", axis_keys()),
                 ));
             }
         }
-        let mut axes = Vec::with_capacity(AxisName::ALL.len());
-        for name in AxisName::ALL {
+        let mut axes = Vec::with_capacity(AXES.len());
+        for name in AxisName::all() {
             let values = match file.axes.get(name.key()) {
-                Some(v) => parse_axis(&c, name, v)?,
-                None => name.default_values(),
+                Some(v) => parse_axis(&c, name, v, &controllers)?,
+                None => default_values(&c, name, &controllers)?,
             };
             axes.push(Axis { name, values });
         }
@@ -414,7 +465,7 @@ impl Sweep {
             .thresholds
             .iter()
             .enumerate()
-            .map(|(i, t)| parse_threshold(&c, i, t))
+            .map(|(i, t)| parse_threshold(&c, i, t, &controllers))
             .collect::<Result<Vec<_>, _>>()?;
         for (i, t) in thresholds.iter().enumerate() {
             check_threshold_names(&c, i, t, &axes)?;
@@ -437,7 +488,7 @@ impl Sweep {
 
     /// The axis `name`.
     pub fn axis(&self, name: AxisName) -> &Axis {
-        &self.axes[AxisName::ALL.iter().position(|&a| a == name).unwrap_or(0)]
+        &self.axes[name.index()]
     }
 
     /// Grid cells (the product of the grid axes' lengths).
@@ -459,63 +510,165 @@ impl Sweep {
     }
 }
 
-fn value_text(v: &toml::Value) -> String {
-    v.to_string()
+fn axis_keys() -> String {
+    AxisName::all().map(AxisName::key).collect::<Vec<_>>().join(", ")
 }
 
-fn as_number(v: &toml::Value) -> Option<f64> {
-    match v {
-        toml::Value::Float(f) => Some(*f),
-        toml::Value::Integer(i) => Some(*i as f64),
-        _ => None,
+/// The names a text axis accepts (`None`: any, checked by the caller).
+fn allowed_names(names: Names, controllers: &[String]) -> Option<Vec<String>> {
+    match names {
+        Names::Files => None,
+        Names::Fixed(n) => Some(n.iter().map(|s| s.to_string()).collect()),
+        Names::Controllers => Some(controllers.to_vec()),
     }
 }
 
-fn parse_axis(c: &Checker, name: AxisName, v: &toml::Value) -> Result<AxisValues, ConfigError> {
-    let key = format!("axes.{}", name.key());
-    match name.kind() {
-        AxisKind::Text => {
-            let list = match v {
-                toml::Value::Array(a) => a,
-                toml::Value::String(s) => return text_values(c, &key, name, std::slice::from_ref(s)),
-                other => return Err(c.error(&key, value_text(other), "must be a list of names")),
-            };
-            let mut names = Vec::with_capacity(list.len());
-            for (i, item) in list.iter().enumerate() {
-                match item {
-                    toml::Value::String(s) => names.push(s.clone()),
-                    other => {
-                        return Err(c.error(&format!("{key}[{i}]"), value_text(other), "must be a name (a string)"))
-                    }
-                }
+/// The values of an absent axis.
+fn default_values(c: &Checker, name: AxisName, controllers: &[String]) -> Result<AxisValues, ConfigError> {
+    Ok(match *name.kind() {
+        AxisKind::Text {
+            default: Some(names), ..
+        } => AxisValues::Text(names.iter().map(|s| s.to_string()).collect()),
+        AxisKind::Text {
+            default: None, names, ..
+        } => {
+            let all = allowed_names(names, controllers).unwrap_or_default();
+            if all.is_empty() {
+                return Err(c.error(
+                    &format!("axes.{}", name.key()),
+                    "(absent)",
+                    "must be given: there are no names to default to",
+                ));
             }
-            text_values(c, &key, name, &names)
+            AxisValues::Text(all)
         }
-        AxisKind::Number { lo, hi, unit } => {
+        AxisKind::Number { default: Some(x), .. } => AxisValues::Numbers(vec![x]),
+        AxisKind::Number { default: None, .. } => AxisValues::ScenarioDefault,
+    })
+}
+
+/// The error for an array that serde could not read as a list because an element is
+/// not of the kind `ok` accepts: names the first such element.
+fn bad_element(c: &Checker, key: &str, a: &[toml::Value], ok: fn(&toml::Value) -> bool, allowed: &str) -> ConfigError {
+    match a.iter().position(|v| !ok(v)) {
+        Some(i) => c.error(&format!("{key}[{i}]"), &a[i], allowed),
+        None => c.error(key, toml::Value::Array(a.to_vec()), allowed),
+    }
+}
+
+fn is_number(v: &toml::Value) -> bool {
+    matches!(v, toml::Value::Float(_) | toml::Value::Integer(_))
+}
+
+const AXIS_SHAPES: &str = "{ from, to, step }, { from, to, count }, { uniform = [lo, hi] } or { normal = [mean, std] }";
+
+/// The error for a table that is none of the axis shapes.
+fn bad_table(c: &Checker, key: &str, t: &toml::Table) -> ConfigError {
+    let keys: Vec<&str> = t.keys().map(String::as_str).collect();
+    if let ["uniform" | "normal"] = keys.as_slice() {
+        let k = format!("{key}.{}", keys[0]);
+        return c.error(&k, &t[keys[0]], "must be two numbers, [a, b]");
+    }
+    if let Some((k, v)) = t
+        .iter()
+        .find(|(k, v)| ["from", "to", "step", "count"].contains(&k.as_str()) && !is_number(v))
+    {
+        return c.error(&format!("{key}.{k}"), v, "must be a number");
+    }
+    if keys.iter().all(|k| ["from", "to", "step", "count"].contains(k)) {
+        if let Some(k) = ["from", "to"].into_iter().find(|k| !t.contains_key(*k)) {
+            return c.error(&format!("{key}.{k}"), "(absent)", "is required");
+        }
+    }
+    c.error(
+        key,
+        format!("{{ {} }}", keys.join(", ")),
+        format!("a table axis must be {AXIS_SHAPES}"),
+    )
+}
+
+fn parse_axis(c: &Checker, name: AxisName, v: &AxisFile, controllers: &[String]) -> Result<AxisValues, ConfigError> {
+    let key = format!("axes.{}", name.key());
+    match *name.kind() {
+        AxisKind::Text { names, .. } => {
+            let list: Vec<String> = match v {
+                AxisFile::One(Scalar::Name(s)) => vec![s.clone()],
+                AxisFile::List(items) => items
+                    .iter()
+                    .enumerate()
+                    .map(|(i, item)| match item {
+                        Scalar::Name(s) => Ok(s.clone()),
+                        other => Err(c.error(&format!("{key}[{i}]"), other, "must be a name (a string)")),
+                    })
+                    .collect::<Result<_, _>>()?,
+                AxisFile::Other(toml::Value::Array(a)) => {
+                    return Err(bad_element(
+                        c,
+                        &key,
+                        a,
+                        toml::Value::is_str,
+                        "must be a name (a string)",
+                    ))
+                }
+                other => return Err(c.error(&key, other, "must be a list of names")),
+            };
+            text_values(c, &key, &list, allowed_names(names, controllers))
+        }
+        AxisKind::Number { lo, hi, unit, .. } => {
             let values = match v {
-                toml::Value::Array(a) => {
-                    let mut out = Vec::with_capacity(a.len());
-                    for (i, item) in a.iter().enumerate() {
+                AxisFile::One(Scalar::Number(x)) => vec![c.range(&key, *x, lo, hi, unit)?],
+                AxisFile::List(items) => {
+                    let mut out = Vec::with_capacity(items.len());
+                    for (i, item) in items.iter().enumerate() {
                         let k = format!("{key}[{i}]");
-                        let x = as_number(item).ok_or_else(|| c.error(&k, value_text(item), "must be a number"))?;
-                        out.push(c.range(&k, x, lo, hi, unit)?);
+                        match item {
+                            Scalar::Number(x) => out.push(c.range(&k, *x, lo, hi, unit)?),
+                            other => return Err(c.error(&k, other, "must be a number")),
+                        }
                     }
                     out
                 }
-                toml::Value::Table(t) => match parse_table_axis(c, &key, t, lo, hi, unit)? {
-                    AxisValues::Numbers(v) => v,
-                    other => return Ok(other),
-                },
-                other => match as_number(other) {
-                    Some(x) => vec![c.range(&key, x, lo, hi, unit)?],
-                    None => {
+                AxisFile::Step(Table(r)) => {
+                    check_from_to(c, &key, r.from, r.to, lo, hi, unit)?;
+                    step_values(c, &key, r)?
+                }
+                AxisFile::Count(Table(r)) => {
+                    check_from_to(c, &key, r.from, r.to, lo, hi, unit)?;
+                    count_values(c, &key, r)?
+                }
+                AxisFile::Uniform(Table(UniformFile { uniform: (a, b) })) => {
+                    let k = format!("{key}.uniform");
+                    c.range(&k, *a, lo, hi, unit)?;
+                    c.range(&k, *b, lo, hi, unit)?;
+                    if b <= a {
                         return Err(c.error(
-                            &key,
-                            value_text(other),
-                            "must be a number, a list, { from, to, step }, { from, to, count }, { uniform = [lo, hi] } or { normal = [mean, std] }",
-                        ))
+                            &k,
+                            format!("[{a}, {b}]"),
+                            "is inverted or empty: the low end must be below the high end",
+                        ));
                     }
-                },
+                    return Ok(AxisValues::Distribution(Distribution::Uniform { lo: *a, hi: *b }));
+                }
+                AxisFile::Normal(Table(NormalFile { normal: (mean, std) })) => {
+                    let k = format!("{key}.normal");
+                    c.range(&k, *mean, lo, hi, unit)?;
+                    if !(std.is_finite() && *std > 0.0 && *std <= hi - lo) {
+                        return Err(c.error(
+                            &k,
+                            format!("[{mean}, {std}]"),
+                            format!("the standard deviation must be in (0, {}]", hi - lo),
+                        ));
+                    }
+                    return Ok(AxisValues::Distribution(Distribution::Normal {
+                        mean: *mean,
+                        std: *std,
+                    }));
+                }
+                AxisFile::Other(toml::Value::Table(t)) => return Err(bad_table(c, &key, t)),
+                AxisFile::Other(toml::Value::Array(a)) => {
+                    return Err(bad_element(c, &key, a, is_number, "must be a number"))
+                }
+                other => return Err(c.error(&key, other, format!("must be a number, a list, {AXIS_SHAPES}"))),
             };
             if values.is_empty() {
                 return Err(c.error(&key, "[]", "must list at least one value"));
@@ -530,18 +683,78 @@ fn parse_axis(c: &Checker, name: AxisName, v: &toml::Value) -> Result<AxisValues
     }
 }
 
-fn text_values(c: &Checker, key: &str, name: AxisName, names: &[String]) -> Result<AxisValues, ConfigError> {
+/// A range's ends: each in the axis's range, and not inverted.
+fn check_from_to(c: &Checker, key: &str, from: f64, to: f64, lo: f64, hi: f64, unit: &str) -> Result<(), ConfigError> {
+    c.range(&format!("{key}.from"), from, lo, hi, unit)?;
+    c.range(&format!("{key}.to"), to, lo, hi, unit)?;
+    if to < from {
+        return Err(c.error(
+            key,
+            format!("from {from} to {to}"),
+            "is an inverted range: `to` must not be below `from`",
+        ));
+    }
+    Ok(())
+}
+
+fn step_values(c: &Checker, key: &str, r: &StepRange) -> Result<Vec<f64>, ConfigError> {
+    let StepRange { from, to, step } = *r;
+    if !(step.is_finite() && step > 0.0) {
+        return Err(c.error(&format!("{key}.step"), step, "must be a positive number"));
+    }
+    let intervals = ((to - from) / step + 1e-9).floor();
+    if intervals.is_nan() || intervals >= MAX_RUNS as f64 {
+        return Err(c.error(
+            &format!("{key}.step"),
+            step,
+            format!("makes more than {MAX_RUNS} values"),
+        ));
+    }
+    let n = intervals as u64 + 1;
+    // Values a rounding error past `to` (0.1 * 3) are `to` itself.
+    let snap = |x: f64| {
+        if (x - to).abs() <= 1e-9 * to.abs().max(1.0) {
+            to
+        } else {
+            x
+        }
+    };
+    Ok((0..n).map(|k| snap(from + k as f64 * step)).collect())
+}
+
+fn count_values(c: &Checker, key: &str, r: &CountRange) -> Result<Vec<f64>, ConfigError> {
+    let CountRange { from, to, count } = *r;
+    if !(count >= 1.0 && count.fract() == 0.0 && count <= MAX_RUNS as f64) || (count == 1.0 && to > from) {
+        return Err(c.error(
+            &format!("{key}.count"),
+            count,
+            "must be a whole number >= 2 (1 only when from = to)",
+        ));
+    }
+    let n = count as u64;
+    Ok((0..n)
+        .map(|k| {
+            if n == 1 {
+                from
+            } else {
+                from + (to - from) * k as f64 / (n - 1) as f64
+            }
+        })
+        .collect())
+}
+
+fn text_values(
+    c: &Checker,
+    key: &str,
+    names: &[String],
+    allowed: Option<Vec<String>>,
+) -> Result<AxisValues, ConfigError> {
     if names.is_empty() {
         return Err(c.error(key, "[]", "must list at least one name"));
     }
-    let allowed: Option<&[&str]> = match name {
-        AxisName::Controller => Some(&CONTROLLERS),
-        AxisName::Road => Some(&ROADS),
-        _ => None,
-    };
     for (i, n) in names.iter().enumerate() {
-        if let Some(allowed) = allowed {
-            if !allowed.contains(&n.as_str()) {
+        if let Some(allowed) = &allowed {
+            if !allowed.contains(n) {
                 return Err(c.error(
                     &format!("{key}[{i}]"),
                     format!("\"{n}\""),
@@ -556,145 +769,71 @@ fn text_values(c: &Checker, key: &str, name: AxisName, names: &[String]) -> Resu
     Ok(AxisValues::Text(names.to_vec()))
 }
 
-fn pair(c: &Checker, key: &str, v: &toml::Value) -> Result<(f64, f64), ConfigError> {
-    match v {
-        toml::Value::Array(a) if a.len() == 2 => match (as_number(&a[0]), as_number(&a[1])) {
-            (Some(x), Some(y)) => Ok((x, y)),
-            _ => Err(c.error(key, value_text(v), "must be two numbers")),
-        },
-        other => Err(c.error(key, value_text(other), "must be two numbers, [a, b]")),
-    }
-}
-
-fn parse_table_axis(
-    c: &Checker,
-    key: &str,
-    t: &toml::Table,
-    lo: f64,
-    hi: f64,
-    unit: &str,
-) -> Result<AxisValues, ConfigError> {
-    let keys: Vec<&str> = t.keys().map(String::as_str).collect();
-    let num = |k: &str| -> Result<f64, ConfigError> {
-        let full = format!("{key}.{k}");
-        let v = t.get(k).ok_or_else(|| c.error(&full, "(absent)", "is required"))?;
-        as_number(v).ok_or_else(|| c.error(&full, value_text(v), "must be a number"))
-    };
-    match keys.as_slice() {
-        ["uniform"] => {
-            let k = format!("{key}.uniform");
-            let (a, b) = pair(c, &k, &t["uniform"])?;
-            c.range(&k, a, lo, hi, unit)?;
-            c.range(&k, b, lo, hi, unit)?;
-            if b <= a {
-                return Err(c.error(
-                    &k,
-                    format!("[{a}, {b}]"),
-                    "is inverted or empty: the low end must be below the high end",
-                ));
-            }
-            Ok(AxisValues::Distribution(Distribution::Uniform { lo: a, hi: b }))
-        }
-        ["normal"] => {
-            let k = format!("{key}.normal");
-            let (mean, std) = pair(c, &k, &t["normal"])?;
-            c.range(&k, mean, lo, hi, unit)?;
-            if !(std.is_finite() && std > 0.0 && std <= hi - lo) {
-                return Err(c.error(
-                    &k,
-                    format!("[{mean}, {std}]"),
-                    format!("the standard deviation must be in (0, {}]", hi - lo),
-                ));
-            }
-            Ok(AxisValues::Distribution(Distribution::Normal { mean, std }))
-        }
-        _ => {
-            let mut sorted = keys.clone();
-            sorted.sort_unstable();
-            let (from, to) = (num("from")?, num("to")?);
-            c.range(&format!("{key}.from"), from, lo, hi, unit)?;
-            c.range(&format!("{key}.to"), to, lo, hi, unit)?;
-            if to < from {
-                return Err(c.error(
-                    key,
-                    format!("from {from} to {to}"),
-                    "is an inverted range: `to` must not be below `from`",
-                ));
-            }
-            let values = match sorted.as_slice() {
-                ["from", "step", "to"] => {
-                    let step = num("step")?;
-                    if !(step.is_finite() && step > 0.0) {
-                        return Err(c.error(&format!("{key}.step"), step, "must be a positive number"));
-                    }
-                    let intervals = ((to - from) / step + 1e-9).floor();
-                    if intervals.is_nan() || intervals >= MAX_RUNS as f64 {
-                        return Err(c.error(
-                            &format!("{key}.step"),
-                            step,
-                            format!("makes more than {MAX_RUNS} values"),
-                        ));
-                    }
-                    let n = intervals as u64 + 1;
-                    // Values a rounding error past `to` (0.1 * 3) are `to` itself.
-                    let snap = |x: f64| if (x - to).abs() <= 1e-9 * to.abs().max(1.0) { to } else { x };
-                    (0..n).map(|k| snap(from + k as f64 * step)).collect()
-                }
-                ["count", "from", "to"] => {
-                    let count = num("count")?;
-                    if !(count >= 1.0 && count.fract() == 0.0 && count <= MAX_RUNS as f64) || (count == 1.0 && to > from) {
-                        return Err(c.error(&format!("{key}.count"), count, "must be a whole number >= 2 (1 only when from = to)"));
-                    }
-                    let n = count as u64;
-                    (0..n)
-                        .map(|k| if n == 1 { from } else { from + (to - from) * k as f64 / (n - 1) as f64 })
-                        .collect()
-                }
-                _ => {
-                    return Err(c.error(
-                        key,
-                        format!("{{ {} }}", keys.join(", ")),
-                        "a table axis must be { from, to, step }, { from, to, count }, { uniform = [lo, hi] } or { normal = [mean, std] }",
-                    ))
-                }
-            };
-            Ok(AxisValues::Numbers(values))
-        }
-    }
-}
-
 fn axis_key(c: &Checker, key: &str, name: &str) -> Result<AxisName, ConfigError> {
-    AxisName::from_key(name).ok_or_else(|| {
-        let known: Vec<&str> = AxisName::ALL.iter().map(|a| a.key()).collect();
+    AxisName::from_key(name)
+        .ok_or_else(|| c.error(key, format!("\"{name}\""), format!("must be an axis: {}", axis_keys())))
+}
+
+fn metric_name(c: &Checker, key: &str, metric: &str) -> Result<MetricName, ConfigError> {
+    MetricName::from_name(metric).ok_or_else(|| {
+        let names: Vec<&str> = MetricName::ALL.iter().map(|m| m.name()).collect();
         c.error(
             key,
-            format!("\"{name}\""),
-            format!("must be an axis: {}", known.join(", ")),
+            format!("\"{metric}\""),
+            format!("must be one of {}", names.join(", ")),
         )
     })
 }
 
-fn metric_name(c: &Checker, key: &str, metric: &str) -> Result<String, ConfigError> {
-    let names: Vec<&str> = crate::metrics::Metrics::BY_NAME.iter().map(|(n, _)| *n).collect();
-    if names.contains(&metric) {
-        Ok(metric.to_owned())
-    } else {
-        Err(c.error(
-            key,
-            format!("\"{metric}\""),
-            format!("must be one of {}", names.join(", ")),
-        ))
-    }
+fn parse_filter(c: &Checker, k: &str, name: AxisName, rule: &FilterFile) -> Result<Filter, ConfigError> {
+    Ok(match (name.is_numeric(), rule) {
+        (false, FilterFile::Names(v)) if v.is_empty() => {
+            return Err(c.error(k, "[]", "must list at least one name"));
+        }
+        (false, FilterFile::Names(v)) => Filter::Names(v.clone()),
+        (false, FilterFile::Name(s)) => Filter::Names(vec![s.clone()]),
+        (false, FilterFile::Other(toml::Value::Array(a))) => {
+            return Err(bad_element(c, k, a, toml::Value::is_str, "must list names"));
+        }
+        (false, other) => return Err(c.error(k, other, "must be a name or a list of names")),
+        (true, FilterFile::Range(Table(RangeFile { min, max }))) => {
+            for (b, v) in [("min", min), ("max", max)] {
+                if v.is_some_and(|x| !x.is_finite()) {
+                    return Err(c.error(&format!("{k}.{b}"), v.unwrap_or_default(), "must be a finite number"));
+                }
+            }
+            if let (Some(lo), Some(hi)) = (min, max) {
+                if hi < lo {
+                    return Err(c.error(k, format!("min {lo} max {hi}"), "is an inverted range"));
+                }
+            }
+            Filter::Range { min: *min, max: *max }
+        }
+        (true, FilterFile::Other(toml::Value::Table(r))) => {
+            if let Some(extra) = r.keys().find(|b| *b != "min" && *b != "max") {
+                return Err(c.error(
+                    &format!("{k}.{extra}"),
+                    "(a key)",
+                    "unknown: a range filter has `min` and `max`",
+                ));
+            }
+            match r.iter().find(|(_, v)| !is_number(v)) {
+                Some((b, v)) => return Err(c.error(&format!("{k}.{b}"), v, "must be a number")),
+                None => return Err(c.error(k, r, "must be { min = .., max = .. }")),
+            }
+        }
+        (true, other) => return Err(c.error(k, other, "must be { min = .., max = .. }")),
+    })
 }
 
-fn parse_threshold(c: &Checker, i: usize, t: &ThresholdFile) -> Result<Threshold, ConfigError> {
+fn parse_threshold(c: &Checker, i: usize, t: &ThresholdFile, controllers: &[String]) -> Result<Threshold, ConfigError> {
     let key = |k: &str| format!("thresholds[{i}].{k}");
     if let Some(ctrl) = &t.controller {
-        if !CONTROLLERS.contains(&ctrl.as_str()) {
+        if !controllers.contains(ctrl) {
             return Err(c.error(
                 &key("controller"),
                 format!("\"{ctrl}\""),
-                format!("must be one of {}", CONTROLLERS.join(", ")),
+                format!("must be one of {}", controllers.join(", ")),
             ));
         }
     }
@@ -710,54 +849,7 @@ fn parse_threshold(c: &Checker, i: usize, t: &ThresholdFile) -> Result<Threshold
     for (axis, rule) in &t.filters {
         let k = format!("{}.{axis}", key("where"));
         let name = axis_key(c, &k, axis)?;
-        let filter = match (name.kind(), rule) {
-            (AxisKind::Text, toml::Value::Array(a)) if a.is_empty() => {
-                return Err(c.error(&k, "[]", "must list at least one name"));
-            }
-            (AxisKind::Text, toml::Value::Array(a)) => Filter::Names(
-                a.iter()
-                    .map(|v| {
-                        v.as_str()
-                            .map(str::to_owned)
-                            .ok_or_else(|| c.error(&k, value_text(v), "must list names"))
-                    })
-                    .collect::<Result<_, _>>()?,
-            ),
-            (AxisKind::Text, toml::Value::String(s)) => Filter::Names(vec![s.clone()]),
-            (AxisKind::Number { .. }, toml::Value::Table(r)) => {
-                let bound = |b: &str| -> Result<Option<f64>, ConfigError> {
-                    r.get(b)
-                        .map(|v| {
-                            as_number(v).ok_or_else(|| c.error(&format!("{k}.{b}"), value_text(v), "must be a number"))
-                        })
-                        .transpose()
-                };
-                if let Some(extra) = r.keys().find(|b| *b != "min" && *b != "max") {
-                    return Err(c.error(
-                        &format!("{k}.{extra}"),
-                        "(a key)",
-                        "unknown: a range filter has `min` and `max`",
-                    ));
-                }
-                let (min, max) = (bound("min")?, bound("max")?);
-                for (b, v) in [("min", min), ("max", max)] {
-                    if v.is_some_and(|x| !x.is_finite()) {
-                        return Err(c.error(&format!("{k}.{b}"), v.unwrap_or_default(), "must be a finite number"));
-                    }
-                }
-                if let (Some(lo), Some(hi)) = (min, max) {
-                    if hi < lo {
-                        return Err(c.error(&k, format!("min {lo} max {hi}"), "is an inverted range"));
-                    }
-                }
-                Filter::Range { min, max }
-            }
-            (AxisKind::Number { .. }, other) => {
-                return Err(c.error(&k, value_text(other), "must be { min = .., max = .. }"));
-            }
-            (AxisKind::Text, other) => return Err(c.error(&k, value_text(other), "must be a name or a list of names")),
-        };
-        filters.push((name, filter));
+        filters.push((name, parse_filter(c, &k, name, rule)?));
     }
     let name = t.name.clone().unwrap_or_else(|| {
         format!(
@@ -783,16 +875,13 @@ fn parse_threshold(c: &Checker, i: usize, t: &ThresholdFile) -> Result<Threshold
 /// bad input, not a threshold that matches nothing.
 fn check_threshold_names(c: &Checker, i: usize, t: &Threshold, axes: &[Axis]) -> Result<(), ConfigError> {
     let values = |name: AxisName| -> Vec<String> {
-        axes.iter()
-            .find(|a| a.name == name)
-            .and_then(|a| match &a.values {
-                AxisValues::Text(v) => Some(v.clone()),
-                _ => None,
-            })
-            .unwrap_or_default()
+        match &axes[name.index()].values {
+            AxisValues::Text(v) => v.clone(),
+            _ => Vec::new(),
+        }
     };
     if let Some(ctrl) = &t.controller {
-        let swept = values(AxisName::Controller);
+        let swept = values(AxisName::CONTROLLER);
         if !swept.contains(ctrl) {
             return Err(c.error(
                 &format!("thresholds[{i}].controller"),
@@ -819,12 +908,12 @@ fn check_threshold_names(c: &Checker, i: usize, t: &Threshold, axes: &[Axis]) ->
 fn parse_plots(c: &Checker, p: Option<&PlotsFile>, axes: &[Axis]) -> Result<PlotSpec, ConfigError> {
     let metric = match p.and_then(|p| p.metric.as_deref()) {
         Some(m) => metric_name(c, "plots.metric", m)?,
-        None => "rms_error_kmh".to_owned(),
+        None => MetricName::RmsErrorKmh,
     };
     let x = match p.and_then(|p| p.x.as_deref()) {
         Some(x) => {
             let a = axis_key(c, "plots.x", x)?;
-            if a.kind() == AxisKind::Text {
+            if !a.is_numeric() {
                 return Err(c.error(
                     "plots.x",
                     format!("\"{x}\""),
@@ -833,11 +922,11 @@ fn parse_plots(c: &Checker, p: Option<&PlotsFile>, axes: &[Axis]) -> Result<Plot
             }
             a
         }
-        None => AxisName::GradeAmplitudePct,
+        None => AxisName::GRADE_AMPLITUDE_PCT,
     };
     let swept_numeric: Vec<AxisName> = axes
         .iter()
-        .filter(|a| a.is_swept() && matches!(a.name.kind(), AxisKind::Number { .. }))
+        .filter(|a| a.is_swept() && a.name.is_numeric())
         .map(|a| a.name)
         .collect();
     let heatmap = match p.and_then(|p| p.heatmap.as_ref()) {
@@ -853,4 +942,238 @@ fn parse_plots(c: &Checker, p: Option<&PlotsFile>, axes: &[Axis]) -> Result<Plot
         None => (swept_numeric.len() >= 2).then(|| (swept_numeric[0], swept_numeric[1])),
     };
     Ok(PlotSpec { metric, x, heatmap })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::io::Write;
+
+    const HEAD: &str = "description = \"t\"\nseed = 1\nsamples = 2\nfailure_rms_error_kmh = 1.0\n";
+
+    fn load(text: &str, controllers: &[&str]) -> Result<Sweep, String> {
+        let mut f = tempfile::NamedTempFile::new().unwrap();
+        f.write_all(format!("{HEAD}{text}").as_bytes()).unwrap();
+        Sweep::load(f.path(), controllers).map_err(|e| e.to_string())
+    }
+
+    fn values(axes: &str, key: &str) -> AxisValues {
+        let s = load(&format!("[axes]\n{axes}\n"), &["ga-sdc", "pid"]).unwrap();
+        s.axis(AxisName::from_key(key).unwrap()).values.clone()
+    }
+
+    fn err(text: &str) -> String {
+        load(text, &["ga-sdc", "pid"]).unwrap_err()
+    }
+
+    /// serde reads every shape an axis can take (integers as numbers).
+    #[test]
+    fn every_axis_shape_parses() {
+        let n = |v: &[f64]| AxisValues::Numbers(v.to_vec());
+        assert_eq!(values("wavelength_m = 50", "wavelength_m"), n(&[50.0]));
+        assert_eq!(values("wavelength_m = [50, 60.5]", "wavelength_m"), n(&[50.0, 60.5]));
+        assert_eq!(
+            values("wavelength_m = { from = 20, to = 40, step = 10 }", "wavelength_m"),
+            n(&[20.0, 30.0, 40.0])
+        );
+        assert_eq!(
+            values("wavelength_m = { count = 3, from = 20, to = 40 }", "wavelength_m"),
+            n(&[20.0, 30.0, 40.0])
+        );
+        assert_eq!(
+            values("wavelength_m = { uniform = [20, 40] }", "wavelength_m"),
+            AxisValues::Distribution(Distribution::Uniform { lo: 20.0, hi: 40.0 })
+        );
+        assert_eq!(
+            values("wavelength_m = { normal = [100, 5] }", "wavelength_m"),
+            AxisValues::Distribution(Distribution::Normal { mean: 100.0, std: 5.0 })
+        );
+        let t = |v: &[&str]| AxisValues::Text(v.iter().map(|s| s.to_string()).collect());
+        assert_eq!(values("road = \"fractal\"", "road"), t(&["fractal"]));
+        assert_eq!(
+            values("road = [\"fractal\", \"sine\"]", "road"),
+            t(&["fractal", "sine"])
+        );
+        assert_eq!(values("", "planner_rate_hz"), AxisValues::ScenarioDefault);
+        assert_eq!(values("planner_rate_hz = 5", "planner_rate_hz"), n(&[5.0]));
+        assert_eq!(values("", "controller"), t(&["ga-sdc", "pid"]));
+    }
+
+    /// What serde cannot read as a shape is refused naming the key and what is allowed.
+    #[test]
+    fn malformed_axes_name_the_key() {
+        for (axes, key, allowed) in [
+            (
+                "mass_error_pct = [[-20, 20]]",
+                "axes.mass_error_pct[0]",
+                "must be a number",
+            ),
+            (
+                "mass_error_pct = [1, \"a\"]",
+                "axes.mass_error_pct[1]",
+                "must be a number",
+            ),
+            (
+                "mass_error_pct = [1, true]",
+                "axes.mass_error_pct[1]",
+                "must be a number",
+            ),
+            (
+                "mass_error_pct = \"a\"",
+                "axes.mass_error_pct",
+                "must be a number, a list, { from, to, step }",
+            ),
+            (
+                "mass_error_pct = { from = 0, to = 1, step = 1, count = 2 }",
+                "axes.mass_error_pct",
+                "a table axis must be { from, to, step }",
+            ),
+            (
+                "mass_error_pct = { from = 0, step = 1 }",
+                "axes.mass_error_pct.to",
+                "is required",
+            ),
+            (
+                "mass_error_pct = { from = 0, to = 1 }",
+                "axes.mass_error_pct",
+                "a table axis must be",
+            ),
+            (
+                "mass_error_pct = { from = \"a\", to = 1, step = 1 }",
+                "axes.mass_error_pct.from",
+                "must be a number",
+            ),
+            (
+                "mass_error_pct = { uniform = [1, 2, 3] }",
+                "axes.mass_error_pct.uniform",
+                "two numbers",
+            ),
+            (
+                "mass_error_pct = { normal = [0, 0] }",
+                "axes.mass_error_pct.normal",
+                "standard deviation",
+            ),
+            (
+                "mass_error_pct = { uniform = [-90, 0] }",
+                "axes.mass_error_pct.uniform",
+                "[-50, 100] %",
+            ),
+            (
+                "mass_error_pct = { from = 0, to = 1, count = 2.5 }",
+                "axes.mass_error_pct.count",
+                "whole number",
+            ),
+            ("mass_error_pct = [1, 1]", "axes.mass_error_pct[1]", "twice"),
+            ("road = 3", "axes.road", "must be a list of names"),
+            ("road = [\"sine\", 3]", "axes.road[1]", "must be a name"),
+            ("road = [\"sine\", true]", "axes.road[1]", "must be a name"),
+            ("road = [\"gravel\"]", "axes.road[0]", "must be one of sine, fractal"),
+            ("road = []", "axes.road", "at least one name"),
+            (
+                "controller = [\"pid-ff\"]",
+                "axes.controller[0]",
+                "must be one of ga-sdc, pid",
+            ),
+            ("slope = 3", "axes.slope", "unknown axis; known: vehicle, scenario"),
+        ] {
+            let e = err(&format!("[axes]\n{axes}\n"));
+            assert!(
+                e.contains(&format!("key `{key}`")) && e.contains(allowed),
+                "{axes}: {e}"
+            );
+        }
+    }
+
+    /// The controller names come from the caller: the axis, its default and the
+    /// thresholds accept exactly those.
+    #[test]
+    fn controllers_come_from_the_caller() {
+        let s = load("[axes]\ncontroller = [\"bang-bang\"]\n", &["bang-bang"]).unwrap();
+        assert_eq!(s.names(AxisName::CONTROLLER), ["bang-bang"]);
+        let threshold =
+            "[[thresholds]]\ncontroller = \"mpc\"\nmetric = \"rms_error_kmh\"\nstatistic = \"max\"\nmax = 1\n";
+        let e = err(threshold);
+        assert!(
+            e.contains("key `thresholds[0].controller`") && e.contains("must be one of ga-sdc, pid"),
+            "{e}"
+        );
+        assert!(load(threshold, &["mpc"]).is_ok());
+        let e = load("", &[] as &[&str]).unwrap_err();
+        assert!(
+            e.contains("key `axes.controller`") && e.contains("must be given"),
+            "{e}"
+        );
+    }
+
+    /// Threshold filters: names on text axes, `{ min, max }` on numeric ones.
+    #[test]
+    fn threshold_filters_parse_and_are_checked() {
+        let t = |rule: &str| {
+            format!(
+                "[axes]\nroad = [\"sine\", \"fractal\"]\n[[thresholds]]\nmetric = \"energy_wh\"\nstatistic = \"p50\"\nmax = 1\nwhere = {{ {rule} }}\n"
+            )
+        };
+        let s = load(&t("road = \"sine\", wavelength_m = { min = 10 }"), &["pid"]).unwrap();
+        assert_eq!(s.thresholds[0].metric, MetricName::EnergyWh);
+        assert_eq!(s.thresholds[0].name, "every controller energy_wh p50 <= 1");
+        assert_eq!(
+            s.thresholds[0].filters,
+            [
+                (AxisName::ROAD, Filter::Names(vec!["sine".into()])),
+                (
+                    AxisName::from_key("wavelength_m").unwrap(),
+                    Filter::Range {
+                        min: Some(10.0),
+                        max: None
+                    }
+                ),
+            ]
+        );
+        for (rule, key, allowed) in [
+            ("road = []", "thresholds[0].where.road", "at least one name"),
+            ("road = [\"sine\", 1]", "thresholds[0].where.road[1]", "must list names"),
+            (
+                "road = { min = 1 }",
+                "thresholds[0].where.road",
+                "a name or a list of names",
+            ),
+            (
+                "road = [\"gravel\"]",
+                "thresholds[0].where.road",
+                "not a value the sweep runs",
+            ),
+            (
+                "wavelength_m = [10, 20]",
+                "thresholds[0].where.wavelength_m",
+                "{ min = .., max = .. }",
+            ),
+            (
+                "wavelength_m = { min = 20, max = 10 }",
+                "thresholds[0].where.wavelength_m",
+                "inverted",
+            ),
+            (
+                "wavelength_m = { min = \"a\" }",
+                "thresholds[0].where.wavelength_m.min",
+                "must be a number",
+            ),
+            (
+                "wavelength_m = { least = 1 }",
+                "thresholds[0].where.wavelength_m.least",
+                "`min` and `max`",
+            ),
+            (
+                "wavelength_m = { max = inf }",
+                "thresholds[0].where.wavelength_m.max",
+                "finite",
+            ),
+            ("slope = 1", "thresholds[0].where.slope", "must be an axis"),
+        ] {
+            let e = load(&t(rule), &["pid"]).unwrap_err();
+            assert!(
+                e.contains(&format!("key `{key}`")) && e.contains(allowed),
+                "{rule}: {e}"
+            );
+        }
+    }
 }
