@@ -5,25 +5,29 @@
 use std::path::Path;
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use gradbed::drive::{run_with, RunPeriods};
-use gradbed::sim::{DriverCommand, SimConfig, Simulation};
+use gradbed::platform::Platform;
+use gradbed::run_loop::{run_open_loop, RunPeriods};
+use gradbed::sim::{SimConfig, Simulation};
 use gradbed::terrain::Terrain;
-use gradbed::vehicle::VehicleParams;
+use gradbed::types::PedalCommand;
 
 const DURATION_S: f64 = 60.0;
 
 fn drive_60s(c: &mut Criterion) {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-    let vehicle = VehicleParams::load(&root.join("vehicles/e2o.toml")).expect("e2o loads");
+    let vehicle = Platform::load(&root.join("vehicles/e2o.toml"))
+        .expect("e2o loads")
+        .vehicle;
     let terrain = Terrain::load(&root.join("terrains/undulating.toml")).expect("undulating loads");
     let config = SimConfig::for_duration(&vehicle, DURATION_S, 0.0);
-    let command = DriverCommand { pedal: 0.7, brake: 0.0 };
+    let command = PedalCommand { pedal: 0.7, brake: 0.0 };
     let mut group = c.benchmark_group("plant");
     group.sample_size(10);
     group.bench_function("drive_60s_undulating_1khz", |b| {
         b.iter(|| {
             let mut sim = Simulation::new(vehicle.clone(), terrain.clone(), &config);
-            run_with(&mut sim, DURATION_S, RunPeriods::default(), |_| command, |_| {}).expect("the drive completes");
+            run_open_loop(&mut sim, DURATION_S, RunPeriods::default(), |_| command, |_| {})
+                .expect("the drive completes");
             sim.state().x_m
         })
     });

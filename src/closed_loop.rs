@@ -1,18 +1,20 @@
-//! Closed-loop runs: a scenario's planner, a controller and the car, through the one
-//! run loop ([`crate::drive::run_observed`]).
+//! Closed-loop runs: a speed reference's planner, a controller and the car, through the
+//! one run loop ([`crate::run_loop::run_perceived`]).
 //!
 //! The controller is handed the [`Measurements`] only; the true state stays with the
-//! loop, for the trace and the metrics.
+//! loop, for the trace and the metrics. Without a reference (an open-loop drive) no plan
+//! is published and the controller (e.g. fixed pedals) drives on its own.
 
-use std::cell::Cell;
+use std::cell::{Cell, RefCell};
 use std::time::Instant;
 
-use crate::control::{Controller, Mode};
-use crate::drive::{run_observed, RunPeriods, TRACE_PERIOD_S};
+use crate::control::Controller;
 use crate::estimation::{Measurements, Perception};
 use crate::metrics::MetricSample;
-use crate::plan::{Plan, Scenario};
+use crate::plan::{Plan, SpeedReference};
+use crate::run_loop::{run_perceived, Interrupt, RunPeriods};
 use crate::sim::{SimError, Simulation, VehicleState};
+use crate::types::{Mode, TRACE_PERIOD_S};
 
 /// Default control rate, Hz.
 pub const DEFAULT_CONTROL_RATE_HZ: f64 = 100.0;
@@ -27,22 +29,24 @@ pub struct ClosedLoopRow<'a> {
     pub state: &'a VehicleState,
     /// What the controller knew.
     pub measurements: &'a Measurements,
-    /// The planner's reference at this instant, m/s.
-    pub v_ref_mps: f64,
-    /// The plan in force.
-    pub plan: Plan,
+    /// The reference at this instant, m/s (`None` without a reference).
+    pub v_ref_mps: Option<f64>,
+    /// The plan in force (`None` without a reference).
+    pub plan: Option<Plan>,
     /// The actuator in use.
     pub mode: Mode,
+    /// The controller's own signals, in its `signal_names` order.
+    pub signals: &'a [f64],
 }
 
 /// What a closed-loop run produced.
 #[derive(Debug, Clone)]
 pub struct ClosedLoopResult {
-    /// The 10 ms rows the metrics use.
+    /// The 10 ms rows the metrics use (empty without a reference).
     pub samples: Vec<MetricSample>,
     /// Controller compute time per control step, ns.
     pub step_ns: Vec<f64>,
-    /// The physics failure that ended the run early, if any.
+    /// The physics failure (or interrupt) that ended the run early, if any.
     pub error: Option<SimError>,
     /// Simulated time reached, s.
     pub sim_time_s: f64,
@@ -50,41 +54,68 @@ pub struct ClosedLoopResult {
     pub wall_time_s: f64,
 }
 
-/// Runs `scenario` with `controller` at `control_rate_hz`, calling `on_row` every 10 ms.
-pub fn run_scenario(
+/// The settings of one closed-loop run.
+#[derive(Clone, Copy)]
+pub struct ClosedLoopSettings<'a> {
+    /// The speed reference whose planner publishes plans; `None`: none (open loop).
+    pub reference: Option<&'a dyn SpeedReference>,
+    /// Simulated time, s.
+    pub duration_s: f64,
+    /// Control rate, Hz.
+    pub control_rate_hz: f64,
+    /// Stops the run early when set.
+    pub interrupt: Interrupt<'a>,
+}
+
+/// Runs `controller` with the planner of `settings.reference`, calling `on_row` every
+/// 10 ms.
+pub fn run_closed_loop(
     sim: &mut Simulation,
     perception: &mut Perception,
-    scenario: &Scenario,
     controller: &mut dyn Controller,
-    control_rate_hz: f64,
+    settings: ClosedLoopSettings,
     mut on_row: impl FnMut(&ClosedLoopRow),
 ) -> ClosedLoopResult {
-    let control_dt = 1.0 / control_rate_hz;
-    let planner_period = 1.0 / scenario.planner_rate_hz;
-    let plan = Cell::new(scenario.plan_at(0.0));
+    let reference = settings.reference;
+    let control_dt = 1.0 / settings.control_rate_hz;
+    let planner_period = reference.map_or(f64::INFINITY, |r| 1.0 / r.planner_rate_hz());
+    let plan = Cell::new(reference.map(|r| r.plan_at(0.0)));
     let mode = Cell::new(Mode::Coast);
     let mut next_plan_s = 0.0;
-    let mut step_ns = Vec::with_capacity((scenario.duration_s() * control_rate_hz) as usize + 1);
-    let mut samples = Vec::with_capacity((scenario.duration_s() / TRACE_PERIOD_S) as usize + 1);
+    let duration_s = settings.duration_s;
+    let mut step_ns = Vec::with_capacity((duration_s * settings.control_rate_hz) as usize + 1);
+    let rows = if reference.is_some() {
+        (duration_s / TRACE_PERIOD_S) as usize + 1
+    } else {
+        0
+    };
+    let mut samples = Vec::with_capacity(rows);
     let mut last_t = 0.0;
     let periods = RunPeriods {
         control_period_s: control_dt,
         sample_period_s: TRACE_PERIOD_S,
     };
+    let publishes = !controller.signal_names().is_empty();
+    let mut signals = Vec::new();
+    let controller = RefCell::new(controller);
     let wall = Instant::now();
-    let result = run_observed(
+    let result = run_perceived(
         sim,
-        scenario.duration_s(),
+        duration_s,
         periods,
         perception,
+        settings.interrupt,
         |state, m| {
             // The computer's clock is not ground truth about the car.
             let t = state.t_s;
-            if t + 1e-9 >= next_plan_s {
-                let p = scenario.plan_at(t);
-                controller.on_plan(&p, m);
-                plan.set(p);
-                next_plan_s += planner_period;
+            let mut controller = controller.borrow_mut();
+            if let Some(r) = reference {
+                if t + 1e-9 >= next_plan_s {
+                    let p = r.plan_at(t);
+                    controller.on_plan(&p, m);
+                    plan.set(Some(p));
+                    next_plan_s += planner_period;
+                }
             }
             let start = Instant::now();
             let out = controller.step(m, control_dt);
@@ -93,22 +124,29 @@ pub fn run_scenario(
             out.command
         },
         |state, m| {
-            let v_ref_mps = scenario.reference_mps(state.t_s);
+            let v_ref_mps = reference.map(|r| r.reference_mps(state.t_s));
             last_t = state.t_s;
-            samples.push(MetricSample {
-                t_s: state.t_s,
-                v_mps: state.v_mps,
-                v_ref_mps,
-                a_mps2: state.a_mps2,
-                motor_power_w: state.motor_torque_nm * state.motor_speed_radps,
-                mode: mode.get(),
-            });
+            if publishes {
+                signals.clear();
+                controller.borrow().signals(&mut signals);
+            }
+            if let Some(v_ref_mps) = v_ref_mps {
+                samples.push(MetricSample {
+                    t_s: state.t_s,
+                    v_mps: state.v_mps,
+                    v_ref_mps,
+                    a_mps2: state.a_mps2,
+                    motor_power_w: state.motor_torque_nm * state.motor_speed_radps,
+                    mode: mode.get(),
+                });
+            }
             on_row(&ClosedLoopRow {
                 state,
                 measurements: m,
                 v_ref_mps,
                 plan: plan.get(),
                 mode: mode.get(),
+                signals: &signals,
             });
         },
     );

@@ -9,16 +9,19 @@ pub mod cli;
 pub mod closed_loop;
 pub mod config;
 pub mod control;
-pub mod drive;
 pub mod estimation;
+pub mod experiment;
 pub mod metrics;
 pub mod plan;
+pub mod platform;
 pub mod record;
+pub mod run_loop;
 pub mod sensors;
 pub mod sim;
 pub mod stress;
 pub mod terrain;
 pub mod trace;
+pub mod types;
 pub mod vehicle;
 
 /// Standard gravity, m/s^2 (ISO 80000-3).

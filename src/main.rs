@@ -1,14 +1,3 @@
-use std::process::ExitCode;
-
-use clap::Parser;
-
-fn main() -> ExitCode {
-    let cli = gradbed::cli::Cli::parse();
-    match gradbed::cli::run(cli) {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("error: {:#}", e.error);
-            ExitCode::from(e.code)
-        }
-    }
+fn main() -> std::process::ExitCode {
+    gradbed::cli::main_with(gradbed::control::ControllerRegistry::builtin())
 }

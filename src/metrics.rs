@@ -3,8 +3,8 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::control::Mode;
-use crate::plan::Scenario;
+use crate::plan::SpeedReference;
+use crate::types::Mode;
 
 /// km/h per m/s.
 pub const KMH_PER_MPS: f64 = 3.6;
@@ -129,9 +129,9 @@ impl Metrics {
     }
 }
 
-/// Computes the metrics of a run of `scenario` from its 10 ms rows and the controller's
+/// Computes the metrics of a run of `reference` from its 10 ms rows and the controller's
 /// per-step compute times.
-pub fn compute(scenario: &Scenario, rows: &[MetricSample], step_ns: &[f64]) -> Metrics {
+pub fn compute(reference: &dyn SpeedReference, rows: &[MetricSample], step_ns: &[f64]) -> Metrics {
     let mut m = Metrics::default();
     if rows.len() < 2 {
         return m;
@@ -141,7 +141,7 @@ pub fn compute(scenario: &Scenario, rows: &[MetricSample], step_ns: &[f64]) -> M
     m.rms_error_kmh = Some((rows.iter().map(|r| err(r).powi(2)).sum::<f64>() / rows.len() as f64).sqrt() * KMH_PER_MPS);
     m.max_abs_error_kmh = Some(rows.iter().map(|r| err(r).abs()).fold(0.0, f64::max) * KMH_PER_MPS);
     let mut steady = (0.0, 0usize);
-    for (start, end, _) in scenario.holds() {
+    for (start, end, _) in reference.holds() {
         for r in rows
             .iter()
             .filter(|r| r.t_s >= start + STEADY_STATE_ALLOWANCE_S && r.t_s <= end)
@@ -168,8 +168,7 @@ pub fn compute(scenario: &Scenario, rows: &[MetricSample], step_ns: &[f64]) -> M
         }
     }
     m.pedal_brake_reversals = Some(reversals);
-    if scenario.is_set_point() {
-        let target = scenario.first_target_mps();
+    if let Some(target) = reference.set_point_mps() {
         let first = |frac: f64| rows.iter().find(|r| r.v_mps >= frac * target).map(|r| r.t_s);
         m.rise_time_s = first(0.1).zip(first(0.9)).map(|(a, b)| b - a);
         let peak = rows.iter().map(|r| r.v_mps).fold(f64::NEG_INFINITY, f64::max);

@@ -106,6 +106,60 @@ impl PlanClock {
     }
 }
 
+/// A speed reference: what the car is asked to do over a run, and the plans the
+/// planner publishes from it.
+///
+/// [`Scenario`] (ramp and step segments from `scenarios/*.toml`) is one implementation;
+/// a drive cycle or a route profile is another, behind the same trait: the experiment,
+/// the planner clock and the metrics use nothing else.
+pub trait SpeedReference: Send + Sync {
+    /// Name, e.g. the scenario file's stem.
+    fn name(&self) -> &str;
+    /// Length of the run, s.
+    fn duration_s(&self) -> f64;
+    /// Speed at t = 0, m/s.
+    fn initial_speed_mps(&self) -> f64;
+    /// The planner's publishing rate, Hz.
+    fn planner_rate_hz(&self) -> f64;
+    /// The reference speed at `t_s`, m/s.
+    fn reference_mps(&self, t_s: f64) -> f64;
+    /// The plan the planner publishes at `t_s`.
+    fn plan_at(&self, t_s: f64) -> Plan;
+    /// Windows where the reference holds a constant speed, as (start s, end s, speed
+    /// m/s): the metrics' steady state.
+    fn holds(&self) -> Vec<(f64, f64, f64)>;
+    /// The set-point, m/s, when the reference starts with a step to it (rise time,
+    /// overshoot and settling time then apply).
+    fn set_point_mps(&self) -> Option<f64>;
+}
+
+impl SpeedReference for Scenario {
+    fn name(&self) -> &str {
+        &self.name
+    }
+    fn duration_s(&self) -> f64 {
+        Scenario::duration_s(self)
+    }
+    fn initial_speed_mps(&self) -> f64 {
+        self.initial_speed_mps
+    }
+    fn planner_rate_hz(&self) -> f64 {
+        self.planner_rate_hz
+    }
+    fn reference_mps(&self, t_s: f64) -> f64 {
+        Scenario::reference_mps(self, t_s)
+    }
+    fn plan_at(&self, t_s: f64) -> Plan {
+        Scenario::plan_at(self, t_s)
+    }
+    fn holds(&self) -> Vec<(f64, f64, f64)> {
+        Scenario::holds(self)
+    }
+    fn set_point_mps(&self) -> Option<f64> {
+        self.is_set_point().then(|| self.first_target_mps())
+    }
+}
+
 impl Scenario {
     /// Loads and checks a scenario file.
     pub fn load(path: &Path) -> Result<Self, ConfigError> {

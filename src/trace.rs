@@ -1,11 +1,14 @@
 //! The trace: one CSV row per sample of the true state, written as the run goes so that
 //! a run that fails keeps every row up to the failure.
 
-use std::io::Write;
+use std::fs::File;
+use std::io::{BufWriter, Write};
+use std::path::Path;
 
 use crate::estimation::Measurements;
+use crate::record::{RecordRow, Sink, SinkError};
 use crate::sim::VehicleState;
-use crate::vehicle::WHEEL_NAMES;
+use crate::types::WHEEL_NAMES;
 
 /// Column names, in order.
 pub fn columns() -> Vec<String> {
@@ -81,25 +84,51 @@ pub fn header() -> Vec<String> {
     header
 }
 
-/// Writes trace rows as CSV: the true columns, then the measured ones.
+/// Writes trace rows as CSV, a [`Sink`]: the header row from the first row's column
+/// names, then one line per row. Values print in Rust's shortest round-trip form, so
+/// the CSV holds the exact f64s; columns a row also gives as text (the mode) are
+/// written as text.
 pub struct CsvTrace<W: Write> {
     out: W,
+    label: String,
+    header_written: bool,
+}
+
+impl CsvTrace<BufWriter<File>> {
+    /// Creates (truncates) the CSV file at `path`.
+    pub fn create(path: &Path) -> std::io::Result<Self> {
+        let file = File::create(path)?;
+        Ok(Self {
+            out: BufWriter::new(file),
+            label: format!("the trace CSV {}", path.display()),
+            header_written: false,
+        })
+    }
 }
 
 impl<W: Write> CsvTrace<W> {
-    /// Starts a trace of the [`header`] columns, writing the header row.
-    pub fn new(out: W) -> std::io::Result<Self> {
-        Self::with_columns(out, &header())
+    /// A trace written to `out`, called `label` in error messages.
+    pub fn new(out: W, label: &str) -> Self {
+        Self {
+            out,
+            label: label.to_owned(),
+            header_written: false,
+        }
     }
 
-    /// Starts a trace with other columns (e.g. a closed-loop run's extra ones).
-    pub fn with_columns(mut out: W, columns: &[String]) -> std::io::Result<Self> {
-        writeln!(out, "{}", columns.join(","))?;
-        Ok(Self { out })
+    fn error(&self, error: std::io::Error) -> SinkError {
+        SinkError {
+            sink: self.label.clone(),
+            error,
+        }
     }
 
-    /// Appends one row: `values`, then text fields. Values print in Rust's shortest
-    /// round-trip form, so the CSV holds the exact f64s.
+    /// The writer, e.g. an in-memory buffer after the run.
+    pub fn into_inner(self) -> W {
+        self.out
+    }
+
+    /// Appends one row: `values`, then text fields.
     pub fn push_values(&mut self, values: &[f64], text: &[&str]) -> std::io::Result<()> {
         let mut line = String::with_capacity(16 * values.len());
         for (i, v) in values.iter().enumerate() {
@@ -115,9 +144,23 @@ impl<W: Write> CsvTrace<W> {
         line.push('\n');
         self.out.write_all(line.as_bytes())
     }
+}
 
-    /// Flushes what has been written.
-    pub fn flush(&mut self) -> std::io::Result<()> {
-        self.out.flush()
+impl<W: Write> Sink for CsvTrace<W> {
+    fn row(&mut self, row: &RecordRow) -> Result<(), SinkError> {
+        let result = if self.header_written {
+            Ok(())
+        } else {
+            self.header_written = true;
+            writeln!(self.out, "{}", row.names.join(","))
+        };
+        let numeric = row.values.len() - row.text.len();
+        result
+            .and_then(|()| self.push_values(&row.values[..numeric], row.text))
+            .map_err(|error| self.error(error))
+    }
+
+    fn finish(&mut self) -> Result<(), SinkError> {
+        self.out.flush().map_err(|error| self.error(error))
     }
 }

@@ -3,8 +3,10 @@
 use std::process::Command;
 
 use gradbed::cli::compare::compare_runs;
-use gradbed::cli::run::{pid_gains_path, tune_pid, RunSummary};
-use gradbed::control::pid::PidParams;
+use gradbed::cli::Context;
+use gradbed::control::pid::{gains_path, PidParams};
+use gradbed::control::ControllerRegistry;
+use gradbed::experiment::{tune_pid, Experiment, RunSummary};
 
 fn find<'a>(rows: &'a [RunSummary], controller: &str, scenario: &str, terrain: &str) -> &'a RunSummary {
     rows.iter()
@@ -17,7 +19,8 @@ fn find<'a>(rows: &'a [RunSummary], controller: &str, scenario: &str, terrain: &
 /// completes, and on flat GA-SDC's set-point rise time is at most the plan's T = 2 s.
 #[test]
 fn ga_sdc_beats_the_flat_tuned_pid_where_the_paper_reports() {
-    let (rows, markdown) = compare_runs("e2o", 0).expect("compare runs");
+    let ctx = Context::new(ControllerRegistry::builtin());
+    let (rows, markdown) = compare_runs(&ctx, "e2o", 0, None).expect("compare runs");
     assert_eq!(rows.len(), 4 * 3 * 2);
     for r in &rows {
         assert!(
@@ -53,8 +56,14 @@ fn ga_sdc_beats_the_flat_tuned_pid_where_the_paper_reports() {
 /// tuning procedure (`gradbed tune`) produces: the baseline is reproducible.
 #[test]
 fn shipped_pid_gains_are_reproduced_by_the_tuning_procedure() {
-    let (tuned, cost) = tune_pid("e2o").expect("tuning runs");
-    let shipped = PidParams::load(&pid_gains_path("e2o")).expect("shipped gains load");
+    let flat_set_point = Experiment::builder()
+        .vehicle("e2o")
+        .terrain("flat")
+        .scenario("set-point")
+        .build()
+        .expect("tuning inputs load");
+    let (tuned, cost) = tune_pid(&flat_set_point);
+    let shipped = PidParams::load(&gains_path(flat_set_point.data_dir(), "e2o")).expect("shipped gains load");
     assert!(cost.is_finite());
     for (a, b, name) in [
         (tuned.kp_n_per_mps, shipped.kp_n_per_mps, "kp"),

@@ -7,8 +7,8 @@ mod common;
 use std::fs;
 use std::path::{Path, PathBuf};
 
+use gradbed::platform::Platform;
 use gradbed::terrain::Terrain;
-use gradbed::vehicle::VehicleParams;
 use tempfile::TempDir;
 
 /// One bad file: a name, the edit that breaks a shipped file, and the fragments its
@@ -181,7 +181,7 @@ fn vehicle_schema_errors_name_the_key() {
             &["name", "missing field"],
         ),
     ];
-    assert_all_clear(run_cases(&dir, &base, "toml", &cases, VehicleParams::load));
+    assert_all_clear(run_cases(&dir, &base, "toml", &cases, Platform::load));
 }
 
 /// A wrong type inside a multi-line array (the brake map) still names its key.
@@ -196,7 +196,7 @@ fn vehicle_wrong_type_in_multiline_array_names_the_key() {
         "[0.0, \"lots\", 2480.0, 4160.0, 5850.0]",
         &["brake.map_pad_force_n", "invalid type"],
     )];
-    assert_all_clear(run_cases(&dir, &base, "toml", &cases, VehicleParams::load));
+    assert_all_clear(run_cases(&dir, &base, "toml", &cases, Platform::load));
 }
 
 /// Wrong types and invalid integers inside the internally tagged tables (`[profile]`
@@ -242,7 +242,7 @@ fn type_errors_inside_tagged_tables_name_the_key() {
         "k1_nm_per_v2 = \"big\"",
         &["motor.k1_nm_per_v2", "invalid type"],
     )];
-    problems.extend(run_cases(&dir, &e2o, "toml", &cases, VehicleParams::load));
+    problems.extend(run_cases(&dir, &e2o, "toml", &cases, Platform::load));
     assert_all_clear(problems);
 }
 
@@ -267,7 +267,7 @@ fn missing_field_errors_name_the_dotted_key() {
             &["chassis.mass_kg", "missing field"],
         ),
     ];
-    assert_all_clear(run_cases(&dir, &base, "toml", &cases, VehicleParams::load));
+    assert_all_clear(run_cases(&dir, &base, "toml", &cases, Platform::load));
 }
 
 /// NaN, infinite, negative and absurd vehicle values are rejected with the key, the
@@ -410,7 +410,7 @@ fn vehicle_value_errors_name_key_and_range() {
             &["actuators.brake.rate_limit_per_s", "(0, 1000] 1/s"],
         ),
     ];
-    assert_all_clear(run_cases(&dir, &base, "toml", &cases, VehicleParams::load));
+    assert_all_clear(run_cases(&dir, &base, "toml", &cases, Platform::load));
 }
 
 /// A malformed brake map (axes not increasing or not spanning [0, 1], rows of the wrong
@@ -520,7 +520,7 @@ fn bad_brake_maps_are_rejected_with_the_entry() {
             &["brake.rear_force_scale", "[0, 2]"],
         ),
     ];
-    assert_all_clear(run_cases(&dir, &base, "toml", &cases, VehicleParams::load));
+    assert_all_clear(run_cases(&dir, &base, "toml", &cases, Platform::load));
 }
 
 /// Bad terrain files (schema errors, NaN or absurd values, profiles too steep) are

@@ -5,9 +5,10 @@
 
 mod common;
 
-use gradbed::drive;
-use gradbed::sim::{DriverCommand, SimConfig, Simulation, VehicleState};
+use gradbed::run_loop;
+use gradbed::sim::{SimConfig, Simulation, VehicleState};
 use gradbed::terrain::Terrain;
+use gradbed::types::PedalCommand;
 use gradbed::vehicle::powertrain::MotorParams;
 use gradbed::vehicle::VehicleParams;
 use gradbed::{AIR_DENSITY_KGPM3, STANDARD_GRAVITY_MPS2 as G};
@@ -116,12 +117,12 @@ fn run_trace(
     terrain: Terrain,
     duration_s: f64,
     initial_speed_mps: f64,
-    driver: impl FnMut(&VehicleState) -> DriverCommand,
+    driver: impl FnMut(&VehicleState) -> PedalCommand,
 ) -> Vec<VehicleState> {
     let config = SimConfig::for_duration(vehicle, duration_s, initial_speed_mps);
     let mut sim = Simulation::new(vehicle.clone(), terrain, &config);
     let mut trace = Vec::new();
-    drive::run(&mut sim, duration_s, SAMPLE_S, driver, |s| trace.push(*s))
+    run_loop::run_sampled(&mut sim, duration_s, SAMPLE_S, driver, |s| trace.push(*s))
         .unwrap_or_else(|e| panic!("run failed: {e}"));
     trace
 }
@@ -148,8 +149,8 @@ fn mean_speed(trace: &[VehicleState], t0: f64, t1: f64) -> f64 {
     window.iter().sum::<f64>() / window.len() as f64
 }
 
-const COAST: DriverCommand = DriverCommand { pedal: 0.0, brake: 0.0 };
-const FULL_PEDAL: DriverCommand = DriverCommand { pedal: 1.0, brake: 0.0 };
+const COAST: PedalCommand = PedalCommand { pedal: 0.0, brake: 0.0 };
+const FULL_PEDAL: PedalCommand = PedalCommand { pedal: 1.0, brake: 0.0 };
 
 /// A car coasting on flat ground (pedal 0, brake 0) decelerates as
 /// m_eff dv/dt = -mu_r m g - 1/2 rho Cd A v^2 (m_eff including wheel and reflected rotor
@@ -261,7 +262,7 @@ fn brakes_hold_on_10pct_grade_and_release_rolls_back() {
     let terrain = common::terrain("slope-10pct");
     let theta = terrain.grade_rad(terrain.start_station_m);
     let (t_release, t_end) = (10.0, 13.0);
-    let trace = run_trace(&vehicle, terrain, t_end, 0.0, |s| DriverCommand {
+    let trace = run_trace(&vehicle, terrain, t_end, 0.0, |s| PedalCommand {
         pedal: 0.0,
         brake: if s.t_s < t_release { 0.5 } else { 0.0 },
     });
@@ -424,7 +425,7 @@ fn heightfield_matches_analytic_terrain() {
 fn identical_runs_give_bit_identical_traces() {
     let vehicle = common::vehicle("e2o");
     let terrain = common::terrain("undulating");
-    let command = |s: &VehicleState| DriverCommand {
+    let command = |s: &VehicleState| PedalCommand {
         pedal: if s.t_s < 3.0 { 0.7 } else { 0.3 },
         brake: if s.t_s >= 4.0 { 0.2 } else { 0.0 },
     };
@@ -465,7 +466,7 @@ fn identical_runs_give_bit_identical_traces() {
 #[test]
 fn actuator_dead_time_shifts_the_pedal_response() {
     let mut vehicle = common::vehicle("e2o");
-    let full = |_: &VehicleState| DriverCommand { pedal: 1.0, brake: 0.0 };
+    let full = |_: &VehicleState| PedalCommand { pedal: 1.0, brake: 0.0 };
     let prompt = run_trace(&vehicle, Terrain::flat(), 1.0, 0.0, full);
     vehicle.actuators.pedal.dead_time_s = 0.05;
     let delayed = run_trace(&vehicle, Terrain::flat(), 1.0, 0.0, full);
@@ -527,8 +528,8 @@ fn free_body_steps_match_the_rapier_pipeline() {
         };
         let mut sim = Simulation::new(vehicle.clone(), terrain.clone(), &config);
         let mut out = Vec::new();
-        let pedal = |_: &VehicleState| DriverCommand { pedal: 0.7, brake: 0.0 };
-        drive::run(&mut sim, 20.0, SAMPLE_S, pedal, |s| out.push(*s)).expect("the drive completes");
+        let pedal = |_: &VehicleState| PedalCommand { pedal: 0.7, brake: 0.0 };
+        run_loop::run_sampled(&mut sim, 20.0, SAMPLE_S, pedal, |s| out.push(*s)).expect("the drive completes");
         out
     };
     let (fast, pipeline) = (trace(false), trace(true));
@@ -583,7 +584,7 @@ fn bottoming_out_after_free_body_steps_is_a_rapier_contact() {
         let mut sim = Simulation::new(vehicle.clone(), terrain.clone(), &config);
         let (mut trace, mut touched, mut free) = (Vec::new(), 0usize, 0usize);
         for step in 0..8000 {
-            sim.step(&DriverCommand { pedal: 0.4, brake: 0.0 })
+            sim.step(&PedalCommand { pedal: 0.4, brake: 0.0 })
                 .expect("no physics failure");
             touched += usize::from(sim.body_touches_road());
             free += usize::from(!sim.body_collider_live());

@@ -7,20 +7,32 @@ use std::io::BufReader;
 use std::process::{Command, Stdio};
 use std::time::Duration;
 
-use gradbed::cli::run::{build_controller, run_case, ControllerKind, RunInputs};
+use gradbed::control::ControllerRegistry;
+use gradbed::experiment::Experiment;
 use gradbed::record::rerun_recorder::RerunRecorder;
+use gradbed::record::Tee;
+use gradbed::trace::CsvTrace;
 use rerun::log::{Chunk, LogMsg};
 
 /// The entity paths and the `signals/v_mps` series of a short run's recording, taken
 /// from rerun's memory sink.
 fn record_in_memory(csv: &mut Vec<u8>) -> (BTreeSet<String>, Vec<(f64, f64)>) {
-    let inputs = RunInputs::load("e2o", "undulating", "set-point").expect("inputs load");
-    let mut controller = build_controller(ControllerKind::GaSdc, &inputs.vehicle_name, &inputs.vehicle).unwrap();
+    let exp = Experiment::builder()
+        .vehicle("e2o")
+        .terrain("undulating")
+        .scenario("set-point")
+        .build()
+        .expect("inputs load");
+    let mut controller = exp.controller(&ControllerRegistry::builtin(), "ga-sdc").unwrap();
     let (rec, storage) = rerun::RecordingStreamBuilder::new("gradbed-test")
         .memory()
         .expect("memory sink");
     let mut recorder = RerunRecorder::with_stream(rec, 50.0);
-    let summary = run_case(&inputs, controller.as_mut(), 0, 100.0, Some(csv), Some(&mut recorder)).expect("runs");
+    let mut sinks = Tee::new();
+    sinks.push(CsvTrace::new(&mut *csv, "the trace CSV"));
+    sinks.push(&mut recorder);
+    let summary = exp.run_with(controller.as_mut(), &mut sinks).expect("runs").summary;
+    drop(sinks);
     assert!(summary.error.is_none());
     let mut paths = BTreeSet::new();
     let mut v = Vec::new();

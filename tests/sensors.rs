@@ -15,11 +15,12 @@ use std::fs;
 use std::path::Path;
 
 use gradbed::estimation::{GradeEstimatorKind, Measurements, Perception};
+use gradbed::platform::Platform;
 use gradbed::sensors::encoder::EncoderSample;
 use gradbed::sensors::imu::ImuSample;
-use gradbed::sim::{DriverCommand, SimConfig, Simulation, VehicleState};
+use gradbed::sim::{SimConfig, Simulation, VehicleState};
 use gradbed::terrain::Terrain;
-use gradbed::vehicle::VehicleParams;
+use gradbed::types::PedalCommand;
 use gradbed::STANDARD_GRAVITY_MPS2 as G;
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 use tempfile::TempDir;
@@ -36,25 +37,28 @@ const DT_S: f64 = 1.0 / gradbed::sim::DEFAULT_PHYSICS_RATE_HZ;
 
 /// Runs `vehicle` on `terrain` for `duration_s` from `initial_speed_mps`, with one
 /// [`Perception`] per `(sensor configuration, seed)` of `sensors` observing the same
-/// trajectory. This is [`gradbed::drive::run_observed`]'s loop (step, then each perception
+/// trajectory. This is [`gradbed::run_loop::run_perceived`]'s loop (step, then each perception
 /// observes when due, with the 1-based step index), except that `driver` is asked before
 /// every step and `on_step` sees every step: `on_step(k, state, perceptions)` with k = 0
 /// for the initial state. Panics on a physics failure.
 fn run_sensed(
-    vehicle: &VehicleParams,
+    vehicle: &Platform,
     terrain: Terrain,
     duration_s: f64,
     initial_speed_mps: f64,
-    sensors: &[(VehicleParams, u64)],
-    mut driver: impl FnMut(&VehicleState) -> DriverCommand,
+    sensors: &[(Platform, u64)],
+    mut driver: impl FnMut(&VehicleState) -> PedalCommand,
     mut on_step: impl FnMut(u64, &VehicleState, &[Perception]),
 ) {
-    let config = SimConfig::for_duration(vehicle, duration_s, initial_speed_mps);
-    let mut sim = Simulation::new(vehicle.clone(), terrain, &config);
+    let config = SimConfig::for_duration(&vehicle.vehicle, duration_s, initial_speed_mps);
+    let mut sim = Simulation::new(vehicle.vehicle.clone(), terrain, &config);
     let mut state = sim.state();
     let mut perceptions: Vec<Perception> = sensors
         .iter()
-        .map(|(v, seed)| Perception::new(v, sim.dt_s(), *seed, &state).unwrap_or_else(|e| panic!("{e}")))
+        .map(|(v, seed)| {
+            v.perception(sim.dt_s(), *seed, &state)
+                .unwrap_or_else(|e| panic!("{e}"))
+        })
         .collect();
     on_step(0, &state, &perceptions);
     let steps = (duration_s / sim.dt_s()).round() as u64;
@@ -166,7 +170,7 @@ fn chi2_quantile(k: f64, z: f64) -> f64 {
 }
 
 /// A PI speed hold on the true speed (the test's own driver, not a controller under test).
-fn speed_hold(target_mps: f64) -> impl FnMut(&VehicleState) -> DriverCommand {
+fn speed_hold(target_mps: f64) -> impl FnMut(&VehicleState) -> PedalCommand {
     // About the pedal that balances rolling resistance at low speed (T ~ pedal^2 and
     // full-pedal stall force ~3.3 kN against mu_r m g = 337 N): the integrator's start.
     let mut integral = 0.32;
@@ -176,7 +180,7 @@ fn speed_hold(target_mps: f64) -> impl FnMut(&VehicleState) -> DriverCommand {
         last_t = s.t_s;
         let e = target_mps - s.v_mps;
         integral = (integral + 0.5 * e * dt).clamp(0.0, 1.0);
-        DriverCommand {
+        PedalCommand {
             pedal: (integral + 1.0 * e).clamp(0.0, 1.0),
             brake: 0.0,
         }
@@ -184,7 +188,7 @@ fn speed_hold(target_mps: f64) -> impl FnMut(&VehicleState) -> DriverCommand {
 }
 
 /// Pedal 0 with the brake on: the car stands still.
-const STANDSTILL: DriverCommand = DriverCommand { pedal: 0.0, brake: 0.3 };
+const STANDSTILL: PedalCommand = PedalCommand { pedal: 0.0, brake: 0.3 };
 
 // ---------------------------------------------------------------------------------------
 // 1. IMU noise, bias and bias walk
@@ -201,7 +205,7 @@ fn imu_noise_and_bias_match_the_configuration() {
     const COLLECT_S: f64 = 200.0;
     const ACCEL_BIAS: [f64; 3] = [0.05, -0.03, 0.08];
     const GYRO_BIAS: [f64; 3] = [0.002, -0.003, 0.001];
-    let mut vehicle = common::vehicle("e2o");
+    let mut vehicle = common::platform("e2o");
     let imu = &mut vehicle.sensors.imu;
     imu.accel_bias_mps2 = ACCEL_BIAS;
     imu.gyro_bias_radps = GYRO_BIAS;
@@ -307,7 +311,7 @@ fn imu_noise_and_bias_match_the_configuration() {
 fn imu_bias_random_walk_grows_as_the_square_root_of_time() {
     const SEEDS: u64 = 50;
     const CHECKS_S: [f64; 2] = [25.0, 100.0];
-    let mut vehicle = common::vehicle("e2o");
+    let mut vehicle = common::platform("e2o");
     let imu = &mut vehicle.sensors.imu;
     imu.accel_noise_density_mps2_per_sqrt_hz = 0.0;
     imu.gyro_noise_density_radps_per_sqrt_hz = 0.0;
@@ -317,7 +321,7 @@ fn imu_bias_random_walk_grows_as_the_square_root_of_time() {
     let walk_a = scale * vehicle.sensors.imu.accel_bias_walk_mps2_per_sqrt_s;
     let walk_g = scale * vehicle.sensors.imu.gyro_bias_walk_radps_per_sqrt_s;
     assert!(walk_a > 0.0 && walk_g > 0.0, "the shipped IMU has bias walk");
-    let sensors: Vec<(VehicleParams, u64)> = (0..SEEDS).map(|i| (vehicle.clone(), 1000 + i)).collect();
+    let sensors: Vec<(Platform, u64)> = (0..SEEDS).map(|i| (vehicle.clone(), 1000 + i)).collect();
 
     let dt = DT_S;
     let mut tracker: Option<TruthTracker> = None;
@@ -403,8 +407,8 @@ struct IdealEncoders {
 /// The ideal-sensor run: e2o with `noise_scale = 0`, 30 s on the undulating road at
 /// pedal 0.8 for 20 s, then brake 0.4 to a stop. Returns the vehicle, the initial wheel
 /// angles and every IMU and encoder sample after t = 0.
-fn ideal_run() -> (VehicleParams, [f64; 4], Vec<IdealImu>, Vec<IdealEncoders>) {
-    let mut vehicle = common::vehicle("e2o");
+fn ideal_run() -> (Platform, [f64; 4], Vec<IdealImu>, Vec<IdealEncoders>) {
+    let mut vehicle = common::platform("e2o");
     vehicle.sensors.noise_scale = 0.0;
     let dt = DT_S;
     let mut tracker: Option<TruthTracker> = None;
@@ -416,7 +420,7 @@ fn ideal_run() -> (VehicleParams, [f64; 4], Vec<IdealImu>, Vec<IdealEncoders>) {
         30.0,
         0.0,
         &[(vehicle.clone(), SEED)],
-        |s| DriverCommand {
+        |s| PedalCommand {
             pedal: if s.t_s < 20.0 { 0.8 } else { 0.0 },
             brake: if s.t_s < 20.0 { 0.0 } else { 0.4 },
         },
@@ -606,12 +610,8 @@ fn ideal_encoders_count_the_edges_crossed() {
 // ---------------------------------------------------------------------------------------
 
 /// Encoder samples of a speed-hold run on flat ground over t in [t0, t1].
-fn encoder_window(
-    target_mps: f64,
-    t0: f64,
-    t1: f64,
-) -> (VehicleParams, Vec<(VehicleState, EncoderSample, Measurements)>) {
-    let vehicle = common::vehicle("e2o");
+fn encoder_window(target_mps: f64, t0: f64, t1: f64) -> (Platform, Vec<(VehicleState, EncoderSample, Measurements)>) {
+    let vehicle = common::platform("e2o");
     let mut window = Vec::new();
     run_sensed(
         &vehicle,
@@ -641,8 +641,8 @@ fn encoder_speed_is_quantized_at_half_a_metre_per_second() {
     let (vehicle, window) = encoder_window(0.5, 5.0, 25.0);
     let enc = &vehicle.sensors.encoders;
     let step = TAU / (4.0 * f64::from(enc.counts_per_rev)) * enc.rate_hz;
-    let radius = vehicle.wheel.radius_m;
-    let front: Vec<usize> = (0..4).filter(|&i| !vehicle.is_driven(i)).collect();
+    let radius = vehicle.vehicle.wheel.radius_m;
+    let front: Vec<usize> = (0..4).filter(|&i| !vehicle.vehicle.is_driven(i)).collect();
     let (mut max_off, mut max_speed_off) = (0.0_f64, 0.0_f64);
     let mut levels = std::collections::BTreeMap::<i64, usize>::new();
     let (mut v_min, mut v_max, mut omega_true_sum, mut n) = (f64::MAX, f64::MIN, 0.0, 0.0);
@@ -700,7 +700,7 @@ fn encoder_speed_error_at_4_mps_is_within_one_count_plus_slip() {
     let enc = &vehicle.sensors.encoders;
     let count_rad = TAU / (4.0 * f64::from(enc.counts_per_rev));
     let period_s = 1.0 / enc.rate_hz;
-    let radius = vehicle.wheel.radius_m;
+    let radius = vehicle.vehicle.wheel.radius_m;
     // The bound, from the parameters:
     // - Quantization: each wheel's count difference is within one count of its true
     //   angle change over the period, so its speed is within one step q = count / T of its
@@ -713,15 +713,16 @@ fn encoder_speed_error_at_4_mps_is_within_one_count_plus_slip() {
     // - Timing and pitch: the speed is the period's mean, the truth its end value,
     //   |a| T / 2 apart (|a| < 0.1 m/s^2 in the hold: 0.0005 m/s); pitch motion at a
     //   steady speed on flat ground is negligible. Allowed: 0.001 m/s.
-    let fz_front = vehicle.static_corner_loads_n()[0];
-    let rr_slip = vehicle.wheel.rolling_resistance_coefficient * fz_front / vehicle.tire.slip_stiffness_n(fz_front);
+    let fz_front = vehicle.vehicle.static_corner_loads_n()[0];
+    let rr_slip = vehicle.vehicle.wheel.rolling_resistance_coefficient * fz_front
+        / vehicle.vehicle.tire.slip_stiffness_n(fz_front);
     let quantization = radius * count_rad / period_s;
     let slip_allowance = 2.0 * rr_slip * V_MPS;
     let max_bound = quantization + slip_allowance + 0.001;
     // The mean over W: the counts over the window are within one count of the angle
     // change, so the quantization part of the mean error is below R count / W (4e-5 m/s).
     let mean_bound = radius * count_rad / (t1 - t0) + slip_allowance + 0.001;
-    let front: Vec<usize> = (0..4).filter(|&i| !vehicle.is_driven(i)).collect();
+    let front: Vec<usize> = (0..4).filter(|&i| !vehicle.vehicle.is_driven(i)).collect();
     let errors: Vec<f64> = window.iter().map(|(s, _, m)| m.speed_mps - s.v_mps).collect();
     let (mean_err, std_err) = mean_std(&errors);
     let max_err = errors.iter().fold(0.0_f64, |a, e| a.max(e.abs()));
@@ -770,14 +771,14 @@ const KINDS: [GradeEstimatorKind; 2] = [GradeEstimatorKind::AhrsPitch, GradeEsti
 const REPORT_SEEDS: u64 = 20;
 
 /// The e2o with grade estimator `kind`.
-fn with_estimator(vehicle: &VehicleParams, kind: GradeEstimatorKind) -> VehicleParams {
+fn with_estimator(vehicle: &Platform, kind: GradeEstimatorKind) -> Platform {
     let mut v = vehicle.clone();
     v.estimation.grade_estimator = kind;
     v
 }
 
 /// Sensor configurations: for each kind in [`KINDS`], seeds SEED, SEED + 1, ...
-fn estimator_sensors(vehicle: &VehicleParams) -> Vec<(VehicleParams, u64)> {
+fn estimator_sensors(vehicle: &Platform) -> Vec<(Platform, u64)> {
     KINDS
         .iter()
         .flat_map(|&kind| (0..REPORT_SEEDS).map(move |i| (with_estimator(vehicle, kind), SEED + i)))
@@ -798,7 +799,7 @@ fn spread(x: &[f64]) -> (f64, f64, f64) {
 fn grade_estimators_settle_on_the_5pct_slope() {
     const TOLERANCE_DEG: f64 = 0.3;
     let (t0, t1) = (80.0, 90.0);
-    let vehicle = common::vehicle("e2o");
+    let vehicle = common::platform("e2o");
     let sensors = estimator_sensors(&vehicle);
     let grade = 0.05_f64.atan();
     let mut sums = vec![0.0; sensors.len()];
@@ -810,7 +811,7 @@ fn grade_estimators_settle_on_the_5pct_slope() {
         t1,
         0.0,
         &sensors,
-        |_| DriverCommand { pedal: 1.0, brake: 0.0 },
+        |_| PedalCommand { pedal: 1.0, brake: 0.0 },
         |_, s, ps| {
             if (s.t_s - t0).abs() < 5e-4 || (s.t_s - t1).abs() < 5e-4 {
                 v_at.push(s.v_mps);
@@ -871,7 +872,7 @@ fn grade_estimators_track_the_undulating_road() {
     // values, rounded up to 0.05 degree: 0.608 -> 0.65 and 0.138 -> 0.15.
     let bounds_deg = [0.65, 0.15];
     let warm_up_s = 5.0;
-    let vehicle = common::vehicle("e2o");
+    let vehicle = common::platform("e2o");
     let sensors = estimator_sensors(&vehicle);
     let mut squares = vec![0.0; sensors.len()];
     let (mut n, mut pitch_sq, mut max_grade) = (0.0, 0.0, 0.0_f64);
@@ -882,7 +883,7 @@ fn grade_estimators_track_the_undulating_road() {
         60.0,
         0.0,
         &sensors,
-        |_| DriverCommand {
+        |_| PedalCommand {
             pedal: 0.75,
             brake: 0.0,
         },
@@ -983,8 +984,8 @@ fn record(p: &Perception, s: &VehicleState) -> Record {
 /// 20 s on the undulating road at pedal 0.7 with the shipped (noisy) sensors, recording
 /// each of `seeds`' perception at every sensed step.
 fn seeded_records(seeds: &[u64]) -> Vec<Vec<Record>> {
-    let vehicle = common::vehicle("e2o");
-    let sensors: Vec<(VehicleParams, u64)> = seeds.iter().map(|&s| (vehicle.clone(), s)).collect();
+    let vehicle = common::platform("e2o");
+    let sensors: Vec<(Platform, u64)> = seeds.iter().map(|&s| (vehicle.clone(), s)).collect();
     let mut out: Vec<Vec<Record>> = seeds.iter().map(|_| Vec::new()).collect();
     run_sensed(
         &vehicle,
@@ -992,7 +993,7 @@ fn seeded_records(seeds: &[u64]) -> Vec<Vec<Record>> {
         20.0,
         0.0,
         &sensors,
-        |_| DriverCommand { pedal: 0.7, brake: 0.0 },
+        |_| PedalCommand { pedal: 0.7, brake: 0.0 },
         |k, s, ps| {
             if k == 0 || ps[0].due(k) {
                 for (o, p) in out.iter_mut().zip(ps) {
@@ -1021,17 +1022,18 @@ fn same_seed_replays_bit_for_bit_and_a_different_seed_differs() {
 
     // The same through the library's run loop (the driver is asked every 10 ms there,
     // but the pedal is constant).
-    let vehicle = common::vehicle("e2o");
-    let config = SimConfig::for_duration(&vehicle, 20.0, 0.0);
-    let mut sim = Simulation::new(vehicle.clone(), common::terrain("undulating"), &config);
-    let mut p = Perception::new(sim.vehicle(), sim.dt_s(), 7, &sim.state()).unwrap();
+    let vehicle = common::platform("e2o");
+    let config = SimConfig::for_duration(&vehicle.vehicle, 20.0, 0.0);
+    let mut sim = Simulation::new(vehicle.vehicle.clone(), common::terrain("undulating"), &config);
+    let mut p = vehicle.perception(sim.dt_s(), 7, &sim.state()).unwrap();
     let mut observed = Vec::new();
-    gradbed::drive::run_observed(
+    gradbed::run_loop::run_perceived(
         &mut sim,
         20.0,
-        gradbed::drive::RunPeriods::default(),
+        gradbed::run_loop::RunPeriods::default(),
         &mut p,
-        |_, _| DriverCommand { pedal: 0.7, brake: 0.0 },
+        None,
+        |_, _| PedalCommand { pedal: 0.7, brake: 0.0 },
         |s, m| observed.push((s.t_s, measurement_bits(m), format!("{m:?}"))),
     )
     .unwrap();
@@ -1189,7 +1191,7 @@ fn check_message(label: &str, message: &str, path: &Path, expect: &[&str]) -> Op
 
 /// Each bad `[sensors]` / `[estimation]` value (negative IMU rate, 0 counts per rev,
 /// NaN noise density, unknown fault wheel, probability 2, AHRS-pitch grade without
-/// AHRS) is rejected by `VehicleParams::load` with an error naming the file, the key and
+/// AHRS) is rejected by `Platform::load` with an error naming the file, the key and
 /// what is allowed.
 #[test]
 fn bad_sensor_values_are_rejected_naming_the_key() {
@@ -1197,7 +1199,7 @@ fn bad_sensor_values_are_rejected_naming_the_key() {
     let mut problems = Vec::new();
     for case in BAD_CASES {
         let path = write_bad(dir.path(), case);
-        match VehicleParams::load(&path) {
+        match Platform::load(&path) {
             Ok(_) => problems.push(format!("{}: accepted", case.name)),
             Err(e) => {
                 let message = e.to_string();
@@ -1257,15 +1259,14 @@ fn binary_rejects_bad_sensor_files_with_exit_2() {
     ];
     for (key, case) in &rate_cases {
         let path = write_bad(dir.path(), case);
-        let vehicle =
-            VehicleParams::load(&path).unwrap_or_else(|e| panic!("{}: a 300 Hz rate is in range: {e}", case.name));
+        let vehicle = Platform::load(&path).unwrap_or_else(|e| panic!("{}: a 300 Hz rate is in range: {e}", case.name));
         let state = Simulation::new(
-            vehicle.clone(),
+            vehicle.vehicle.clone(),
             common::terrain("flat"),
-            &SimConfig::for_duration(&vehicle, 1.0, 0.0),
+            &SimConfig::for_duration(&vehicle.vehicle, 1.0, 0.0),
         )
         .state();
-        match Perception::new(&vehicle, DT_S, SEED, &state) {
+        match vehicle.perception(DT_S, SEED, &state) {
             Ok(_) => problems.push(format!(
                 "{}: Perception::new accepted 300 Hz at 1000 Hz physics",
                 case.name

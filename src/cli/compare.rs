@@ -4,13 +4,15 @@
 use std::fmt::Write as _;
 use std::path::PathBuf;
 
-use anyhow::Context;
+use anyhow::Context as _;
 use clap::Args;
 use serde::Serialize;
 
-use super::run::{build_controller, run_case, ControllerKind, RunInputs, RunSummary};
-use super::CliError;
+use super::run::bad;
+use super::{CliError, Context};
+use crate::experiment::RunSummary;
 use crate::metrics::Metrics;
+use crate::record::Tee;
 
 /// Flags of `gradbed compare`.
 #[derive(Debug, Args)]
@@ -73,13 +75,11 @@ fn cell(v: Option<f64>, digits: usize) -> String {
     v.map_or("n/a".into(), |x| format!("{x:.digits$}"))
 }
 
-/// Runs the comparison and renders it as Markdown.
-pub fn compare_runs(vehicle: &str, seed: u64) -> Result<(Vec<RunSummary>, String), CliError> {
-    compare_runs_recorded(vehicle, seed, None)
-}
-
-/// [`compare_runs`], recording each run into `record_dir` when given.
-pub fn compare_runs_recorded(
+/// Runs the comparison (every controller of `ctx`'s registry on the paper's scenarios
+/// and terrains) and renders it as Markdown; records each run into `record_dir` when
+/// given.
+pub fn compare_runs(
+    ctx: &Context,
     vehicle: &str,
     seed: u64,
     record_dir: Option<&std::path::Path>,
@@ -87,39 +87,36 @@ pub fn compare_runs_recorded(
     let mut rows = Vec::new();
     for (terrain, _) in TERRAINS {
         for scenario in SCENARIOS {
-            let inputs = RunInputs::load(vehicle, terrain, scenario)?;
-            for kind in ControllerKind::ALL {
-                let mut controller = build_controller(kind, &inputs.vehicle_name, &inputs.vehicle)?;
-                let mut recorder = match record_dir {
-                    Some(dir) => {
-                        let args = super::record::RecordArgs {
-                            record: Some(dir.join(format!("{scenario}-{terrain}-{}-seed{seed}.rrd", kind.name()))),
-                            pose_rate_hz: 50.0,
-                            ..Default::default()
-                        };
-                        super::record::open(
-                            &args,
-                            None,
-                            &format!("{scenario} {terrain} {} seed {seed}", kind.name()),
-                        )?
+            let exp = ctx
+                .experiment()
+                .vehicle(vehicle)
+                .terrain(terrain)
+                .scenario(scenario)
+                .seed(seed)
+                .build()
+                .map_err(bad)?;
+            for kind in ctx.registry.names() {
+                let mut controller = exp.controller(&ctx.registry, kind).map_err(bad)?;
+                let mut sinks = Tee::new();
+                if let Some(dir) = record_dir {
+                    let args = super::record::RecordArgs {
+                        record: Some(dir.join(format!("{scenario}-{terrain}-{kind}-seed{seed}.rrd"))),
+                        pose_rate_hz: 50.0,
+                        ..Default::default()
+                    };
+                    let name = format!("{scenario} {terrain} {kind} seed {seed}");
+                    if let Some(recorder) = super::record::open(&args, None, &name)? {
+                        sinks.push_boxed(recorder);
                     }
-                    None => None,
-                };
-                rows.push(run_case(
-                    &inputs,
-                    controller.as_mut(),
-                    seed,
-                    crate::closed_loop::DEFAULT_CONTROL_RATE_HZ,
-                    None,
-                    recorder.as_deref_mut(),
-                )?);
+                }
+                let outcome = exp.run_with(controller.as_mut(), &mut sinks).map_err(bad)?;
+                rows.push(outcome.summary);
             }
         }
     }
-    let find = |c: ControllerKind, s: &str, t: &str| {
+    let find = |c: &str, s: &str, t: &str| {
         rows.iter()
-            .find(|r| r.controller == c.name() && r.scenario == s && r.terrain == t)
-            .expect("every cell was run")
+            .find(|r| r.controller == c && r.scenario == s && r.terrain == t)
     };
     let mut md = String::new();
     let _ = writeln!(md, "# gradbed results: the paper's Tables, reproduced\n");
@@ -144,8 +141,8 @@ pub fn compare_runs_recorded(
         for &(t, s, terrain, paper_pid, paper_ga) in PAPER.iter().filter(|p| p.0 == table) {
             debug_assert_eq!(t, table);
             let paper_terrain = TERRAINS.iter().find(|(g, _)| *g == terrain).map_or(terrain, |(_, p)| p);
-            let v = |c| metric(&find(c, s, terrain).metrics, table);
-            let (pid, ga) = (v(ControllerKind::Pid), v(ControllerKind::GaSdc));
+            let v = |c| find(c, s, terrain).and_then(|r| metric(&r.metrics, table));
+            let (pid, ga) = (v("pid"), v("ga-sdc"));
             let ratio = pid.zip(ga).map(|(p, g)| p / g);
             let _ = writeln!(
                 md,
@@ -154,8 +151,8 @@ pub fn compare_runs_recorded(
                 cell(pid, digits),
                 cell(ga, digits),
                 cell(ratio, 2),
-                cell(v(ControllerKind::PidFf), digits),
-                cell(v(ControllerKind::Mpc), digits),
+                cell(v("pid-ff"), digits),
+                cell(v("mpc"), digits),
             );
         }
         let _ = writeln!(md);
@@ -187,16 +184,16 @@ pub fn compare_runs_recorded(
             cell(m.control_step_ns_p99, 0),
         );
     }
-    let median = |c: ControllerKind| {
+    let median = |c: &str| {
         let mut v: Vec<f64> = rows
             .iter()
-            .filter(|r| r.controller == c.name())
+            .filter(|r| r.controller == c)
             .filter_map(|r| r.metrics.control_step_ns_median)
             .collect();
         v.sort_by(f64::total_cmp);
         v.get(v.len() / 2).copied()
     };
-    if let (Some(ga), Some(mpc)) = (median(ControllerKind::GaSdc), median(ControllerKind::Mpc)) {
+    if let (Some(ga), Some(mpc)) = (median("ga-sdc"), median("mpc")) {
         let _ = writeln!(
             md,
             "\nCompute per control step (median over the runs' medians; wall-clock, machine dependent): GA-SDC {ga:.0} ns, \
@@ -207,13 +204,13 @@ pub fn compare_runs_recorded(
     Ok((rows, md))
 }
 
-pub(super) fn compare(args: CompareArgs) -> Result<(), CliError> {
+pub(super) fn compare(args: CompareArgs, ctx: &Context) -> Result<(), CliError> {
     if let Some(dir) = &args.record_dir {
         std::fs::create_dir_all(dir)
             .with_context(|| format!("cannot create {}", dir.display()))
             .map_err(CliError::bad_input)?;
     }
-    let (rows, md) = compare_runs_recorded(&args.vehicle, args.seed, args.record_dir.as_deref())?;
+    let (rows, md) = compare_runs(ctx, &args.vehicle, args.seed, args.record_dir.as_deref())?;
     print!("{md}");
     if let Some(path) = &args.json {
         let text = serde_json::to_string_pretty(&Rows { rows: &rows })

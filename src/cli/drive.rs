@@ -1,20 +1,19 @@
 //! `gradbed drive` and `gradbed bench`.
 
-use std::fs::File;
-use std::io::BufWriter;
 use std::path::PathBuf;
 use std::time::Instant;
 
-use anyhow::Context;
+use anyhow::Context as _;
 use clap::Args;
 
-use super::{data_path, f64_in, CliError};
-use crate::drive::{run_observed, run_with, RunPeriods};
-use crate::estimation::Perception;
-use crate::sim::{DriverCommand, SimConfig, Simulation, VehicleState};
-use crate::terrain::Terrain;
+use super::run::bad;
+use super::{f64_in, CliError, Context};
+use crate::experiment::FixedPedals;
+use crate::record::{RecordRow, Sink, SinkError, Tee};
+use crate::run_loop::{run_open_loop, RunPeriods};
+use crate::sim::{SimConfig, Simulation, VehicleState};
 use crate::trace::CsvTrace;
-use crate::vehicle::VehicleParams;
+use crate::types::PedalCommand;
 
 /// Flags of `gradbed drive`.
 #[derive(Debug, Args)]
@@ -73,17 +72,7 @@ pub struct BenchArgs {
     pub pipeline_every_step: bool,
 }
 
-fn vehicle_path(vehicle: &str) -> Result<PathBuf, CliError> {
-    data_path("vehicle", "vehicles", vehicle)
-}
-
-fn load(vehicle: &str, terrain: &str) -> Result<(VehicleParams, Terrain), CliError> {
-    let vehicle = VehicleParams::load(&vehicle_path(vehicle)?).map_err(CliError::bad_input)?;
-    let terrain = Terrain::load(&data_path("terrain", "terrains", terrain)?).map_err(CliError::bad_input)?;
-    Ok((vehicle, terrain))
-}
-
-/// Summary statistics of a run.
+/// Summary statistics of a run, gathered as a sink of its rows.
 #[derive(Debug, Default)]
 struct Summary {
     samples: usize,
@@ -94,8 +83,9 @@ struct Summary {
     last: Option<VehicleState>,
 }
 
-impl Summary {
-    fn push(&mut self, s: &VehicleState) {
+impl Sink for Summary {
+    fn row(&mut self, row: &RecordRow) -> Result<(), SinkError> {
+        let s = row.state;
         if self.samples == 0 {
             self.v_min = s.v_mps;
             self.v_max = s.v_mps;
@@ -106,97 +96,56 @@ impl Summary {
         self.v_sum += s.v_mps;
         self.max_abs_grade = self.max_abs_grade.max(s.grade_rad.abs());
         self.last = Some(*s);
+        Ok(())
+    }
+
+    fn finish(&mut self) -> Result<(), SinkError> {
+        Ok(())
     }
 }
 
-pub(super) fn drive(args: DriveArgs) -> Result<(), CliError> {
-    let (vehicle, terrain) = load(&args.vehicle, &args.terrain)?;
-    let mut trace = match &args.csv {
-        Some(path) => {
-            let file = File::create(path)
-                .with_context(|| format!("cannot create the trace file {}", path.display()))
-                .map_err(CliError::bad_input)?;
-            Some(CsvTrace::new(BufWriter::new(file)).map_err(CliError::bad_input)?)
-        }
-        None => None,
-    };
-    let mut config = SimConfig::for_duration(&vehicle, args.duration_s, args.initial_speed_mps);
-    config.physics_rate_hz = args.physics_rate_hz;
-    let vehicle_name = vehicle.name.clone();
-    let terrain_name = terrain.name.clone();
-    let start_x = terrain.start_station_m;
-    let vehicle_path = vehicle_path(&args.vehicle)?;
-    let mut recorder = super::record::open(&args.record, None, &format!("drive {} {}", args.vehicle, args.terrain))?;
-    let mut sim = Simulation::new(vehicle, terrain, &config);
-    if let Some(r) = recorder.as_deref_mut() {
-        r.scene(sim.terrain(), sim.extent(), sim.vehicle());
-    }
-    let names = crate::trace::header();
-    let mut events = crate::record::EventDetector::default();
-    let mut perception = Perception::new(sim.vehicle(), sim.dt_s(), args.seed, &sim.state())
-        .map_err(|e| CliError::bad_input(anyhow::anyhow!("{}: {e}", vehicle_path.display())))?;
-    let command = DriverCommand {
-        pedal: args.pedal,
-        brake: args.brake,
-    };
+pub(super) fn drive(args: DriveArgs, ctx: &Context) -> Result<(), CliError> {
+    let exp = ctx
+        .experiment()
+        .vehicle(&args.vehicle)
+        .terrain(&args.terrain)
+        .open_loop()
+        .duration_s(args.duration_s)
+        .initial_speed_mps(args.initial_speed_mps)
+        .physics_rate_hz(args.physics_rate_hz)
+        .seed(args.seed)
+        .build()
+        .map_err(bad)?;
     let mut summary = Summary::default();
-    let mut write_error = None;
-    let wall = Instant::now();
-    let result = run_observed(
-        &mut sim,
-        args.duration_s,
-        RunPeriods::default(),
-        &mut perception,
-        |_, _| command,
-        |s, m| {
-            summary.push(s);
-            if recorder.is_none() && trace.is_none() {
-                return;
-            }
-            let mut values = crate::trace::row(s);
-            values.extend(crate::trace::measured_row(m));
-            if let Some(r) = recorder.as_deref_mut() {
-                r.row(&crate::record::RecordRow {
-                    t_s: s.t_s,
-                    state: s,
-                    names: &names,
-                    values: &values,
-                });
-                for (level, text) in events.events(s, Some(m), None, None) {
-                    r.log(s.t_s, level, &text);
-                }
-            }
-            if let (Some(t), None) = (trace.as_mut(), &write_error) {
-                if let Err(e) = t.push_values(&values, &[]) {
-                    write_error = Some(e);
-                }
-            }
-        },
-    );
-    let wall_s = wall.elapsed().as_secs_f64();
-    if let Some(r) = recorder.as_deref_mut() {
-        if let Err(e) = &result {
-            r.log(e.t_s, crate::record::LogLevel::Error, &e.to_string());
-        }
-        r.finish();
+    let mut sinks = Tee::new();
+    if let Some(path) = &args.csv {
+        let csv = CsvTrace::create(path)
+            .with_context(|| format!("cannot create the trace file {}", path.display()))
+            .map_err(CliError::bad_input)?;
+        sinks.push(csv);
     }
-    if let Some(t) = trace.as_mut() {
-        if let Err(e) = t.flush() {
-            write_error.get_or_insert(e);
-        }
+    if let Some(recorder) =
+        super::record::open(&args.record, None, &format!("drive {} {}", args.vehicle, args.terrain))?
+    {
+        sinks.push_boxed(recorder);
     }
-    if let Some(e) = write_error {
-        return Err(CliError::bad_input(
-            anyhow::Error::new(e).context("cannot write the trace CSV"),
-        ));
-    }
+    sinks.push(&mut summary);
+    let mut pedals = FixedPedals::new(args.pedal, args.brake);
+    let outcome = exp.run_with(&mut pedals, &mut sinks).map_err(bad)?;
+    drop(sinks);
     let last = summary.last.expect("the run loop samples t = 0");
     println!(
-        "gradbed drive: {vehicle_name} on {terrain_name}, pedal {:.2}, brake {:.2}",
-        args.pedal, args.brake
+        "gradbed drive: {} on {}, pedal {:.2}, brake {:.2}",
+        exp.platform().vehicle.name,
+        exp.terrain().name,
+        args.pedal,
+        args.brake
     );
     println!("  sim time          {:>10.2} s", last.t_s);
-    println!("  distance          {:>10.1} m", last.x_m - start_x);
+    println!(
+        "  distance          {:>10.1} m",
+        last.x_m - exp.terrain().start_station_m
+    );
     println!("  final speed       {:>10.2} m/s", last.v_mps);
     println!("  speed min / max   {:>10.2} / {:.2} m/s", summary.v_min, summary.v_max);
     println!(
@@ -204,6 +153,7 @@ pub(super) fn drive(args: DriveArgs) -> Result<(), CliError> {
         summary.v_sum / summary.samples as f64
     );
     println!("  max |grade|       {:>10.2} %", summary.max_abs_grade.tan() * 100.0);
+    let wall_s = outcome.summary.wall_time_s;
     println!(
         "  wall time         {:>10.3} s ({:.0}x real time)",
         wall_s,
@@ -212,12 +162,21 @@ pub(super) fn drive(args: DriveArgs) -> Result<(), CliError> {
     if let Some(path) = &args.csv {
         println!("  trace             {} ({} rows)", path.display(), summary.samples);
     }
-    result.map_err(CliError::run_failed)
+    match outcome.failure {
+        Some(e) => Err(CliError::run_failed(e)),
+        None => Ok(()),
+    }
 }
 
-pub(super) fn bench(args: BenchArgs) -> Result<(), CliError> {
-    let (vehicle, terrain) = load(&args.vehicle, &args.terrain)?;
-    let command = DriverCommand { pedal: 0.7, brake: 0.0 };
+pub(super) fn bench(args: BenchArgs, ctx: &Context) -> Result<(), CliError> {
+    let exp = ctx
+        .experiment()
+        .vehicle(&args.vehicle)
+        .terrain(&args.terrain)
+        .build()
+        .map_err(bad)?;
+    let (vehicle, terrain) = (exp.platform().vehicle.clone(), exp.terrain().clone());
+    let command = PedalCommand { pedal: 0.7, brake: 0.0 };
     let mut factors = Vec::new();
     for _ in 0..args.repeats.max(1) {
         let config = SimConfig {
@@ -226,7 +185,7 @@ pub(super) fn bench(args: BenchArgs) -> Result<(), CliError> {
         };
         let wall = Instant::now();
         let mut sim = Simulation::new(vehicle.clone(), terrain.clone(), &config);
-        run_with(&mut sim, args.duration_s, RunPeriods::default(), |_| command, |_| {})
+        run_open_loop(&mut sim, args.duration_s, RunPeriods::default(), |_| command, |_| {})
             .map_err(CliError::run_failed)?;
         factors.push(args.duration_s / wall.elapsed().as_secs_f64());
     }

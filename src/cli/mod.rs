@@ -10,8 +10,14 @@ pub mod run;
 pub mod stress;
 
 use std::path::PathBuf;
+use std::process::ExitCode;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, OnceLock};
 
 use clap::{Parser, Subcommand};
+
+use crate::control::ControllerRegistry;
+use crate::experiment::{Experiment, ExperimentBuilder};
 
 pub use drive::{BenchArgs, DriveArgs};
 
@@ -50,11 +56,12 @@ pub enum Command {
 }
 
 /// An error with the exit code it maps to.
-#[derive(Debug)]
+#[derive(Debug, thiserror::Error)]
+#[error("{error:#}")]
 pub struct CliError {
     /// Process exit code.
     pub code: u8,
-    /// The error, printed with `{:#}`.
+    /// The error, printed with `{:#}` (its chain of causes).
     pub error: anyhow::Error,
 }
 
@@ -76,18 +83,88 @@ impl CliError {
     }
 }
 
-/// Runs the parsed command line.
+/// What every command shares: the controllers it may run, where the data files are,
+/// and the flag Ctrl-C sets.
+pub struct Context {
+    /// The controllers `run`, `compare` and `stress` know.
+    pub registry: ControllerRegistry,
+    /// The data directory.
+    pub data_dir: PathBuf,
+    /// Set by Ctrl-C: runs stop at their next control step, outputs are finished.
+    pub interrupt: Arc<AtomicBool>,
+}
+
+impl Context {
+    /// `registry`'s controllers, the default data directory
+    /// ([`crate::config::data_dir`]) and an interrupt flag nothing sets.
+    pub fn new(registry: ControllerRegistry) -> Self {
+        Self {
+            registry,
+            data_dir: crate::config::data_dir(),
+            interrupt: Arc::new(AtomicBool::new(false)),
+        }
+    }
+
+    /// An experiment builder on this context's data directory and interrupt flag.
+    pub fn experiment(&self) -> ExperimentBuilder {
+        Experiment::builder()
+            .data_dir(&self.data_dir)
+            .interrupt(self.interrupt.clone())
+    }
+}
+
+/// The process-wide Ctrl-C flag (a handler can be installed once per process).
+fn ctrl_c_flag() -> Arc<AtomicBool> {
+    static FLAG: OnceLock<Arc<AtomicBool>> = OnceLock::new();
+    FLAG.get_or_init(|| {
+        let flag = Arc::new(AtomicBool::new(false));
+        let handler = flag.clone();
+        // Ctrl-C stops the run at its next control step, so recordings are finished.
+        let _ = ctrlc::set_handler(move || handler.store(true, Ordering::Relaxed));
+        flag
+    })
+    .clone()
+}
+
+/// Runs the parsed command line with the built-in controllers.
 pub fn run(cli: Cli) -> Result<(), CliError> {
-    // Ctrl-C stops the run at its next control step, so recordings are finished.
-    let _ = ctrlc::set_handler(|| crate::drive::INTERRUPT.store(true, std::sync::atomic::Ordering::Relaxed));
+    run_with(cli, ControllerRegistry::builtin())
+}
+
+/// Runs the parsed command line with the controllers of `registry`.
+pub fn run_with(cli: Cli, registry: ControllerRegistry) -> Result<(), CliError> {
+    let ctx = Context {
+        interrupt: ctrl_c_flag(),
+        ..Context::new(registry)
+    };
     match cli.command.unwrap_or_else(|| Command::Run(run::RunArgs::default())) {
-        Command::Run(args) => run::run(args),
-        Command::Tune(args) => run::tune(args),
-        Command::Compare(args) => compare::compare(args),
-        Command::Drive(args) => drive::drive(args),
-        Command::Bench(args) => drive::bench(args),
-        Command::Stress(args) => stress::stress(args),
+        Command::Run(args) => run::run(args, &ctx),
+        Command::Tune(args) => run::tune(args, &ctx),
+        Command::Compare(args) => compare::compare(args, &ctx),
+        Command::Drive(args) => drive::drive(args, &ctx),
+        Command::Bench(args) => drive::bench(args, &ctx),
+        Command::Stress(args) => stress::stress(args, &ctx),
         Command::Merge(args) => stress::merge(args),
+    }
+}
+
+/// The whole gradbed command line, with the controllers of `registry` usable in `run`,
+/// `compare` and as values of a sweep's `controller` axis: a user's own binary is
+///
+/// ```no_run
+/// fn main() -> std::process::ExitCode {
+///     let mut registry = gradbed::control::ControllerRegistry::builtin();
+///     // registry.register_fn("mine", "my controller", |model| Box::new(...));
+///     gradbed::cli::main_with(registry)
+/// }
+/// ```
+pub fn main_with(registry: ControllerRegistry) -> ExitCode {
+    match run_with(Cli::parse(), registry) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::from(e.code)
+        }
     }
 }
 
@@ -101,9 +178,4 @@ pub(crate) fn f64_in(lo: f64, hi: f64) -> impl Fn(&str) -> Result<f64, String> +
             Err(format!("{v} is outside the allowed range [{lo}, {hi}]"))
         }
     }
-}
-
-/// Where a named vehicle or terrain is looked up.
-pub(crate) fn data_path(what: &'static str, sub: &str, name: &str) -> Result<PathBuf, CliError> {
-    crate::config::resolve(what, &crate::config::data_dir().join(sub), name).map_err(CliError::bad_input)
 }

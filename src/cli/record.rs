@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 use clap::Args;
 
 use super::CliError;
-use crate::record::Recorder;
+use crate::record::Sink;
 
 /// Recording flags.
 #[derive(Debug, Args, Clone, Default)]
@@ -38,11 +38,7 @@ fn check_writable(path: &Path) -> Result<(), CliError> {
 
 /// Opens the recorder these flags ask for; `default_path` is used when no sink flag
 /// is given (None: record nothing by default).
-pub fn open(
-    args: &RecordArgs,
-    default_path: Option<PathBuf>,
-    name: &str,
-) -> Result<Option<Box<dyn Recorder>>, CliError> {
+pub fn open(args: &RecordArgs, default_path: Option<PathBuf>, name: &str) -> Result<Option<Box<dyn Sink>>, CliError> {
     if args.no_record {
         return Ok(None);
     }
@@ -61,19 +57,19 @@ pub fn open(
 }
 
 #[cfg(feature = "rerun")]
-fn open_sink(args: &RecordArgs, path: Option<&Path>, name: &str) -> Result<Option<Box<dyn Recorder>>, CliError> {
-    use crate::record::rerun_recorder::{RerunRecorder, Sink};
+fn open_sink(args: &RecordArgs, path: Option<&Path>, name: &str) -> Result<Option<Box<dyn Sink>>, CliError> {
+    use crate::record::rerun_recorder::{RerunRecorder, Target};
     let sink = match (path, &args.connect) {
-        (Some(p), _) => Sink::File(p),
-        (None, Some(url)) => Sink::Connect(url),
-        (None, None) => Sink::Spawn,
+        (Some(p), _) => Target::File(p),
+        (None, Some(url)) => Target::Connect(url),
+        (None, None) => Target::Spawn,
     };
     let recorder = RerunRecorder::new(sink, name, args.pose_rate_hz).map_err(CliError::bad_input)?;
     Ok(Some(Box::new(recorder)))
 }
 
 #[cfg(not(feature = "rerun"))]
-fn open_sink(_args: &RecordArgs, _path: Option<&Path>, _name: &str) -> Result<Option<Box<dyn Recorder>>, CliError> {
+fn open_sink(_args: &RecordArgs, _path: Option<&Path>, _name: &str) -> Result<Option<Box<dyn Sink>>, CliError> {
     Err(CliError::bad_input(anyhow::anyhow!(
         "this gradbed was built without the `rerun` feature: rebuild with default features to record, or pass --no-record"
     )))

@@ -1,21 +1,15 @@
 //! `gradbed stress` and `gradbed merge`: sweeps of closed-loop runs, and combining the
 //! result files of a sweep's shards.
 
-use std::collections::BTreeMap;
 use std::io::Write;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
-use anyhow::{anyhow, Context};
+use anyhow::{anyhow, Context as _};
 use clap::Args;
 
-use super::run::{run_case, ControllerKind, ControllerSettings, RunInputs};
-use super::{data_path, CliError};
-use crate::control::model::LongitudinalModel;
-use crate::plan::Scenario;
-use crate::stress::execute::{execute, CaseOutcome, ExecError, ExecOptions, Shard};
-use crate::stress::{report, results, AxisName, Case, RoadKind, Sweep};
-use crate::terrain::Terrain;
-use crate::vehicle::VehicleParams;
+use super::{CliError, Context};
+use crate::stress::execute::{execute, ExecError, ExecOptions, Shard};
+use crate::stress::{report, results, PreparedSweep, Sweep};
 
 /// The sweep `gradbed stress` runs without one named.
 pub const DEFAULT_SWEEP: &str = "stress/default.toml";
@@ -62,185 +56,11 @@ pub struct MergeArgs {
     pub out: PathBuf,
 }
 
-/// A sweep with every file it names loaded and checked.
-pub struct PreparedSweep {
-    /// The sweep.
-    pub sweep: Sweep,
-    /// Vehicles by NAME: (file stem, path, parameters).
-    vehicles: BTreeMap<String, (String, PathBuf, VehicleParams)>,
-    /// Scenarios by NAME.
-    scenarios: BTreeMap<String, Scenario>,
-    /// Controller settings by (controller name, vehicle file stem), loaded once.
-    controllers: BTreeMap<(String, String), ControllerSettings>,
-    /// The data files the runs read, for the fingerprint.
-    data_files: Vec<(String, Vec<u8>)>,
-}
-
-fn read_bytes(path: &Path) -> Result<Vec<u8>, CliError> {
-    std::fs::read(path)
-        .with_context(|| format!("cannot read {}", path.display()))
-        .map_err(CliError::bad_input)
-}
-
-impl PreparedSweep {
-    /// Loads the sweep and every vehicle, scenario and controller file it names, so a
-    /// bad name or file is reported before any run starts. `known_controllers` are
-    /// the controller names the sweep may use (and uses all of when it names none).
-    pub fn load(path: &Path, known_controllers: &[&str]) -> Result<Self, CliError> {
-        let sweep = Sweep::load(path, known_controllers).map_err(CliError::bad_input)?;
-        // Errors in a file the sweep names say which key of the sweep named it.
-        let at = |axis: &str, i: usize, name: &str| {
-            let key = format!("{}: key `axes.{axis}[{i}]` = \"{name}\"", path.display());
-            move |e: CliError| CliError {
-                code: e.code,
-                error: e.error.context(key.clone()),
-            }
-        };
-        let mut data_files = Vec::new();
-        let mut vehicles = BTreeMap::new();
-        for (i, name) in sweep.names(AxisName::VEHICLE).into_iter().enumerate() {
-            let ctx = at("vehicle", i, &name);
-            let p = data_path("vehicle", "vehicles", &name).map_err(&ctx)?;
-            let v = VehicleParams::load(&p).map_err(CliError::bad_input).map_err(&ctx)?;
-            let stem = super::run::stem(&p);
-            data_files.push((format!("vehicle {name}"), read_bytes(&p)?));
-            vehicles.insert(name, (stem, p, v));
-        }
-        let mut scenarios = BTreeMap::new();
-        for (i, name) in sweep.names(AxisName::SCENARIO).into_iter().enumerate() {
-            let ctx = at("scenario", i, &name);
-            let p = data_path("scenario", "scenarios", &name).map_err(&ctx)?;
-            let s = Scenario::load(&p).map_err(CliError::bad_input).map_err(&ctx)?;
-            data_files.push((format!("scenario {name}"), read_bytes(&p)?));
-            scenarios.insert(name, s);
-        }
-        // Every controller's settings for every vehicle, loaded once (PID gains exist,
-        // files parse); runs build their controllers from these.
-        let mut controllers = BTreeMap::new();
-        for (i, c) in sweep.names(AxisName::CONTROLLER).into_iter().enumerate() {
-            let in_sweep = at("controller", i, &c);
-            let kind = ControllerKind::from_name(&c).ok_or_else(|| {
-                CliError::bad_input(anyhow!(
-                    "{}: unknown controller `{c}`; known: {}",
-                    path.display(),
-                    known_controllers.join(", ")
-                ))
-            })?;
-            for (stem, _, _) in vehicles.values() {
-                let settings = ControllerSettings::load(kind, stem).map_err(&in_sweep)?;
-                let file = ControllerSettings::path(kind, stem);
-                data_files.push((format!("controller {c} {stem}"), read_bytes(&file)?));
-                controllers.insert((c.clone(), stem.clone()), settings);
-            }
-        }
-        data_files.sort();
-        data_files.dedup();
-        Ok(Self {
-            sweep,
-            vehicles,
-            scenarios,
-            controllers,
-            data_files,
-        })
-    }
-
-    /// The sweep's fingerprint (results of another sweep or of changed files differ).
-    pub fn fingerprint(&self) -> String {
-        self.sweep.fingerprint(&self.data_files)
-    }
-
-    /// The inputs and controller of a case: the plant with the case's road, friction,
-    /// sensor noise and actuator delay; the controller's model with its mass and
-    /// rolling-resistance errors.
-    pub fn build(&self, case: &Case) -> Result<(RunInputs, Box<dyn crate::control::Controller>), CliError> {
-        let p = &case.params;
-        let (stem, path, nominal) = self
-            .vehicles
-            .get(&p.vehicle)
-            .ok_or_else(|| CliError::bad_input(anyhow!("vehicle `{}` is not in the sweep", p.vehicle)))?;
-        let mut vehicle = nominal.clone();
-        vehicle.actuators.pedal.dead_time_s += p.actuator_delay_s;
-        vehicle.actuators.brake.dead_time_s += p.actuator_delay_s;
-        vehicle.sensors.noise_scale *= p.noise_scale;
-        let mut model = LongitudinalModel::from_vehicle(nominal);
-        model.mass_kg *= 1.0 + p.mass_error_pct / 100.0;
-        model.rolling_resistance *= 1.0 + p.rolling_resistance_error_pct / 100.0;
-        let slope = p.grade_amplitude_pct / 100.0;
-        let mut terrain = match p.road {
-            RoadKind::Sine => Terrain::sine_road(slope, p.wavelength_m),
-            RoadKind::Fractal => Terrain::fractal_road(case.seed, slope, p.wavelength_m),
-        };
-        terrain.cell_size_m = self.sweep.cell_size_m;
-        terrain.surface.friction_scale = p.friction_scale;
-        if p.friction_scale != 1.0 {
-            terrain.surface.name = format!("friction {}", p.friction_scale);
-        }
-        let mut scenario = self
-            .scenarios
-            .get(&p.scenario)
-            .cloned()
-            .ok_or_else(|| CliError::bad_input(anyhow!("scenario `{}` is not in the sweep", p.scenario)))?;
-        if let Some(rate) = p.planner_rate_hz {
-            scenario.planner_rate_hz = rate;
-        }
-        let controller = self
-            .controllers
-            .get(&(p.controller.clone(), stem.clone()))
-            .ok_or_else(|| CliError::bad_input(anyhow!("controller `{}` is not in the sweep", p.controller)))?
-            .build(model);
-        Ok((
-            RunInputs {
-                vehicle_name: stem.clone(),
-                vehicle_path: path.clone(),
-                vehicle,
-                terrain,
-                scenario,
-            },
-            controller,
-        ))
-    }
-
-    /// Runs a case with no trace or recording.
-    pub fn run(&self, case: &Case) -> CaseOutcome {
-        let (inputs, mut controller) = match self.build(case) {
-            Ok(x) => x,
-            Err(e) => {
-                return CaseOutcome::Done {
-                    metrics: Default::default(),
-                    error: Some(format!("{:#}", e.error)),
-                    sim_time_s: 0.0,
-                }
-            }
-        };
-        match run_case(
-            &inputs,
-            controller.as_mut(),
-            case.seed,
-            self.sweep.control_rate_hz,
-            None,
-            None,
-        ) {
-            Ok(s) if s.interrupted => CaseOutcome::Interrupted,
-            Ok(s) => CaseOutcome::Done {
-                metrics: Box::new(s.metrics),
-                error: s.error,
-                sim_time_s: s.sim_time_s,
-            },
-            Err(e) => CaseOutcome::Done {
-                metrics: Default::default(),
-                error: Some(format!("{:#}", e.error)),
-                sim_time_s: 0.0,
-            },
-        }
-    }
-}
-
-pub(super) fn stress(args: StressArgs) -> Result<(), CliError> {
-    let sweep_path = args
-        .sweep
-        .clone()
-        .unwrap_or_else(|| crate::config::data_dir().join(DEFAULT_SWEEP));
-    let prepared = PreparedSweep::load(&sweep_path, &ControllerKind::ALL.map(ControllerKind::name))?;
+pub(super) fn stress(args: StressArgs, ctx: &Context) -> Result<(), CliError> {
+    let sweep_path = args.sweep.clone().unwrap_or_else(|| ctx.data_dir.join(DEFAULT_SWEEP));
+    let prepared = PreparedSweep::load(&sweep_path, &ctx.data_dir, &ctx.registry)
+        .map_err(CliError::bad_input)?
+        .with_interrupt(ctx.interrupt.clone());
     let sweep = &prepared.sweep;
     let fingerprint = prepared.fingerprint();
     let jobs = args
@@ -269,7 +89,7 @@ pub(super) fn stress(args: StressArgs) -> Result<(), CliError> {
         jobs,
         resume: args.resume,
         shard,
-        interrupt: &crate::drive::INTERRUPT,
+        interrupt: &ctx.interrupt,
     };
     let summary = execute(sweep, &fingerprint, &out, opts, &|case| prepared.run(case)).map_err(|e| match e {
         ExecError::Pool { .. } => CliError::run_failed(e),

@@ -14,7 +14,7 @@ use std::path::Path;
 use serde::Deserialize;
 
 use super::model::LongitudinalModel;
-use super::{ControlOutput, Controller};
+use super::{ControlOutput, Controller, ControllerRegistry, PreparedController};
 use crate::config::{read_toml, Checker, ConfigError};
 use crate::estimation::Measurements;
 use crate::plan::{Plan, PlanClock};
@@ -105,9 +105,29 @@ impl GaSdc {
     }
 }
 
+/// Registers `ga-sdc`, with its tunables from `controllers/ga-sdc.toml`.
+pub fn register(registry: &mut ControllerRegistry) {
+    registry.register(
+        "ga-sdc",
+        "the paper's gradient-aware shrinking-domain controller",
+        |ctx| {
+            let path = ctx.data_dir.join("controllers/ga-sdc.toml");
+            let params = GaSdcParams::load(&path)?;
+            Ok(PreparedController::new(vec![path], move |model| {
+                Box::new(GaSdc::new(params.clone(), model))
+            }))
+        },
+    );
+}
+
 impl Controller for GaSdc {
     fn name(&self) -> &'static str {
         "ga-sdc"
+    }
+
+    fn reset(&mut self) {
+        self.clock = PlanClock::default();
+        self.last = GaSdcStep::default();
     }
 
     fn on_plan(&mut self, plan: &Plan, _m: &Measurements) {
@@ -134,12 +154,14 @@ impl Controller for GaSdc {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::control::Mode;
+    use crate::types::Mode;
     use crate::vehicle::VehicleParams;
     use crate::STANDARD_GRAVITY_MPS2 as G;
 
     fn e2o() -> VehicleParams {
-        VehicleParams::load(&std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("vehicles/e2o.toml")).unwrap()
+        crate::platform::Platform::load(&std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("vehicles/e2o.toml"))
+            .unwrap()
+            .vehicle
     }
 
     fn params() -> GaSdcParams {

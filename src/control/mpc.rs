@@ -17,7 +17,7 @@ use clarabel::solver::{DefaultSettingsBuilder, DefaultSolver, IPSolver, Nonnegat
 use serde::Deserialize;
 
 use super::model::LongitudinalModel;
-use super::{ControlOutput, Controller};
+use super::{ControlOutput, Controller, ControllerRegistry, PreparedController};
 use crate::config::{read_toml, Checker, ConfigError};
 use crate::estimation::Measurements;
 use crate::plan::{Plan, PlanClock};
@@ -271,9 +271,24 @@ impl Mpc {
     }
 }
 
+/// Registers `mpc`, with its tunables from `controllers/mpc.toml`.
+pub fn register(registry: &mut ControllerRegistry) {
+    registry.register("mpc", "a linear MPC solved as a QP every step", |ctx| {
+        let path = ctx.data_dir.join("controllers/mpc.toml");
+        let params = MpcParams::load(&path)?;
+        Ok(PreparedController::new(vec![path], move |model| {
+            Box::new(Mpc::new(params.clone(), model))
+        }))
+    });
+}
+
 impl Controller for Mpc {
     fn name(&self) -> &'static str {
         "mpc"
+    }
+
+    fn reset(&mut self) {
+        *self = Self::new(self.params.clone(), self.model.clone());
     }
 
     fn on_plan(&mut self, plan: &Plan, _m: &Measurements) {
@@ -313,11 +328,12 @@ impl Controller for Mpc {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::vehicle::VehicleParams;
 
     fn mpc(solve_period_s: Option<f64>) -> Mpc {
         let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
-        let vehicle = VehicleParams::load(&root.join("vehicles/e2o.toml")).unwrap();
+        let vehicle = crate::platform::Platform::load(&root.join("vehicles/e2o.toml"))
+            .unwrap()
+            .vehicle;
         let mut params = MpcParams::load(&root.join("controllers/mpc.toml")).unwrap();
         params.solve_period_s = solve_period_s;
         Mpc::new(params, LongitudinalModel::from_vehicle(&vehicle))

@@ -24,6 +24,7 @@ use serde::Deserialize;
 use crate::config::{Checker, ConfigError};
 use crate::sensors::encoder::{EncoderSample, Encoders};
 use crate::sensors::imu::{Imu, ImuSample, ImuTruth};
+use crate::sensors::SensorParams;
 use crate::sim::VehicleState;
 use crate::vehicle::VehicleParams;
 use crate::STANDARD_GRAVITY_MPS2;
@@ -124,7 +125,7 @@ pub struct Measurements {
     pub t_s: f64,
     /// Vehicle speed estimate, m/s.
     pub speed_mps: f64,
-    /// Encoder wheel speeds, rad/s, in [`crate::vehicle::WHEEL_NAMES`] order.
+    /// Encoder wheel speeds, rad/s, in [`crate::types::WHEEL_NAMES`] order.
     pub wheel_speeds_radps: [f64; 4],
     /// Longitudinal acceleration (filtered derivative of the speed), m/s^2.
     pub accel_mps2: f64,
@@ -269,25 +270,32 @@ fn steps_per_sample(key: &'static str, rate_hz: f64, dt_s: f64) -> Result<u64, R
 impl Perception {
     /// The vehicle's sensors and estimator, noise from `seed`, starting from the
     /// initial state (encoder zero at the initial wheel angles).
-    pub fn new(vehicle: &VehicleParams, dt_s: f64, seed: u64, initial: &VehicleState) -> Result<Self, RateError> {
-        let sp = &vehicle.sensors;
+    pub fn new(
+        vehicle: &VehicleParams,
+        sensors: &SensorParams,
+        estimation: &EstimatorParams,
+        dt_s: f64,
+        seed: u64,
+        initial: &VehicleState,
+    ) -> Result<Self, RateError> {
+        let sp = sensors;
         let imu_every_steps = steps_per_sample("sensors.imu.rate_hz", sp.imu.rate_hz, dt_s)?;
         let encoder_every_steps = steps_per_sample("sensors.encoders.rate_hz", sp.encoders.rate_hz, dt_s)?;
-        let speed_wheel_mask = std::array::from_fn(|i| match vehicle.estimation.speed_wheels {
+        let speed_wheel_mask = std::array::from_fn(|i| match estimation.speed_wheels {
             SpeedWheels::Undriven => !vehicle.is_driven(i),
             SpeedWheels::All => true,
         });
         // Nothing is known before the first samples: speeds start at zero (an encoder
         // needs one period to measure one); the IMU samples at once, below.
         let estimator = Estimator {
-            params: vehicle.estimation.clone(),
+            params: estimation.clone(),
             wheel_radius_m: vehicle.wheel.radius_m,
             speed_wheel_mask,
             speed_mps: 0.0,
             last_encoder_speed_mps: None,
             accel_mps2: 0.0,
             pitch_comp_rad: None,
-            squat_rad_per_mps2: if vehicle.estimation.compensate_squat {
+            squat_rad_per_mps2: if estimation.compensate_squat {
                 let ch = &vehicle.chassis;
                 ch.mass_kg * ch.cg_height_m / (ch.wheelbase_m.powi(2) * vehicle.suspension.spring_rate_npm)
             } else {

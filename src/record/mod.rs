@@ -1,6 +1,7 @@
-//! Recordings of runs. The simulation and the run loops know only the [`Recorder`]
-//! trait; [`rerun_recorder`] (behind the `rerun` cargo feature, on by default) writes
-//! rerun `.rrd` files or streams to a viewer.
+//! Where a run's rows go. The experiment knows only the [`Sink`] trait: the trace CSV
+//! (`trace::CsvTrace`) and every recorder implement it, and [`Tee`] fans one
+//! run out to several. [`rerun_recorder`] (behind the `rerun` cargo feature, on by
+//! default) writes rerun `.rrd` files or streams to a viewer.
 
 #[cfg(feature = "rerun")]
 pub mod rerun_recorder;
@@ -8,6 +9,7 @@ pub mod rerun_recorder;
 use crate::estimation::Measurements;
 use crate::sim::VehicleState;
 use crate::terrain::{Terrain, TerrainExtent};
+use crate::types::Mode;
 use crate::vehicle::VehicleParams;
 
 /// Severity of a text-log line.
@@ -21,7 +23,7 @@ pub enum LogLevel {
     Error,
 }
 
-/// One trace row as a recorder sees it: the named scalar columns and the state.
+/// One trace row as a sink sees it: the named scalar columns and the state.
 #[derive(Debug, Clone, Copy)]
 pub struct RecordRow<'a> {
     /// Sim time, s.
@@ -32,25 +34,142 @@ pub struct RecordRow<'a> {
     pub names: &'a [String],
     /// Values, in `names` order.
     pub values: &'a [f64],
+    /// Text forms of the last `text.len()` columns (e.g. the mode: `drive` for the
+    /// code 1), for sinks that can write text; numeric sinks use `values`.
+    pub text: &'a [&'a str],
 }
 
-/// Where a run's recording goes.
-pub trait Recorder {
+/// Where a run's rows, events and scene go: the trace CSV, a recording, anything.
+///
+/// A run calls [`scene`](Sink::scene) once, [`row`](Sink::row) at every 10 ms trace
+/// row and [`log`](Sink::log) for each event, then [`finish`](Sink::finish) on every
+/// exit path (the end, a physics failure, an interrupt), also after a write failed. A
+/// run stops writing rows to a sink after its first failure and reports that failure.
+pub trait Sink {
     /// The static scene: world frame, terrain mesh and centre line, the car's shapes.
-    fn scene(&mut self, terrain: &Terrain, extent: TerrainExtent, vehicle: &VehicleParams);
+    fn scene(&mut self, _terrain: &Terrain, _extent: TerrainExtent, _vehicle: &VehicleParams) {}
     /// One trace row (every 10 ms of sim time).
-    fn row(&mut self, row: &RecordRow);
+    fn row(&mut self, row: &RecordRow) -> Result<(), SinkError>;
     /// A text-log line at sim time `t_s`.
-    fn log(&mut self, t_s: f64, level: LogLevel, text: &str);
-    /// Finishes the recording (flushes, writes the footer). Idempotent.
-    fn finish(&mut self);
+    fn log(&mut self, _t_s: f64, _level: LogLevel, _text: &str) {}
+    /// Finishes the output (flushes; a recording writes its footer). Idempotent.
+    fn finish(&mut self) -> Result<(), SinkError>;
+}
+
+impl<S: Sink + ?Sized> Sink for Box<S> {
+    fn scene(&mut self, terrain: &Terrain, extent: TerrainExtent, vehicle: &VehicleParams) {
+        (**self).scene(terrain, extent, vehicle)
+    }
+    fn row(&mut self, row: &RecordRow) -> Result<(), SinkError> {
+        (**self).row(row)
+    }
+    fn log(&mut self, t_s: f64, level: LogLevel, text: &str) {
+        (**self).log(t_s, level, text)
+    }
+    fn finish(&mut self) -> Result<(), SinkError> {
+        (**self).finish()
+    }
+}
+
+impl<S: Sink + ?Sized> Sink for &mut S {
+    fn scene(&mut self, terrain: &Terrain, extent: TerrainExtent, vehicle: &VehicleParams) {
+        (**self).scene(terrain, extent, vehicle)
+    }
+    fn row(&mut self, row: &RecordRow) -> Result<(), SinkError> {
+        (**self).row(row)
+    }
+    fn log(&mut self, t_s: f64, level: LogLevel, text: &str) {
+        (**self).log(t_s, level, text)
+    }
+    fn finish(&mut self) -> Result<(), SinkError> {
+        (**self).finish()
+    }
+}
+
+/// A sink's write failure, naming what it writes to.
+#[derive(Debug, thiserror::Error)]
+#[error("cannot write {sink}: {error}")]
+pub struct SinkError {
+    /// What the sink writes to, e.g. `the trace CSV /tmp/t.csv`.
+    pub sink: String,
+    /// The I/O error.
+    pub error: std::io::Error,
+}
+
+/// Fans a run out to several sinks, in order. A sink whose write fails is not written
+/// again (and is still finished); the first failure is returned by
+/// [`finish`](Sink::finish), so the other sinks keep every row.
+#[derive(Default)]
+pub struct Tee<'a> {
+    sinks: Vec<(Box<dyn Sink + 'a>, bool)>,
+    error: Option<SinkError>,
+}
+
+impl<'a> Tee<'a> {
+    /// No sinks yet.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Adds a sink.
+    pub fn push(&mut self, sink: impl Sink + 'a) -> &mut Self {
+        self.push_boxed(Box::new(sink))
+    }
+
+    /// Adds a boxed sink.
+    pub fn push_boxed(&mut self, sink: Box<dyn Sink + 'a>) -> &mut Self {
+        self.sinks.push((sink, true));
+        self
+    }
+
+    /// Whether no sink was added.
+    pub fn is_empty(&self) -> bool {
+        self.sinks.is_empty()
+    }
+}
+
+impl Sink for Tee<'_> {
+    fn scene(&mut self, terrain: &Terrain, extent: TerrainExtent, vehicle: &VehicleParams) {
+        for (s, _) in &mut self.sinks {
+            s.scene(terrain, extent, vehicle);
+        }
+    }
+
+    fn row(&mut self, row: &RecordRow) -> Result<(), SinkError> {
+        for (s, live) in &mut self.sinks {
+            if *live {
+                if let Err(e) = s.row(row) {
+                    *live = false;
+                    self.error.get_or_insert(e);
+                }
+            }
+        }
+        Ok(())
+    }
+
+    fn log(&mut self, t_s: f64, level: LogLevel, text: &str) {
+        for (s, live) in &mut self.sinks {
+            if *live {
+                s.log(t_s, level, text);
+            }
+        }
+    }
+
+    fn finish(&mut self) -> Result<(), SinkError> {
+        for (s, _) in &mut self.sinks {
+            if let Err(e) = s.finish() {
+                self.error.get_or_insert(e);
+            }
+        }
+        self.error.take().map_or(Ok(()), Err)
+    }
 }
 
 /// Turns a run's rows into text-log events: mode switches, plan changes and
 /// warnings, each logged once when it starts.
 #[derive(Debug, Default, Clone)]
 pub struct EventDetector {
-    mode: Option<String>,
+    mode: Option<Mode>,
     plan_target_mps: Option<f64>,
     airborne: [bool; 4],
     saturated: bool,
@@ -69,7 +188,7 @@ impl EventDetector {
         &mut self,
         state: &VehicleState,
         m: Option<&Measurements>,
-        mode: Option<&str>,
+        mode: Option<Mode>,
         plan_target_mps: Option<f64>,
     ) -> Vec<(LogLevel, String)> {
         let mut out = Vec::new();
@@ -80,9 +199,9 @@ impl EventDetector {
             }
         }
         if let Some(mode) = mode {
-            if self.mode.as_deref() != Some(mode) {
-                out.push((LogLevel::Info, format!("mode: {mode}")));
-                self.mode = Some(mode.to_owned());
+            if self.mode != Some(mode) {
+                out.push((LogLevel::Info, format!("mode: {}", mode.as_str())));
+                self.mode = Some(mode);
             }
         }
         for (i, w) in state.wheels.iter().enumerate() {
@@ -90,7 +209,7 @@ impl EventDetector {
             if airborne && !self.airborne[i] {
                 out.push((
                     LogLevel::Warn,
-                    format!("wheel {} lifted off", crate::vehicle::WHEEL_NAMES[i]),
+                    format!("wheel {} lifted off", crate::types::WHEEL_NAMES[i]),
                 ));
             }
             self.airborne[i] = airborne;

@@ -1,4 +1,4 @@
-//! A [`Recorder`] that writes a rerun recording: the 3D scene, every trace column as
+//! A [`Sink`] that writes a rerun recording: the 3D scene, every trace column as
 //! a scalar series at `signals/<column>` on the `sim_time` timeline, a text log at
 //! `log`, and a blueprint laying them out.
 //!
@@ -14,9 +14,10 @@ use rerun::{
     Transform3D, ViewCoordinates,
 };
 
-use super::{LogLevel, RecordRow, Recorder};
+use super::{LogLevel, RecordRow, Sink, SinkError};
 use crate::terrain::{Terrain, TerrainExtent};
-use crate::vehicle::{VehicleParams, WHEEL_NAMES};
+use crate::types::WHEEL_NAMES;
+use crate::vehicle::VehicleParams;
 
 /// Rows per `send_columns` batch.
 pub const BATCH_ROWS: usize = 500;
@@ -31,7 +32,7 @@ pub const TIMELINE: &str = "sim_time";
 
 /// Where a recording goes.
 #[derive(Debug, Clone)]
-pub enum Sink<'a> {
+pub enum Target<'a> {
     /// An `.rrd` file.
     File(&'a Path),
     /// A viewer spawned on this machine.
@@ -77,19 +78,19 @@ fn units(name: &str) -> &'static str {
 
 impl RerunRecorder {
     /// A recording named after the run, sent to `sink`.
-    pub fn new(sink: Sink, recording_name: &str, pose_rate_hz: f64) -> anyhow::Result<Self> {
+    pub fn new(sink: Target, recording_name: &str, pose_rate_hz: f64) -> anyhow::Result<Self> {
         let builder = RecordingStreamBuilder::new("gradbed").recording_name(recording_name);
         let rec = match sink {
-            Sink::File(path) => builder.save(path)?,
-            Sink::Spawn => builder.spawn()?,
-            Sink::Connect(url) => builder.connect_grpc_opts(url)?,
+            Target::File(path) => builder.save(path)?,
+            Target::Spawn => builder.spawn()?,
+            Target::Connect(url) => builder.connect_grpc_opts(url)?,
         };
         Ok(Self::with_stream(rec, pose_rate_hz))
     }
 
     /// A recorder around an existing stream (e.g. rerun's memory sink, for tests).
     pub fn with_stream(rec: RecordingStream, pose_rate_hz: f64) -> Self {
-        let pose_every_rows = ((1.0 / pose_rate_hz) / crate::drive::TRACE_PERIOD_S).round().max(1.0) as usize;
+        let pose_every_rows = ((1.0 / pose_rate_hz) / crate::types::TRACE_PERIOD_S).round().max(1.0) as usize;
         Self {
             rec,
             pose_every_rows,
@@ -160,7 +161,7 @@ fn level_str(level: LogLevel) -> &'static str {
     }
 }
 
-impl Recorder for RerunRecorder {
+impl Sink for RerunRecorder {
     fn scene(&mut self, terrain: &Terrain, extent: TerrainExtent, vehicle: &VehicleParams) {
         let rec = &self.rec;
         let _ = rec.log_static("world", &ViewCoordinates::RIGHT_HAND_Z_UP());
@@ -230,7 +231,7 @@ impl Recorder for RerunRecorder {
         self.send_blueprint();
     }
 
-    fn row(&mut self, row: &RecordRow) {
+    fn row(&mut self, row: &RecordRow) -> Result<(), SinkError> {
         if self.names.is_empty() {
             self.names = row.names.to_vec();
             self.columns = vec![Vec::with_capacity(BATCH_ROWS); self.names.len()];
@@ -288,6 +289,7 @@ impl Recorder for RerunRecorder {
             }
         }
         self.rows_seen += 1;
+        Ok(())
     }
 
     fn log(&mut self, t_s: f64, level: LogLevel, text: &str) {
@@ -295,20 +297,21 @@ impl Recorder for RerunRecorder {
         let _ = self.rec.log("log", &TextLog::new(text).with_level(level_str(level)));
     }
 
-    fn finish(&mut self) {
+    fn finish(&mut self) -> Result<(), SinkError> {
         if self.finished {
-            return;
+            return Ok(());
         }
         self.finished = true;
         self.flush_columns();
         let _ = self.rec.flush_blocking();
         // Writes a file sink's footer; leaves streaming and memory sinks alone.
         self.rec.finalize_deferred_sinks();
+        Ok(())
     }
 }
 
 impl Drop for RerunRecorder {
     fn drop(&mut self) {
-        self.finish();
+        let _ = self.finish();
     }
 }

@@ -10,7 +10,7 @@ use serde::Deserialize;
 
 use super::noise::{stream, Noise};
 use crate::config::{Checker, ConfigError};
-use crate::vehicle::WHEEL_NAMES;
+use crate::types::WHEEL_NAMES;
 
 /// Encoder parameters (`[sensors.encoders]` in the vehicle file).
 #[derive(Debug, Clone, PartialEq, Deserialize)]

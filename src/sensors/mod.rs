@@ -1,5 +1,5 @@
 //! Synthetic sensors: what the car's computer can know. Controllers never see the
-//! simulator's state, only what these produce (through [`crate::estimation`]).
+//! simulator's state, only what these produce (through the estimation module).
 //!
 //! | module | sensor |
 //! |---|---|

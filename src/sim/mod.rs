@@ -18,6 +18,7 @@ use rapier3d::prelude::{
 };
 
 use crate::terrain::{build_heightfield, Terrain, TerrainExtent, RUN_UP_M};
+use crate::types::PedalCommand;
 use crate::vehicle::actuator::Actuator;
 use crate::vehicle::tire::{TireForces, TireInput, TireState};
 use crate::vehicle::VehicleParams;
@@ -79,15 +80,6 @@ impl SimConfig {
             pipeline_every_step: false,
         }
     }
-}
-
-/// What the driver (open loop or a controller) asks of the actuators.
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
-pub struct DriverCommand {
-    /// Accelerator pedal command, fraction of travel in [0, 1].
-    pub pedal: f64,
-    /// Brake pedal command, fraction of travel in [0, 1].
-    pub brake: f64,
 }
 
 /// Why a run stopped early.
@@ -334,7 +326,7 @@ impl Simulation {
     }
 
     /// Advances the simulation by one physics step under `command`.
-    pub fn step(&mut self, command: &DriverCommand) -> Result<(), SimError> {
+    pub fn step(&mut self, command: &PedalCommand) -> Result<(), SimError> {
         // Phase 1: read. Contacts and loads at the start of the step.
         let contacts: [Option<Contact>; 4] = [self.contact(0), self.contact(1), self.contact(2), self.contact(3)];
 

@@ -60,6 +60,6 @@ pub struct VehicleState {
     pub motor_torque_nm: f64,
     /// Motor shaft speed, rad/s.
     pub motor_speed_radps: f64,
-    /// Wheels in [`crate::vehicle::WHEEL_NAMES`] order.
+    /// Wheels in [`crate::types::WHEEL_NAMES`] order.
     pub wheels: [WheelState; 4],
 }

@@ -10,13 +10,18 @@
 //! - [`execute`]: runs the missing cases of a shard on a thread pool, streaming lines.
 //! - [`report`]: statistics per controller and axis value, failures, thresholds.
 //! - [`plot`]: PNG and SVG plots beside the results.
+//! - [`prepared`]: a sweep with its files loaded; a case as an experiment (the plant's
+//!   road, friction, noise and delay; the controller's model errors), for any
+//!   registered controller.
 //!
-//! The engine does not know how a case is simulated: the command line hands it a
-//! runner ([`execute::CaseRunner`]), so the engine's tests need no physics.
+//! The execution engine does not know how a case is simulated: it is handed a runner
+//! ([`execute::CaseRunner`], usually [`prepared::PreparedSweep::run`]), so the
+//! engine's tests need no physics.
 
 pub mod axes;
 pub mod execute;
 pub mod plot;
+pub mod prepared;
 pub mod report;
 pub mod results;
 pub mod sweep;
@@ -27,6 +32,7 @@ use rand_distr::Distribution as _;
 use sha2::{Digest, Sha256};
 
 pub use axes::{AxisKind, AxisName, AxisSpec, CaseParams, RoadKind, AXES};
+pub use prepared::{PrepareError, PreparedSweep};
 pub use sweep::{Axis, AxisValues, Distribution, Sweep};
 
 /// One run of a sweep.

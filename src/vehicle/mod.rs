@@ -13,13 +13,9 @@ pub mod brake;
 pub mod powertrain;
 pub mod tire;
 
-use std::path::Path;
-
 use serde::Deserialize;
 
-use crate::config::{read_toml, Checker, ConfigError};
-use crate::estimation::{EstimatorParams, GradeEstimatorKind};
-use crate::sensors::SensorParams;
+use crate::config::{Checker, ConfigError};
 use crate::STANDARD_GRAVITY_MPS2;
 use actuator::ActuatorParams;
 use brake::BrakeParams;
@@ -100,9 +96,9 @@ pub struct ActuatorsParams {
     pub brake: ActuatorParams,
 }
 
-/// A complete vehicle, as in `vehicles/*.toml`.
-#[derive(Debug, Clone, PartialEq, Deserialize)]
-#[serde(deny_unknown_fields)]
+/// A complete vehicle: the sections of `vehicles/*.toml` but the sensors and the
+/// estimation (`platform::Platform` holds all three).
+#[derive(Debug, Clone, PartialEq)]
 pub struct VehicleParams {
     /// Human-readable name.
     pub name: String,
@@ -122,27 +118,10 @@ pub struct VehicleParams {
     pub brake: BrakeParams,
     /// Pedal actuators.
     pub actuators: ActuatorsParams,
-    /// Sensors (defaults: an MTi-30 and 500-CPR HEDS-5645 encoders).
-    #[serde(default)]
-    pub sensors: SensorParams,
-    /// State estimation (defaults in [`EstimatorParams`]).
-    #[serde(default)]
-    pub estimation: EstimatorParams,
 }
 
-/// Wheel positions, in the order used everywhere: front-left, front-right, rear-left,
-/// rear-right.
-pub const WHEEL_NAMES: [&str; 4] = ["fl", "fr", "rl", "rr"];
-
 impl VehicleParams {
-    /// Loads and checks a vehicle file.
-    pub fn load(path: &Path) -> Result<Self, ConfigError> {
-        let params: Self = read_toml(path)?;
-        params.check(&Checker::new(path))?;
-        Ok(params)
-    }
-
-    /// Checks every value's range and the consistency between subsystems.
+    /// Checks every value's range and the consistency between the vehicle's subsystems.
     pub fn check(&self, c: &Checker) -> Result<(), ConfigError> {
         let ch = &self.chassis;
         c.range("chassis.mass_kg", ch.mass_kg, 50.0, 50_000.0, "kg")?;
@@ -222,19 +201,10 @@ impl VehicleParams {
         self.brake.check(c)?;
         self.actuators.pedal.check(c, "actuators.pedal")?;
         self.actuators.brake.check(c, "actuators.brake")?;
-        self.sensors.check(c)?;
-        self.estimation.check(c)?;
-        if self.estimation.grade_estimator == GradeEstimatorKind::AhrsPitch && !self.sensors.imu.ahrs_enabled {
-            return Err(c.error(
-                "estimation.grade_estimator",
-                "\"ahrs-pitch\"",
-                "needs sensors.imu.ahrs_enabled = true",
-            ));
-        }
         Ok(())
     }
 
-    /// Static normal load on each wheel on flat ground, N, in [`WHEEL_NAMES`] order.
+    /// Static normal load on each wheel on flat ground, N, in [`crate::types::WHEEL_NAMES`] order.
     pub fn static_corner_loads_n(&self) -> [f64; 4] {
         let weight = self.chassis.mass_kg * STANDARD_GRAVITY_MPS2;
         let front = 0.5 * weight * self.chassis.front_axle_load_fraction;
@@ -246,7 +216,7 @@ impl VehicleParams {
         self.static_corner_loads_n().into_iter().fold(0.0, f64::max)
     }
 
-    /// Wheel-centre x and y in the chassis frame, m, in [`WHEEL_NAMES`] order.
+    /// Wheel-centre x and y in the chassis frame, m, in [`crate::types::WHEEL_NAMES`] order.
     pub fn wheel_xy_m(&self) -> [(f64, f64); 4] {
         let ch = &self.chassis;
         // Static moment balance: a * F_front = b * F_rear.
@@ -268,7 +238,7 @@ impl VehicleParams {
         })
     }
 
-    /// Whether wheel `i` (in [`WHEEL_NAMES`] order) is driven.
+    /// Whether wheel `i` (in [`crate::types::WHEEL_NAMES`] order) is driven.
     pub fn is_driven(&self, i: usize) -> bool {
         match self.driveline.driven_axle {
             DrivenAxle::Front => i < 2,

@@ -6,6 +6,7 @@
 use std::path::PathBuf;
 use std::process::{Command, Output};
 
+use gradbed::platform::Platform;
 use gradbed::terrain::Terrain;
 use gradbed::vehicle::VehicleParams;
 
@@ -26,8 +27,14 @@ pub fn terrain_path(name: &str) -> PathBuf {
 
 /// Loads a shipped vehicle, panicking with the loader's message on failure.
 pub fn vehicle(name: &str) -> VehicleParams {
+    platform(name).vehicle
+}
+
+/// Loads a shipped vehicle file with its sensors and estimator, panicking with the
+/// loader's message on failure.
+pub fn platform(name: &str) -> Platform {
     let path = vehicle_path(name);
-    VehicleParams::load(&path).unwrap_or_else(|e| panic!("cannot load {}: {e}", path.display()))
+    Platform::load(&path).unwrap_or_else(|e| panic!("cannot load {}: {e}", path.display()))
 }
 
 /// Loads a shipped terrain, panicking with the loader's message on failure.

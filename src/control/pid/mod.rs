@@ -10,12 +10,14 @@
 //! a filtered `g sin(pitch)`; Apollo a slope offset), the feedforward
 //! `F_ff = M g sin(theta_f) + mu_r M g cos(theta_f)` on a low-passed grade estimate.
 
-use std::path::Path;
+pub mod tune;
+
+use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
 use super::model::LongitudinalModel;
-use super::{ControlOutput, Controller};
+use super::{ControlOutput, Controller, ControllerError, ControllerRegistry, PreparedController};
 use crate::config::{read_toml, Checker, ConfigError};
 use crate::estimation::Measurements;
 use crate::plan::{Plan, PlanClock};
@@ -99,6 +101,38 @@ fn low_pass(prev: Option<f64>, x: f64, tau_s: f64, dt_s: f64) -> f64 {
     }
 }
 
+/// The PID gains file of a vehicle, `controllers/pid-<vehicle>.toml` under `data_dir`.
+pub fn gains_path(data_dir: &Path, vehicle_name: &str) -> PathBuf {
+    data_dir.join("controllers").join(format!("pid-{vehicle_name}.toml"))
+}
+
+/// Registers `pid` and `pid-ff`, with the gains tuned for the vehicle
+/// ([`gains_path`]).
+pub fn register(registry: &mut ControllerRegistry) {
+    for (name, description, feedforward) in [
+        ("pid", "the flat-tuned PID baseline", false),
+        ("pid-ff", "the same PID with slope feedforward", true),
+    ] {
+        registry.register(name, description, move |ctx| {
+            let path = gains_path(ctx.data_dir, ctx.vehicle_name);
+            if !path.is_file() {
+                return Err(ControllerError::Other {
+                    name: name.to_owned(),
+                    message: format!(
+                        "no PID gains for vehicle `{v}` ({} is missing): run `gradbed tune --vehicle {v}` first",
+                        path.display(),
+                        v = ctx.vehicle_name
+                    ),
+                });
+            }
+            let params = PidParams::load(&path)?;
+            Ok(PreparedController::new(vec![path], move |model| {
+                Box::new(Pid::new(params.clone(), model, feedforward))
+            }))
+        });
+    }
+}
+
 impl Controller for Pid {
     fn name(&self) -> &'static str {
         if self.feedforward {
@@ -106,6 +140,10 @@ impl Controller for Pid {
         } else {
             "pid"
         }
+    }
+
+    fn reset(&mut self) {
+        *self = Self::new(self.params.clone(), self.model.clone(), self.feedforward);
     }
 
     fn on_plan(&mut self, plan: &Plan, _m: &Measurements) {

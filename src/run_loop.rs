@@ -1,18 +1,12 @@
 //! The run loop: steps a [`Simulation`] for a duration under a driver and samples the
-//! state at a fixed period. Open-loop `drive`, benchmarks and tests share it; it is the
-//! only loop that advances time.
+//! state at a fixed period. Experiments (closed and open loop), benchmarks and tests
+//! share it; it is the only loop that advances time.
 
 use crate::estimation::{Measurements, Perception};
 use std::sync::atomic::{AtomicBool, Ordering};
 
-use crate::sim::{DriverCommand, SimError, SimErrorKind, Simulation, VehicleState};
-
-/// Set (e.g. by a Ctrl-C handler) to stop every run at its next control step with
-/// [`SimErrorKind::Interrupted`], so that what was recorded is finished cleanly.
-pub static INTERRUPT: AtomicBool = AtomicBool::new(false);
-
-/// Trace sampling period, s (one row per 10 ms).
-pub const TRACE_PERIOD_S: f64 = 0.01;
+use crate::sim::{SimError, SimErrorKind, Simulation, VehicleState};
+use crate::types::{PedalCommand, TRACE_PERIOD_S};
 
 /// How often the driver is asked and the state is sampled.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -24,6 +18,11 @@ pub struct RunPeriods {
     pub sample_period_s: f64,
 }
 
+/// How a run ends early on request: when the flag is set (e.g. by a Ctrl-C handler),
+/// the run stops at its next control step with [`SimErrorKind::Interrupted`], so that
+/// what was written is finished cleanly.
+pub type Interrupt<'a> = Option<&'a AtomicBool>;
+
 impl Default for RunPeriods {
     fn default() -> Self {
         Self {
@@ -34,62 +33,74 @@ impl Default for RunPeriods {
 }
 
 /// Runs `sim` for `duration_s`, asking `driver` and calling `on_sample` every
-/// `sample_period_s` (see [`run_with`]).
-pub fn run(
+/// `sample_period_s` (see [`run_open_loop`]).
+pub fn run_sampled(
     sim: &mut Simulation,
     duration_s: f64,
     sample_period_s: f64,
-    driver: impl FnMut(&VehicleState) -> DriverCommand,
+    driver: impl FnMut(&VehicleState) -> PedalCommand,
     on_sample: impl FnMut(&VehicleState),
 ) -> Result<(), SimError> {
     let periods = RunPeriods {
         control_period_s: sample_period_s,
         sample_period_s,
     };
-    run_with(sim, duration_s, periods, driver, on_sample)
+    run_open_loop(sim, duration_s, periods, driver, on_sample)
 }
 
 /// Runs `sim` for `duration_s` under `driver`, calling `on_sample` at the sample
 /// period, with no sensors. Stops at the first physics failure; every sample taken
 /// before it has been delivered.
-pub fn run_with(
+pub fn run_open_loop(
     sim: &mut Simulation,
     duration_s: f64,
     periods: RunPeriods,
-    mut driver: impl FnMut(&VehicleState) -> DriverCommand,
+    mut driver: impl FnMut(&VehicleState) -> PedalCommand,
     mut on_sample: impl FnMut(&VehicleState),
 ) -> Result<(), SimError> {
-    run_loop(sim, duration_s, periods, None, |s, _| driver(s), |s, _| on_sample(s))
+    step_time(
+        sim,
+        duration_s,
+        periods,
+        None,
+        None,
+        |s, _| driver(s),
+        |s, _| on_sample(s),
+    )
 }
 
 /// Runs `sim` with its sensors and estimator: `perception` samples at its own rates,
 /// and `driver` and `on_sample` see the latest [`Measurements`] beside the true state.
 /// (Controllers are driven through a wrapper that passes them the measurements only.)
-pub fn run_observed(
+/// `interrupt` stops the run early when set.
+pub fn run_perceived(
     sim: &mut Simulation,
     duration_s: f64,
     periods: RunPeriods,
     perception: &mut Perception,
-    mut driver: impl FnMut(&VehicleState, &Measurements) -> DriverCommand,
+    interrupt: Interrupt,
+    mut driver: impl FnMut(&VehicleState, &Measurements) -> PedalCommand,
     mut on_sample: impl FnMut(&VehicleState, &Measurements),
 ) -> Result<(), SimError> {
-    run_loop(
+    step_time(
         sim,
         duration_s,
         periods,
         Some(perception),
+        interrupt,
         |s, m| driver(s, m.expect("perception is present")),
         |s, m| on_sample(s, m.expect("perception is present")),
     )
 }
 
 /// The one loop that steps time.
-fn run_loop(
+fn step_time(
     sim: &mut Simulation,
     duration_s: f64,
     periods: RunPeriods,
     mut perception: Option<&mut Perception>,
-    mut driver: impl FnMut(&VehicleState, Option<&Measurements>) -> DriverCommand,
+    interrupt: Interrupt,
+    mut driver: impl FnMut(&VehicleState, Option<&Measurements>) -> PedalCommand,
     mut on_sample: impl FnMut(&VehicleState, Option<&Measurements>),
 ) -> Result<(), SimError> {
     let steps = (duration_s / sim.dt_s()).round() as u64;
@@ -113,7 +124,7 @@ fn run_loop(
                 on_sample(&state, m);
             }
             if control {
-                if INTERRUPT.load(Ordering::Relaxed) {
+                if interrupt.is_some_and(|flag| flag.load(Ordering::Relaxed)) {
                     return Err(SimError {
                         t_s: state.t_s,
                         kind: SimErrorKind::Interrupted,

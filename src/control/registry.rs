@@ -1,0 +1,295 @@
+//! The controller registry: controller name -> constructor.
+//!
+//! A constructor has two stages, so a sweep reads each settings file once however many
+//! runs it makes:
+//! 1. *prepare*: read and check the controller's settings (its TOML file, if it has
+//!    one) for a vehicle, giving a [`PreparedController`];
+//! 2. *build*: make a fresh controller from the prepared settings and the controller's
+//!    model of the car ([`LongitudinalModel`]). The model is where a sweep's model-error
+//!    axes (mass, rolling resistance) reach every controller, built-in or not.
+//!
+//! [`ControllerRegistry::builtin`] holds the four controllers gradbed ships; a user's
+//! crate adds its own with [`ControllerRegistry::register`] (settings) or
+//! [`ControllerRegistry::register_fn`] (none) and hands the registry to the experiment,
+//! the sweeps or the whole CLI (`gradbed::cli::main_with`).
+
+use std::fmt;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use super::model::LongitudinalModel;
+use super::Controller;
+use crate::config::ConfigError;
+
+/// What a controller's settings are read for: where the data files are, and which
+/// vehicle the controller will drive (e.g. the PID's gains are tuned per vehicle).
+#[derive(Debug, Clone, Copy)]
+pub struct SettingsContext<'a> {
+    /// The data directory (holds `controllers/`).
+    pub data_dir: &'a Path,
+    /// The vehicle file's stem, e.g. `e2o`.
+    pub vehicle_name: &'a str,
+}
+
+/// Makes a controller from its model of the car.
+pub type BuildFn = Arc<dyn Fn(LongitudinalModel) -> Box<dyn Controller> + Send + Sync>;
+
+/// A controller's settings, read and checked for one vehicle: build as many
+/// controllers from them as needed.
+#[derive(Clone)]
+pub struct PreparedController {
+    name: String,
+    settings_files: Vec<PathBuf>,
+    build: BuildFn,
+}
+
+impl fmt::Debug for PreparedController {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.debug_struct("PreparedController")
+            .field("name", &self.name)
+            .field("settings_files", &self.settings_files)
+            .finish_non_exhaustive()
+    }
+}
+
+impl PreparedController {
+    /// Prepared settings read from `settings_files` (empty when the controller has
+    /// none), building controllers with `build`.
+    pub fn new(
+        settings_files: Vec<PathBuf>,
+        build: impl Fn(LongitudinalModel) -> Box<dyn Controller> + Send + Sync + 'static,
+    ) -> Self {
+        Self {
+            name: String::new(),
+            settings_files,
+            build: Arc::new(build),
+        }
+    }
+
+    /// The registered name.
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+
+    /// The files the settings came from (a sweep's fingerprint covers them).
+    pub fn settings_files(&self) -> &[PathBuf] {
+        &self.settings_files
+    }
+
+    /// A fresh controller with `model` as its model of the car.
+    pub fn build(&self, model: LongitudinalModel) -> Box<dyn Controller> {
+        (self.build)(model)
+    }
+}
+
+/// Why a controller could not be made.
+#[derive(Debug, thiserror::Error)]
+pub enum ControllerError {
+    /// No controller has this name.
+    #[error("unknown controller `{name}`; known: {known}")]
+    Unknown {
+        /// The name asked for.
+        name: String,
+        /// The registered names, comma-separated.
+        known: String,
+    },
+    /// A settings file is missing, malformed or out of range.
+    #[error(transparent)]
+    Settings(#[from] ConfigError),
+    /// Anything else a user's constructor reports.
+    #[error("controller `{name}`: {message}")]
+    Other {
+        /// The controller.
+        name: String,
+        /// What went wrong.
+        message: String,
+    },
+}
+
+type PrepareFn = dyn Fn(&SettingsContext) -> Result<PreparedController, ControllerError> + Send + Sync;
+
+struct Entry {
+    name: String,
+    description: String,
+    prepare: Box<PrepareFn>,
+}
+
+/// Controller names -> constructors, in registration order.
+pub struct ControllerRegistry {
+    entries: Vec<Entry>,
+}
+
+impl fmt::Debug for ControllerRegistry {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.debug_list().entries(self.entries.iter().map(|e| &e.name)).finish()
+    }
+}
+
+impl Default for ControllerRegistry {
+    fn default() -> Self {
+        Self::builtin()
+    }
+}
+
+impl ControllerRegistry {
+    /// A registry with no controllers.
+    pub fn empty() -> Self {
+        Self { entries: Vec::new() }
+    }
+
+    /// The controllers gradbed ships: `ga-sdc`, `pid`, `pid-ff`, `mpc`.
+    pub fn builtin() -> Self {
+        let mut r = Self::empty();
+        super::ga_sdc::register(&mut r);
+        super::pid::register(&mut r);
+        super::mpc::register(&mut r);
+        r
+    }
+
+    /// Registers controller `name`: `prepare` reads its settings for a vehicle and
+    /// returns how to build it. A name registered again replaces the earlier entry
+    /// (in its place).
+    pub fn register(
+        &mut self,
+        name: &str,
+        description: &str,
+        prepare: impl Fn(&SettingsContext) -> Result<PreparedController, ControllerError> + Send + Sync + 'static,
+    ) -> &mut Self {
+        let entry = Entry {
+            name: name.to_owned(),
+            description: description.to_owned(),
+            prepare: Box::new(prepare),
+        };
+        match self.entries.iter_mut().find(|e| e.name == name) {
+            Some(e) => *e = entry,
+            None => self.entries.push(entry),
+        }
+        self
+    }
+
+    /// Registers controller `name`, which has no settings file: `build` makes it from
+    /// its model of the car.
+    pub fn register_fn(
+        &mut self,
+        name: &str,
+        description: &str,
+        build: impl Fn(LongitudinalModel) -> Box<dyn Controller> + Send + Sync + 'static,
+    ) -> &mut Self {
+        let build: BuildFn = Arc::new(build);
+        self.register(name, description, move |_| {
+            let build = build.clone();
+            Ok(PreparedController::new(Vec::new(), move |model| build(model)))
+        })
+    }
+
+    /// The registered names, in registration order.
+    pub fn names(&self) -> Vec<&str> {
+        self.entries.iter().map(|e| e.name.as_str()).collect()
+    }
+
+    /// Whether `name` is registered.
+    pub fn contains(&self, name: &str) -> bool {
+        self.entries.iter().any(|e| e.name == name)
+    }
+
+    /// The description of `name`.
+    pub fn description(&self, name: &str) -> Option<&str> {
+        self.entries
+            .iter()
+            .find(|e| e.name == name)
+            .map(|e| e.description.as_str())
+    }
+
+    /// Reads and checks `name`'s settings for the vehicle in `ctx`.
+    pub fn prepare(&self, name: &str, ctx: &SettingsContext) -> Result<PreparedController, ControllerError> {
+        let entry = self
+            .entries
+            .iter()
+            .find(|e| e.name == name)
+            .ok_or_else(|| ControllerError::Unknown {
+                name: name.to_owned(),
+                known: self.names().join(", "),
+            })?;
+        let mut prepared = (entry.prepare)(ctx)?;
+        prepared.name = entry.name.clone();
+        Ok(prepared)
+    }
+
+    /// A fresh `name` for the vehicle in `ctx`, with `model` as its model of the car.
+    pub fn build(
+        &self,
+        name: &str,
+        ctx: &SettingsContext,
+        model: LongitudinalModel,
+    ) -> Result<Box<dyn Controller>, ControllerError> {
+        Ok(self.prepare(name, ctx)?.build(model))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn builtins_in_order_and_unknown_names_listed() {
+        let r = ControllerRegistry::builtin();
+        assert_eq!(r.names(), ["ga-sdc", "pid", "pid-ff", "mpc"]);
+        let ctx = SettingsContext {
+            data_dir: Path::new(env!("CARGO_MANIFEST_DIR")),
+            vehicle_name: "e2o",
+        };
+        let err = r.prepare("nope", &ctx).unwrap_err().to_string();
+        assert!(
+            err.contains("unknown controller `nope`") && err.contains("ga-sdc, pid, pid-ff, mpc"),
+            "{err}"
+        );
+        let prepared = r.prepare("pid-ff", &ctx).unwrap();
+        assert_eq!(prepared.name(), "pid-ff");
+        assert_eq!(
+            prepared.settings_files(),
+            [ctx.data_dir.join("controllers/pid-e2o.toml")]
+        );
+    }
+
+    /// Coasts, and remembers the mass its model was built with.
+    struct Coast(f64);
+
+    impl Controller for Coast {
+        fn name(&self) -> &str {
+            "coast"
+        }
+        fn reset(&mut self) {}
+        fn on_plan(&mut self, _: &crate::plan::Plan, _: &crate::estimation::Measurements) {}
+        fn step(&mut self, _: &crate::estimation::Measurements, _: f64) -> crate::control::ControlOutput {
+            crate::control::ControlOutput::coast()
+        }
+        fn signal_names(&self) -> Vec<String> {
+            vec!["model_mass_kg".into()]
+        }
+        fn signals(&self, out: &mut Vec<f64>) {
+            out.push(self.0);
+        }
+    }
+
+    #[test]
+    fn registering_a_name_again_replaces_it_in_place() {
+        let mut r = ControllerRegistry::builtin();
+        r.register_fn("pid", "another", |model| Box::new(Coast(model.mass_kg)));
+        assert_eq!(r.names(), ["ga-sdc", "pid", "pid-ff", "mpc"]);
+        assert_eq!(r.description("pid"), Some("another"));
+        let ctx = SettingsContext {
+            data_dir: Path::new("/nonexistent"),
+            vehicle_name: "e2o",
+        };
+        let model = LongitudinalModel::from_vehicle(
+            &crate::platform::Platform::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("vehicles/e2o.toml"))
+                .unwrap()
+                .vehicle,
+        );
+        let mass = model.mass_kg;
+        let c = r.build("pid", &ctx, model).unwrap();
+        let mut out = Vec::new();
+        c.signals(&mut out);
+        assert_eq!(out, [mass]);
+    }
+}

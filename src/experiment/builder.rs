@@ -1,0 +1,248 @@
+//! [`ExperimentBuilder`]: names or values in, a checked [`Experiment`] out.
+
+use std::path::{Path, PathBuf};
+use std::sync::atomic::AtomicBool;
+use std::sync::Arc;
+
+use super::{Experiment, ExperimentError};
+use crate::closed_loop::{CONTROL_RATE_RANGE_HZ, DEFAULT_CONTROL_RATE_HZ};
+use crate::config;
+use crate::plan::{Scenario, SpeedReference};
+use crate::platform::Platform;
+use crate::sim::DEFAULT_PHYSICS_RATE_HZ;
+use crate::terrain::Terrain;
+use crate::vehicle::VehicleParams;
+
+/// The vehicle an experiment uses unless told otherwise.
+pub const DEFAULT_VEHICLE: &str = "e2o";
+/// The terrain an experiment uses unless told otherwise.
+pub const DEFAULT_TERRAIN: &str = "undulating";
+/// The scenario an experiment uses unless told otherwise.
+pub const DEFAULT_SCENARIO: &str = "set-point";
+
+/// Allowed physics rates, Hz.
+pub const PHYSICS_RATE_RANGE_HZ: (f64, f64) = (200.0, 20_000.0);
+/// Allowed run lengths when set explicitly, s (up to a day).
+pub const DURATION_RANGE_S: (f64, f64) = (0.001, 86_400.0);
+/// Allowed initial speeds when set explicitly, m/s (negative: rolling backwards).
+pub const INITIAL_SPEED_RANGE_MPS: (f64, f64) = (-30.0, 60.0);
+
+/// A data file given by name (looked up in the data directory) or path, or a value.
+#[derive(Clone)]
+enum Input<T> {
+    Name(String),
+    Value(T),
+}
+
+/// Builds an [`Experiment`]; every setting has a default ([`Experiment::builder`]).
+#[derive(Clone)]
+pub struct ExperimentBuilder {
+    data_dir: Option<PathBuf>,
+    vehicle: Input<Platform>,
+    vehicle_name: Option<String>,
+    terrain: Input<Terrain>,
+    reference: Option<Input<Arc<dyn SpeedReference>>>,
+    seed: u64,
+    control_rate_hz: f64,
+    physics_rate_hz: f64,
+    duration_s: Option<f64>,
+    initial_speed_mps: Option<f64>,
+    interrupt: Option<Arc<AtomicBool>>,
+}
+
+impl Default for ExperimentBuilder {
+    fn default() -> Self {
+        Self {
+            data_dir: None,
+            vehicle: Input::Name(DEFAULT_VEHICLE.into()),
+            vehicle_name: None,
+            terrain: Input::Name(DEFAULT_TERRAIN.into()),
+            reference: Some(Input::Name(DEFAULT_SCENARIO.into())),
+            seed: 0,
+            control_rate_hz: DEFAULT_CONTROL_RATE_HZ,
+            physics_rate_hz: DEFAULT_PHYSICS_RATE_HZ,
+            duration_s: None,
+            initial_speed_mps: None,
+            interrupt: None,
+        }
+    }
+}
+
+impl ExperimentBuilder {
+    /// Where `vehicles/`, `terrains/`, `scenarios/` and `controllers/` are (default:
+    /// [`crate::config::data_dir`]).
+    pub fn data_dir(mut self, dir: impl Into<PathBuf>) -> Self {
+        self.data_dir = Some(dir.into());
+        self
+    }
+
+    /// The vehicle file: a NAME in `vehicles/` or a PATH (its sensors and estimator
+    /// come from the same file).
+    pub fn vehicle(mut self, name_or_path: &str) -> Self {
+        self.vehicle = Input::Name(name_or_path.into());
+        self
+    }
+
+    /// A vehicle value, with the default sensors and estimator.
+    pub fn vehicle_params(self, vehicle: VehicleParams) -> Self {
+        self.platform(Platform::with_default_sensors(vehicle))
+    }
+
+    /// A vehicle with its sensors and estimator, as a value.
+    pub fn platform(mut self, platform: Platform) -> Self {
+        self.vehicle = Input::Value(platform);
+        self
+    }
+
+    /// The vehicle's name for controller settings and summaries (default: the file's
+    /// stem, or a value's `name`).
+    pub fn vehicle_name(mut self, name: &str) -> Self {
+        self.vehicle_name = Some(name.into());
+        self
+    }
+
+    /// The terrain file: a NAME in `terrains/` or a PATH.
+    pub fn terrain(mut self, name_or_path: &str) -> Self {
+        self.terrain = Input::Name(name_or_path.into());
+        self
+    }
+
+    /// A terrain value.
+    pub fn terrain_value(mut self, terrain: Terrain) -> Self {
+        self.terrain = Input::Value(terrain);
+        self
+    }
+
+    /// The scenario file: a NAME in `scenarios/` or a PATH.
+    pub fn scenario(mut self, name_or_path: &str) -> Self {
+        self.reference = Some(Input::Name(name_or_path.into()));
+        self
+    }
+
+    /// A scenario value.
+    pub fn scenario_value(self, scenario: Scenario) -> Self {
+        self.reference(scenario)
+    }
+
+    /// Any speed reference (a scenario, a drive cycle, one of the user's).
+    pub fn reference(mut self, reference: impl SpeedReference + 'static) -> Self {
+        self.reference = Some(Input::Value(Arc::new(reference)));
+        self
+    }
+
+    /// No speed reference: an open-loop drive (no plans; set the duration).
+    pub fn open_loop(mut self) -> Self {
+        self.reference = None;
+        self
+    }
+
+    /// Seed of all sensor noise.
+    pub fn seed(mut self, seed: u64) -> Self {
+        self.seed = seed;
+        self
+    }
+
+    /// Control rate, Hz (default 100).
+    pub fn control_rate_hz(mut self, hz: f64) -> Self {
+        self.control_rate_hz = hz;
+        self
+    }
+
+    /// Physics rate, Hz (default 1000).
+    pub fn physics_rate_hz(mut self, hz: f64) -> Self {
+        self.physics_rate_hz = hz;
+        self
+    }
+
+    /// Simulated time, s (default: the reference's duration).
+    pub fn duration_s(mut self, s: f64) -> Self {
+        self.duration_s = Some(s);
+        self
+    }
+
+    /// Speed along the road at t = 0, m/s (default: the reference's).
+    pub fn initial_speed_mps(mut self, v: f64) -> Self {
+        self.initial_speed_mps = Some(v);
+        self
+    }
+
+    /// A flag that stops a run at its next control step when set (e.g. by a Ctrl-C
+    /// handler); the outputs are finished and the summary says it was interrupted.
+    pub fn interrupt(mut self, flag: Arc<AtomicBool>) -> Self {
+        self.interrupt = Some(flag);
+        self
+    }
+
+    /// Loads and checks every file and setting.
+    pub fn build(self) -> Result<Experiment, ExperimentError> {
+        let data_dir = self.data_dir.unwrap_or_else(config::data_dir);
+        let resolve = |what, sub: &str, name: &str| config::resolve(what, &data_dir.join(sub), name);
+        let (platform, file_name, vehicle_source) = match self.vehicle {
+            Input::Name(name) => {
+                let path = resolve("vehicle", "vehicles", &name)?;
+                (Platform::load(&path)?, file_stem(&path), path.display().to_string())
+            }
+            Input::Value(p) => {
+                let name = p.vehicle.name.clone();
+                (p, name.clone(), name)
+            }
+        };
+        let terrain = match self.terrain {
+            Input::Name(name) => Terrain::load(&resolve("terrain", "terrains", &name)?)?,
+            Input::Value(t) => t,
+        };
+        let reference: Option<Arc<dyn SpeedReference>> = match self.reference {
+            Some(Input::Name(name)) => Some(Arc::new(Scenario::load(&resolve("scenario", "scenarios", &name)?)?)),
+            Some(Input::Value(r)) => Some(r),
+            None => None,
+        };
+        check_range("control_rate_hz", self.control_rate_hz, CONTROL_RATE_RANGE_HZ, "Hz")?;
+        check_range("physics_rate_hz", self.physics_rate_hz, PHYSICS_RATE_RANGE_HZ, "Hz")?;
+        if let Some(d) = self.duration_s {
+            check_range("duration_s", d, DURATION_RANGE_S, "s")?;
+        }
+        if let Some(v) = self.initial_speed_mps {
+            check_range("initial_speed_mps", v, INITIAL_SPEED_RANGE_MPS, "m/s")?;
+        }
+        if reference.is_none() && self.duration_s.is_none() {
+            return Err(ExperimentError::Setting {
+                key: "duration_s",
+                value: "unset".into(),
+                allowed: "an open-loop experiment needs a duration".into(),
+            });
+        }
+        Ok(Experiment {
+            vehicle_name: self.vehicle_name.unwrap_or(file_name),
+            vehicle_source,
+            data_dir,
+            platform,
+            terrain,
+            reference,
+            seed: self.seed,
+            control_rate_hz: self.control_rate_hz,
+            physics_rate_hz: self.physics_rate_hz,
+            duration_s: self.duration_s,
+            initial_speed_mps: self.initial_speed_mps,
+            interrupt: self.interrupt,
+        })
+    }
+}
+
+fn check_range(key: &'static str, value: f64, (lo, hi): (f64, f64), unit: &str) -> Result<(), ExperimentError> {
+    if value.is_finite() && (lo..=hi).contains(&value) {
+        Ok(())
+    } else {
+        Err(ExperimentError::Setting {
+            key,
+            value: value.to_string(),
+            allowed: format!("must be in [{lo}, {hi}] {unit}"),
+        })
+    }
+}
+
+/// A file's stem (`vehicles/e2o.toml` -> `e2o`), empty when it has none.
+pub fn file_stem(path: &Path) -> String {
+    path.file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default()
+}

@@ -1,0 +1,411 @@
+//! The experiment: one run of a controller (or fixed pedals) on a vehicle, a terrain and
+//! a speed reference, with its outputs. Everything the CLI's `run`, `drive`, `compare`,
+//! `tune` and `stress` do goes through here; a library user gets the same.
+//!
+//! ```no_run
+//! use gradbed::experiment::Experiment;
+//! # fn main() -> Result<(), gradbed::experiment::ExperimentError> {
+//! let exp = Experiment::builder()
+//!     .vehicle("e2o") // a name in vehicles/ or a path
+//!     .terrain("undulating") // a name in terrains/ or a path
+//!     .scenario("set-point") // a name in scenarios/ or a path
+//!     .seed(0)
+//!     .build()?; // loads and checks every file
+//! let registry = gradbed::control::ControllerRegistry::builtin();
+//! let mut controller = exp.controller(&registry, "ga-sdc")?;
+//! let outcome = exp.run(controller.as_mut())?;
+//! println!("{:?}", outcome.summary.metrics.rms_error_kmh);
+//! # Ok(())
+//! # }
+//! ```
+//!
+//! Data files are found in the data directory: [`ExperimentBuilder::data_dir`] when
+//! set, else [`crate::config::data_dir`] (`GRADBED_DATA_DIR`, else the current
+//! directory if it has `vehicles/`, else the crate's source directory).
+
+mod builder;
+mod fixed;
+
+pub use builder::{file_stem, ExperimentBuilder, DEFAULT_SCENARIO, DEFAULT_TERRAIN, DEFAULT_VEHICLE};
+pub use fixed::FixedPedals;
+
+use std::path::{Path, PathBuf};
+use std::sync::atomic::AtomicBool;
+use std::sync::Arc;
+
+use serde::Serialize;
+
+use crate::closed_loop::{run_closed_loop, ClosedLoopRow, ClosedLoopSettings};
+use crate::config::ConfigError;
+use crate::control::model::LongitudinalModel;
+use crate::control::pid::tune::{tune, TUNING_MAX_RMS_JERK_MPS3};
+use crate::control::pid::{Pid, PidParams};
+use crate::control::{Controller, ControllerError, ControllerRegistry, SettingsContext};
+use crate::estimation::RateError;
+use crate::metrics::{compute, MetricSample, Metrics};
+use crate::plan::SpeedReference;
+use crate::platform::Platform;
+use crate::record::{EventDetector, LogLevel, RecordRow, Sink, SinkError};
+use crate::sim::{SimConfig, SimError, SimErrorKind, Simulation};
+use crate::terrain::Terrain;
+use crate::trace;
+use crate::types::TRACE_PERIOD_S;
+
+/// Why an experiment could not be built or run. (A physics failure is not an error of
+/// the experiment: it is a result, in [`Outcome::failure`].)
+#[derive(Debug, thiserror::Error)]
+pub enum ExperimentError {
+    /// A data file (vehicle, terrain, scenario, controller settings) is missing,
+    /// malformed or out of range.
+    #[error(transparent)]
+    Input(#[from] ConfigError),
+    /// The controller could not be made.
+    #[error(transparent)]
+    Controller(#[from] ControllerError),
+    /// The sensors cannot sample at their rates at this physics rate.
+    #[error("{vehicle}: {error}")]
+    Sensors {
+        /// The vehicle file (or name).
+        vehicle: String,
+        /// The rate problem.
+        error: RateError,
+    },
+    /// A setting of the experiment is out of range.
+    #[error("{key} = {value}: {allowed}")]
+    Setting {
+        /// The builder setting, e.g. `control_rate_hz`.
+        key: &'static str,
+        /// The value given.
+        value: String,
+        /// What is allowed.
+        allowed: String,
+    },
+    /// An output could not be written.
+    #[error(transparent)]
+    Sink(#[from] SinkError),
+}
+
+/// A run's summary (the CLI's `--json` document; `compare --json` lists these).
+#[derive(Debug, Clone, Serialize)]
+pub struct RunSummary {
+    /// Vehicle name (file stem).
+    pub vehicle: String,
+    /// Terrain name.
+    pub terrain: String,
+    /// Scenario (speed reference) name; empty for an open-loop drive.
+    pub scenario: String,
+    /// Controller name.
+    pub controller: String,
+    /// Sensor noise seed.
+    pub seed: u64,
+    /// Simulated time, s.
+    pub sim_time_s: f64,
+    /// Wall-clock time, s.
+    pub wall_time_s: f64,
+    /// Simulated / wall-clock time.
+    pub real_time_factor: f64,
+    /// The metrics.
+    pub metrics: Metrics,
+    /// The physics failure that ended the run early, if any.
+    pub error: Option<String>,
+    /// Whether the run was stopped by an interrupt (Ctrl-C) rather than finishing.
+    #[serde(skip)]
+    pub interrupted: bool,
+}
+
+/// What a run produced.
+#[derive(Debug, Clone)]
+pub struct Outcome {
+    /// The summary and metrics.
+    pub summary: RunSummary,
+    /// The physics failure (or interrupt) that ended the run early, if any.
+    pub failure: Option<SimError>,
+    /// The 10 ms rows the metrics were computed from (empty without a reference).
+    pub samples: Vec<MetricSample>,
+}
+
+/// A loaded, checked experiment: run it as often as needed (each run builds a fresh
+/// simulation; the controller is reset first).
+#[derive(Clone)]
+pub struct Experiment {
+    data_dir: PathBuf,
+    vehicle_name: String,
+    vehicle_source: String,
+    platform: Platform,
+    terrain: Terrain,
+    reference: Option<Arc<dyn SpeedReference>>,
+    seed: u64,
+    control_rate_hz: f64,
+    physics_rate_hz: f64,
+    duration_s: Option<f64>,
+    initial_speed_mps: Option<f64>,
+    interrupt: Option<Arc<AtomicBool>>,
+}
+
+impl Experiment {
+    /// A builder with gradbed's defaults: the e2o, the undulating road, the set-point
+    /// scenario, seed 0, 100 Hz control, 1 kHz physics.
+    pub fn builder() -> ExperimentBuilder {
+        ExperimentBuilder::default()
+    }
+
+    /// The data directory files were looked up in.
+    pub fn data_dir(&self) -> &Path {
+        &self.data_dir
+    }
+
+    /// The vehicle's name (its file's stem): what controller settings are looked up
+    /// by (e.g. `controllers/pid-<name>.toml`).
+    pub fn vehicle_name(&self) -> &str {
+        &self.vehicle_name
+    }
+
+    /// The vehicle, its sensors and estimator.
+    pub fn platform(&self) -> &Platform {
+        &self.platform
+    }
+
+    /// The terrain.
+    pub fn terrain(&self) -> &Terrain {
+        &self.terrain
+    }
+
+    /// The speed reference (`None`: an open-loop drive).
+    pub fn reference(&self) -> Option<&dyn SpeedReference> {
+        self.reference.as_deref()
+    }
+
+    /// The sensor noise seed.
+    pub fn seed(&self) -> u64 {
+        self.seed
+    }
+
+    /// The control rate, Hz.
+    pub fn control_rate_hz(&self) -> f64 {
+        self.control_rate_hz
+    }
+
+    /// Simulated time of a run, s: the reference's duration unless set.
+    pub fn duration_s(&self) -> f64 {
+        self.duration_s
+            .or_else(|| self.reference.as_ref().map(|r| r.duration_s()))
+            .unwrap_or(0.0)
+    }
+
+    /// Speed at t = 0, m/s: the reference's unless set.
+    pub fn initial_speed_mps(&self) -> f64 {
+        self.initial_speed_mps
+            .or_else(|| self.reference.as_ref().map(|r| r.initial_speed_mps()))
+            .unwrap_or(0.0)
+    }
+
+    /// What controller settings are read for (this data directory, this vehicle).
+    pub fn settings_context(&self) -> SettingsContext<'_> {
+        SettingsContext {
+            data_dir: &self.data_dir,
+            vehicle_name: &self.vehicle_name,
+        }
+    }
+
+    /// The controllers' nominal model of this experiment's car.
+    pub fn model(&self) -> LongitudinalModel {
+        LongitudinalModel::from_vehicle(&self.platform.vehicle)
+    }
+
+    /// A fresh `name` from `registry` for this experiment's vehicle, with the nominal
+    /// model of the car.
+    pub fn controller(
+        &self,
+        registry: &ControllerRegistry,
+        name: &str,
+    ) -> Result<Box<dyn Controller>, ExperimentError> {
+        Ok(registry.build(name, &self.settings_context(), self.model())?)
+    }
+
+    /// Runs `controller` with no outputs.
+    pub fn run(&self, controller: &mut dyn Controller) -> Result<Outcome, ExperimentError> {
+        self.execute(controller, None)
+    }
+
+    /// Runs `controller`, writing the scene, every trace row and the events to `sink`
+    /// (a [`crate::record::Tee`] for several), and finishing it on every exit path.
+    pub fn run_with(&self, controller: &mut dyn Controller, sink: &mut dyn Sink) -> Result<Outcome, ExperimentError> {
+        self.execute(controller, Some(sink))
+    }
+
+    fn execute(
+        &self,
+        controller: &mut dyn Controller,
+        mut sink: Option<&mut dyn Sink>,
+    ) -> Result<Outcome, ExperimentError> {
+        let vehicle = &self.platform.vehicle;
+        let duration_s = self.duration_s();
+        let config = SimConfig {
+            physics_rate_hz: self.physics_rate_hz,
+            ..SimConfig::for_duration(vehicle, duration_s, self.initial_speed_mps())
+        };
+        let mut sim = Simulation::new(vehicle.clone(), self.terrain.clone(), &config);
+        let mut perception = self
+            .platform
+            .perception(sim.dt_s(), self.seed, &sim.state())
+            .map_err(|error| ExperimentError::Sensors {
+                vehicle: self.vehicle_source.clone(),
+                error,
+            })?;
+        if let Some(s) = sink.as_deref_mut() {
+            s.scene(&self.terrain, sim.extent(), vehicle);
+        }
+        controller.reset();
+        let reference = self.reference.as_deref();
+        let columns = self.columns(controller);
+        let mut rows = sink.map(|s| RowWriter {
+            sink: s,
+            events: EventDetector::default(),
+            values: Vec::with_capacity(columns.len()),
+            error: None,
+        });
+        let name = controller.name().to_owned();
+        let result = run_closed_loop(
+            &mut sim,
+            &mut perception,
+            controller,
+            ClosedLoopSettings {
+                reference,
+                duration_s,
+                control_rate_hz: self.control_rate_hz,
+                interrupt: self.interrupt.as_deref(),
+            },
+            |row| {
+                if let Some(w) = rows.as_mut() {
+                    w.write(&columns, row);
+                }
+            },
+        );
+        if let Some(w) = rows {
+            if let Some(e) = &result.error {
+                w.sink.log(e.t_s, LogLevel::Error, &e.to_string());
+            }
+            let finished = w.sink.finish();
+            if let Some(e) = w.error.or(finished.err()) {
+                return Err(e.into());
+            }
+        }
+        let metrics = match reference {
+            Some(r) => compute(r, &result.samples, &result.step_ns),
+            None => Metrics::default(),
+        };
+        let summary = RunSummary {
+            vehicle: self.vehicle_name.clone(),
+            terrain: self.terrain.name.clone(),
+            scenario: reference.map_or(String::new(), |r| r.name().to_owned()),
+            controller: name,
+            seed: self.seed,
+            sim_time_s: result.sim_time_s,
+            wall_time_s: result.wall_time_s,
+            real_time_factor: result.sim_time_s / result.wall_time_s.max(1e-9),
+            metrics,
+            interrupted: result
+                .error
+                .as_ref()
+                .is_some_and(|e| e.kind == SimErrorKind::Interrupted),
+            error: result.error.as_ref().map(|e| e.to_string()),
+        };
+        Ok(Outcome {
+            summary,
+            failure: result.error,
+            samples: result.samples,
+        })
+    }
+
+    /// The trace's columns: the true state, the measurements, then (closed loop) the
+    /// reference and plan, the controller's own signals (`ctrl_<name>`) and the mode.
+    fn columns(&self, controller: &dyn Controller) -> Vec<String> {
+        let mut columns = trace::header();
+        let signals = controller.signal_names();
+        if self.reference.is_some() {
+            columns.extend(["v_ref_mps", "plan_target_mps", "plan_horizon_s"].map(String::from));
+        }
+        columns.extend(signals.iter().map(|n| format!("ctrl_{n}")));
+        if self.reference.is_some() {
+            columns.push("mode".into());
+        }
+        columns
+    }
+}
+
+/// The PID tuning cost on `exp` (the paper tunes on the flat set-point): ITAE, the
+/// integral of t |v - v_ref| dt over the 10 ms rows; infinite when the run fails or
+/// breaks the comfort limit [`TUNING_MAX_RMS_JERK_MPS3`].
+pub fn pid_tuning_cost(exp: &Experiment, gains: &PidParams) -> f64 {
+    let mut pid = Pid::new(gains.clone(), exp.model(), false);
+    let outcome = match exp.run(&mut pid) {
+        Ok(o) if o.failure.is_none() => o,
+        _ => return f64::INFINITY,
+    };
+    if outcome
+        .summary
+        .metrics
+        .rms_jerk_mps3
+        .is_none_or(|j| j > TUNING_MAX_RMS_JERK_MPS3)
+    {
+        return f64::INFINITY;
+    }
+    outcome
+        .samples
+        .iter()
+        .map(|s| s.t_s * (s.v_mps - s.v_ref_mps).abs() * TRACE_PERIOD_S)
+        .sum()
+}
+
+/// Tunes the PID baseline on `exp` ([`crate::control::pid::tune::tune`] with
+/// [`pid_tuning_cost`]): the best gains and their ITAE, m s.
+pub fn tune_pid(exp: &Experiment) -> (PidParams, f64) {
+    tune(exp.platform.vehicle.chassis.mass_kg, |g| pid_tuning_cost(exp, g))
+}
+
+/// Builds each trace row once and hands it to the sink with its events.
+struct RowWriter<'s> {
+    sink: &'s mut dyn Sink,
+    events: EventDetector,
+    values: Vec<f64>,
+    error: Option<SinkError>,
+}
+
+impl RowWriter<'_> {
+    fn write(&mut self, columns: &[String], row: &ClosedLoopRow) {
+        let values = &mut self.values;
+        values.clear();
+        values.extend(trace::row(row.state));
+        values.extend(trace::measured_row(row.measurements));
+        if let (Some(v_ref), Some(plan)) = (row.v_ref_mps, row.plan) {
+            values.extend([v_ref, plan.target_mps, plan.horizon_s]);
+        }
+        values.extend_from_slice(row.signals);
+        let closed = row.plan.is_some();
+        if closed {
+            values.push(row.mode.code());
+        }
+        let mode_text = [row.mode.as_str()];
+        if self.error.is_none() {
+            let record = RecordRow {
+                t_s: row.state.t_s,
+                state: row.state,
+                names: columns,
+                values,
+                text: if closed { &mode_text } else { &[] },
+            };
+            if let Err(e) = self.sink.row(&record) {
+                self.error = Some(e);
+            }
+        }
+        let events = self.events.events(
+            row.state,
+            Some(row.measurements),
+            closed.then_some(row.mode),
+            row.plan.map(|p| p.target_mps),
+        );
+        for (level, text) in events {
+            self.sink.log(row.state.t_s, level, &text);
+        }
+    }
+}

@@ -1,0 +1,251 @@
+//! A sweep with every file it names loaded, and a case turned into an experiment: the
+//! plant with the case's road, friction, sensor noise and actuator delay, and the
+//! controller (any registered one) with the case's model errors.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::AtomicBool;
+use std::sync::Arc;
+
+use super::execute::CaseOutcome;
+use super::{AxisName, Case, RoadKind, Sweep};
+use crate::config::{self, ConfigError};
+use crate::control::model::LongitudinalModel;
+use crate::control::{Controller, ControllerError, ControllerRegistry, PreparedController, SettingsContext};
+use crate::experiment::{Experiment, ExperimentError};
+use crate::plan::Scenario;
+use crate::platform::Platform;
+use crate::terrain::Terrain;
+
+/// Why a sweep could not be prepared, or a case built.
+#[derive(Debug, thiserror::Error)]
+pub enum PrepareError {
+    /// The sweep file itself.
+    #[error(transparent)]
+    Sweep(#[from] ConfigError),
+    /// A file the sweep names, with the sweep key that named it.
+    #[error("{key}: {error}")]
+    Named {
+        /// `SWEEP: key `axes.vehicle[0]` = "name"`.
+        key: String,
+        /// What is wrong with it.
+        error: Box<dyn std::error::Error + Send + Sync>,
+    },
+    /// A data file could not be read for the fingerprint.
+    #[error("cannot read {path}: {error}")]
+    Read {
+        /// The file.
+        path: PathBuf,
+        /// The I/O error.
+        error: std::io::Error,
+    },
+    /// A case names something the sweep did not load.
+    #[error("{what} `{name}` is not in the sweep")]
+    NotInSweep {
+        /// `vehicle`, `scenario` or `controller`.
+        what: &'static str,
+        /// The name.
+        name: String,
+    },
+    /// The experiment of a case could not be built.
+    #[error(transparent)]
+    Experiment(#[from] ExperimentError),
+}
+
+/// A vehicle the sweep names: its file stem, the path and what it holds.
+struct SweepVehicle {
+    stem: String,
+    platform: Platform,
+}
+
+/// A sweep with every file it names loaded and checked.
+pub struct PreparedSweep {
+    /// The sweep.
+    pub sweep: Sweep,
+    data_dir: PathBuf,
+    vehicles: BTreeMap<String, SweepVehicle>,
+    scenarios: BTreeMap<String, Scenario>,
+    /// Controller settings by (controller name, vehicle file stem), loaded once.
+    controllers: BTreeMap<(String, String), PreparedController>,
+    /// The data files the runs read, for the fingerprint.
+    data_files: Vec<(String, Vec<u8>)>,
+    interrupt: Option<Arc<AtomicBool>>,
+}
+
+fn read_bytes(path: &Path) -> Result<Vec<u8>, PrepareError> {
+    std::fs::read(path).map_err(|error| PrepareError::Read {
+        path: path.to_owned(),
+        error,
+    })
+}
+
+impl PreparedSweep {
+    /// Loads the sweep at `path` and every vehicle, scenario and controller setting it
+    /// names (from `data_dir`), so a bad name or file is reported before any run
+    /// starts. The sweep may use any controller in `registry` (and uses all of them
+    /// when it names none).
+    pub fn load(path: &Path, data_dir: &Path, registry: &ControllerRegistry) -> Result<Self, PrepareError> {
+        let sweep = Sweep::load(path, &registry.names())?;
+        // Errors in a file the sweep names say which key of the sweep named it.
+        let at = |axis: &str, i: usize, name: &str| {
+            let key = format!("{}: key `axes.{axis}[{i}]` = \"{name}\"", path.display());
+            move |error: Box<dyn std::error::Error + Send + Sync>| PrepareError::Named { key, error }
+        };
+        let resolve = |what, sub: &str, name: &str| config::resolve(what, &data_dir.join(sub), name);
+        let mut data_files = Vec::new();
+        let mut vehicles = BTreeMap::new();
+        for (i, name) in sweep.names(AxisName::VEHICLE).into_iter().enumerate() {
+            let ctx = at("vehicle", i, &name);
+            let p = resolve("vehicle", "vehicles", &name).map_err(|e| ctx(e.into()))?;
+            let platform = Platform::load(&p).map_err(|e| at("vehicle", i, &name)(e.into()))?;
+            let stem = crate::experiment::file_stem(&p);
+            data_files.push((format!("vehicle {name}"), read_bytes(&p)?));
+            vehicles.insert(name, SweepVehicle { stem, platform });
+        }
+        let mut scenarios = BTreeMap::new();
+        for (i, name) in sweep.names(AxisName::SCENARIO).into_iter().enumerate() {
+            let ctx = at("scenario", i, &name);
+            let p = resolve("scenario", "scenarios", &name).map_err(|e| ctx(e.into()))?;
+            let s = Scenario::load(&p).map_err(|e| at("scenario", i, &name)(e.into()))?;
+            data_files.push((format!("scenario {name}"), read_bytes(&p)?));
+            scenarios.insert(name, s);
+        }
+        // Every controller's settings for every vehicle, loaded once (PID gains exist,
+        // files parse); runs build their controllers from these.
+        let mut controllers = BTreeMap::new();
+        for (i, c) in sweep.names(AxisName::CONTROLLER).into_iter().enumerate() {
+            for v in vehicles.values() {
+                let ctx = SettingsContext {
+                    data_dir,
+                    vehicle_name: &v.stem,
+                };
+                let prepared = registry
+                    .prepare(&c, &ctx)
+                    .map_err(|e: ControllerError| at("controller", i, &c)(e.into()))?;
+                for (k, file) in prepared.settings_files().iter().enumerate() {
+                    let label = match k {
+                        0 => format!("controller {c} {}", v.stem),
+                        k => format!("controller {c} {} {k}", v.stem),
+                    };
+                    data_files.push((label, read_bytes(file)?));
+                }
+                controllers.insert((c.clone(), v.stem.clone()), prepared);
+            }
+        }
+        data_files.sort();
+        data_files.dedup();
+        Ok(Self {
+            sweep,
+            data_dir: data_dir.to_owned(),
+            vehicles,
+            scenarios,
+            controllers,
+            data_files,
+            interrupt: None,
+        })
+    }
+
+    /// Runs stop early (as interrupted) when `flag` is set.
+    pub fn with_interrupt(mut self, flag: Arc<AtomicBool>) -> Self {
+        self.interrupt = Some(flag);
+        self
+    }
+
+    /// The sweep's fingerprint (results of another sweep or of changed files differ).
+    pub fn fingerprint(&self) -> String {
+        self.sweep.fingerprint(&self.data_files)
+    }
+
+    /// The experiment and controller of a case: the plant with the case's road,
+    /// friction, sensor noise and actuator delay; the controller's model with its mass
+    /// and rolling-resistance errors.
+    pub fn build(&self, case: &Case) -> Result<(Experiment, Box<dyn Controller>), PrepareError> {
+        let p = &case.params;
+        let nominal = self.vehicles.get(&p.vehicle).ok_or_else(|| PrepareError::NotInSweep {
+            what: "vehicle",
+            name: p.vehicle.clone(),
+        })?;
+        let mut platform = nominal.platform.clone();
+        platform.vehicle.actuators.pedal.dead_time_s += p.actuator_delay_s;
+        platform.vehicle.actuators.brake.dead_time_s += p.actuator_delay_s;
+        platform.sensors.noise_scale *= p.noise_scale;
+        let mut model = LongitudinalModel::from_vehicle(&nominal.platform.vehicle);
+        model.mass_kg *= 1.0 + p.mass_error_pct / 100.0;
+        model.rolling_resistance *= 1.0 + p.rolling_resistance_error_pct / 100.0;
+        let slope = p.grade_amplitude_pct / 100.0;
+        let mut terrain = match p.road {
+            RoadKind::Sine => Terrain::sine_road(slope, p.wavelength_m),
+            RoadKind::Fractal => Terrain::fractal_road(case.seed, slope, p.wavelength_m),
+        };
+        terrain.cell_size_m = self.sweep.cell_size_m;
+        terrain.surface.friction_scale = p.friction_scale;
+        if p.friction_scale != 1.0 {
+            terrain.surface.name = format!("friction {}", p.friction_scale);
+        }
+        let mut scenario = self
+            .scenarios
+            .get(&p.scenario)
+            .cloned()
+            .ok_or_else(|| PrepareError::NotInSweep {
+                what: "scenario",
+                name: p.scenario.clone(),
+            })?;
+        if let Some(rate) = p.planner_rate_hz {
+            scenario.planner_rate_hz = rate;
+        }
+        let controller = self
+            .controllers
+            .get(&(p.controller.clone(), nominal.stem.clone()))
+            .ok_or_else(|| PrepareError::NotInSweep {
+                what: "controller",
+                name: p.controller.clone(),
+            })?
+            .build(model);
+        let mut builder = Experiment::builder()
+            .data_dir(&self.data_dir)
+            .platform(platform)
+            .vehicle_name(&nominal.stem)
+            .terrain_value(terrain)
+            .scenario_value(scenario)
+            .seed(case.seed)
+            .control_rate_hz(self.sweep.control_rate_hz);
+        if let Some(flag) = &self.interrupt {
+            builder = builder.interrupt(flag.clone());
+        }
+        Ok((builder.build()?, controller))
+    }
+
+    /// Runs a case with no trace or recording.
+    pub fn run(&self, case: &Case) -> CaseOutcome {
+        let failed = |e: &dyn std::error::Error| CaseOutcome::Done {
+            metrics: Default::default(),
+            error: Some(error_chain(e)),
+            sim_time_s: 0.0,
+        };
+        let (exp, mut controller) = match self.build(case) {
+            Ok(x) => x,
+            Err(e) => return failed(&e),
+        };
+        match exp.run(controller.as_mut()) {
+            Ok(o) if o.summary.interrupted => CaseOutcome::Interrupted,
+            Ok(o) => CaseOutcome::Done {
+                metrics: Box::new(o.summary.metrics),
+                error: o.summary.error,
+                sim_time_s: o.summary.sim_time_s,
+            },
+            Err(e) => failed(&e),
+        }
+    }
+}
+
+/// An error and its sources, `a: b: c`.
+pub fn error_chain(e: &dyn std::error::Error) -> String {
+    let mut text = e.to_string();
+    let mut source = e.source();
+    while let Some(s) = source {
+        text.push_str(": ");
+        text.push_str(&s.to_string());
+        source = s.source();
+    }
+    text
+}

@@ -1,0 +1,98 @@
+//! Small types every layer shares: wheel ids, the pedal command, the actuator mode, the
+//! trace period. A leaf module: it imports nothing from the rest of the crate, so any
+//! module may use it without forming a cycle.
+
+use serde::{Deserialize, Serialize};
+
+/// Trace sampling period, s (one row per 10 ms).
+pub const TRACE_PERIOD_S: f64 = 0.01;
+
+/// Wheel positions, in the order used everywhere: front-left, front-right, rear-left,
+/// rear-right.
+pub const WHEEL_NAMES: [&str; 4] = ["fl", "fr", "rl", "rr"];
+
+/// One of the four wheels; its index is its place in [`WHEEL_NAMES`] order.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum WheelId {
+    /// Front left.
+    Fl,
+    /// Front right.
+    Fr,
+    /// Rear left.
+    Rl,
+    /// Rear right.
+    Rr,
+}
+
+impl WheelId {
+    /// Every wheel, in index order.
+    pub const ALL: [WheelId; 4] = [WheelId::Fl, WheelId::Fr, WheelId::Rl, WheelId::Rr];
+
+    /// Index in `fl, fr, rl, rr` order.
+    pub fn index(self) -> usize {
+        self as usize
+    }
+
+    /// `fl`, `fr`, `rl` or `rr`.
+    pub fn name(self) -> &'static str {
+        WHEEL_NAMES[self.index()]
+    }
+}
+
+/// What the driver (open loop or a controller) asks of the two pedal actuators.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct PedalCommand {
+    /// Accelerator pedal command, fraction of travel in [0, 1].
+    pub pedal: f64,
+    /// Brake pedal command, fraction of travel in [0, 1].
+    pub brake: f64,
+}
+
+/// Which actuator a command uses.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Mode {
+    /// Accelerator pedal, no brake.
+    Drive,
+    /// Brake pedal, no accelerator.
+    Brake,
+    /// Neither.
+    #[default]
+    Coast,
+}
+
+impl Mode {
+    /// `drive`, `brake` or `coast`.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::Drive => "drive",
+            Self::Brake => "brake",
+            Self::Coast => "coast",
+        }
+    }
+
+    /// The trace's numeric code: 1 drive, -1 brake, 0 coast.
+    pub fn code(self) -> f64 {
+        match self {
+            Self::Drive => 1.0,
+            Self::Brake => -1.0,
+            Self::Coast => 0.0,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn wheel_ids_follow_the_names() {
+        for (i, w) in WheelId::ALL.into_iter().enumerate() {
+            assert_eq!(w.index(), i);
+            assert_eq!(w.name(), WHEEL_NAMES[i]);
+            let json = serde_json::to_string(&w).unwrap();
+            assert_eq!(json, format!("\"{}\"", WHEEL_NAMES[i]));
+        }
+    }
+}
