@@ -76,9 +76,45 @@ impl PreparedController {
         &self.settings_files
     }
 
-    /// A fresh controller with `model` as its model of the car.
+    /// A fresh controller with `model` as its model of the car. It answers to its
+    /// registered name (summaries and tables use it).
     pub fn build(&self, model: LongitudinalModel) -> Box<dyn Controller> {
-        (self.build)(model)
+        let inner = (self.build)(model);
+        if self.name.is_empty() || inner.name() == self.name {
+            inner
+        } else {
+            Box::new(Named {
+                name: self.name.clone(),
+                inner,
+            })
+        }
+    }
+}
+
+/// A controller under its registered name.
+struct Named {
+    name: String,
+    inner: Box<dyn Controller>,
+}
+
+impl Controller for Named {
+    fn name(&self) -> &str {
+        &self.name
+    }
+    fn reset(&mut self) {
+        self.inner.reset()
+    }
+    fn on_plan(&mut self, plan: &crate::plan::Plan, m: &crate::estimation::Measurements) {
+        self.inner.on_plan(plan, m)
+    }
+    fn step(&mut self, m: &crate::estimation::Measurements, dt_s: f64) -> super::ControlOutput {
+        self.inner.step(m, dt_s)
+    }
+    fn signal_names(&self) -> Vec<String> {
+        self.inner.signal_names()
+    }
+    fn signals(&self, out: &mut Vec<f64>) {
+        self.inner.signals(out)
     }
 }
 

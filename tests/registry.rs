@@ -1,0 +1,159 @@
+//! A controller added through the registry is a first-class controller: it runs in
+//! `run`, in `compare` and as a value of a sweep's `controller` axis, and the sweep's
+//! model-error axes reach its model of the car exactly as they reach the built-ins'.
+
+use std::path::Path;
+use std::sync::{Arc, Mutex};
+
+use clap::Parser;
+use gradbed::cli::{compare::compare_runs, run_with, Cli, Context};
+use gradbed::control::model::LongitudinalModel;
+use gradbed::control::{ControllerRegistry, PreparedController};
+use gradbed::platform::Platform;
+use gradbed::stress::PreparedSweep;
+
+/// The models the probe's constructor was handed: (mass kg, rolling resistance).
+type Seen = Arc<Mutex<Vec<(f64, f64)>>>;
+
+/// The built-ins plus `probe`: GA-SDC's law under another name, recording the model it
+/// is built with.
+fn registry(seen: &Seen) -> ControllerRegistry {
+    let mut registry = ControllerRegistry::builtin();
+    let builtin = Arc::new(ControllerRegistry::builtin());
+    let seen = seen.clone();
+    registry.register("probe", "GA-SDC's law, recording its model", move |ctx| {
+        let inner = builtin.prepare("ga-sdc", ctx)?;
+        let seen = seen.clone();
+        Ok(PreparedController::new(
+            inner.settings_files().to_vec(),
+            move |model: LongitudinalModel| {
+                seen.lock().unwrap().push((model.mass_kg, model.rolling_resistance));
+                inner.build(model)
+            },
+        ))
+    });
+    registry
+}
+
+fn root() -> &'static Path {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn nominal() -> LongitudinalModel {
+    LongitudinalModel::from_vehicle(&Platform::load(&root().join("vehicles/e2o.toml")).unwrap().vehicle)
+}
+
+/// `run --controller probe` runs the registered controller and names it in the summary.
+#[test]
+fn a_registered_controller_runs_in_run() {
+    let seen = Seen::default();
+    let dir = tempfile::tempdir().unwrap();
+    let json = dir.path().join("run.json");
+    let cli = Cli::try_parse_from([
+        "gradbed",
+        "run",
+        "--controller",
+        "probe",
+        "--no-record",
+        "--json",
+        json.to_str().unwrap(),
+    ])
+    .unwrap();
+    run_with(cli, registry(&seen)).unwrap_or_else(|e| panic!("{e}"));
+    let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    assert_eq!(summary["controller"], "probe");
+    assert!(summary["metrics"]["rms_error_kmh"].as_f64().is_some());
+    // Built with the nominal model of the e2o.
+    assert_eq!(
+        *seen.lock().unwrap(),
+        [(nominal().mass_kg, nominal().rolling_resistance)]
+    );
+    // And the same run under its own name gives what GA-SDC gives.
+    let ga = dir.path().join("ga.json");
+    let cli = Cli::try_parse_from(["gradbed", "run", "--no-record", "--json", ga.to_str().unwrap()]).unwrap();
+    run_with(cli, registry(&seen)).unwrap();
+    let ga: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&ga).unwrap()).unwrap();
+    assert_eq!(ga["metrics"]["rms_error_kmh"], summary["metrics"]["rms_error_kmh"]);
+}
+
+/// `compare` runs every registered controller, the probe among them, on every cell.
+#[test]
+fn a_registered_controller_runs_in_compare() {
+    let seen = Seen::default();
+    let ctx = Context::new(registry(&seen));
+    let (rows, markdown) = compare_runs(&ctx, "e2o", 0, None).expect("compare runs");
+    assert_eq!(rows.len(), 5 * 3 * 2);
+    let probe: Vec<_> = rows.iter().filter(|r| r.controller == "probe").collect();
+    assert_eq!(probe.len(), 6);
+    assert!(probe.iter().all(|r| r.error.is_none()));
+    assert!(markdown.contains("| probe | stop-and-go | undulating |"));
+}
+
+/// In a sweep the probe's model carries the case's mass and rolling-resistance errors:
+/// M (1 + e_m / 100) and mu_r (1 + e_r / 100), as the built-ins' does.
+#[test]
+fn a_registered_controller_gets_the_sweeps_model_errors() {
+    let seen = Seen::default();
+    let registry = registry(&seen);
+    let dir = tempfile::tempdir().unwrap();
+    let sweep = dir.path().join("probe.toml");
+    std::fs::write(
+        &sweep,
+        r#"description = "the probe's model errors"
+seed = 3
+samples = 1
+failure_rms_error_kmh = 5.0
+
+[axes]
+scenario = ["set-point"]
+controller = ["probe"]
+grade_amplitude_pct = [4.0]
+mass_error_pct = [-20.0, 0.0, 30.0]
+rolling_resistance_error_pct = [-50.0, 100.0]
+"#,
+    )
+    .unwrap();
+    let prepared = PreparedSweep::load(&sweep, root(), &registry).expect("the sweep loads");
+    assert_eq!(prepared.sweep.runs(), 6);
+    let m = nominal();
+    let mut expected = Vec::new();
+    for index in 0..prepared.sweep.runs() {
+        let case = prepared.sweep.case(index);
+        assert_eq!(case.params.controller, "probe");
+        expected.push((
+            m.mass_kg * (1.0 + case.params.mass_error_pct / 100.0),
+            m.rolling_resistance * (1.0 + case.params.rolling_resistance_error_pct / 100.0),
+        ));
+        match prepared.run(&case) {
+            gradbed::stress::execute::CaseOutcome::Done { error, metrics, .. } => {
+                assert!(error.is_none(), "run {index}: {error:?}");
+                assert!(metrics.rms_error_kmh.is_some());
+            }
+            other => panic!("run {index}: {other:?}"),
+        }
+    }
+    let seen = seen.lock().unwrap().clone();
+    assert_eq!(seen, expected);
+    assert!(
+        seen.iter().any(|&(mass, _)| mass != m.mass_kg),
+        "the errors vary: {seen:?}"
+    );
+
+    // The whole `stress` command with the same registry writes one line per run.
+    let out = dir.path().join("probe.jsonl");
+    let cli = Cli::try_parse_from([
+        "gradbed",
+        "stress",
+        sweep.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--jobs",
+        "2",
+        "--no-plots",
+    ])
+    .unwrap();
+    run_with(cli, registry).unwrap_or_else(|e| panic!("{e}"));
+    let lines = std::fs::read_to_string(&out).unwrap();
+    assert_eq!(lines.lines().count(), 6);
+    assert!(lines.lines().all(|l| l.contains(r#""controller":"probe""#)));
+}
