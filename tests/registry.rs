@@ -157,3 +157,43 @@ rolling_resistance_error_pct = [-50.0, 100.0]
     assert_eq!(lines.lines().count(), 6);
     assert!(lines.lines().all(|l| l.contains(r#""controller":"probe""#)));
 }
+
+/// A controller's published signals reach the trace as `ctrl_<name>` columns: GA-SDC's
+/// shrinking domain on the set-point (reach 4 m/s within 2 s) leaves it `2 - t`
+/// seconds at time t, to within one 10 ms control step, while that exceeds the
+/// scenario's 0.5 s floor on the plan's horizon.
+#[test]
+fn published_signals_reach_the_trace() {
+    use gradbed::experiment::Experiment;
+    use gradbed::record::Tee;
+    use gradbed::trace::CsvTrace;
+    let exp = Experiment::builder().terrain("flat").build().unwrap();
+    let mut ga = exp.controller(&ControllerRegistry::builtin(), "ga-sdc").unwrap();
+    let mut csv = Vec::new();
+    let mut sinks = Tee::new();
+    sinks.push(CsvTrace::new(&mut csv, "memory"));
+    exp.run_with(ga.as_mut(), &mut sinks).unwrap();
+    drop(sinks);
+    let text = String::from_utf8(csv).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let col = |name: &str| {
+        header
+            .iter()
+            .position(|h| *h == name)
+            .unwrap_or_else(|| panic!("no {name}"))
+    };
+    let (t, left) = (col("t_s"), col("ctrl_time_left_s"));
+    assert_eq!(header.last(), Some(&"mode"));
+    let mut checked = 0;
+    for line in lines {
+        let v: Vec<&str> = line.split(',').collect();
+        let t_s: f64 = v[t].parse().unwrap();
+        let left_s: f64 = v[left].parse().unwrap();
+        if (0.1..=1.4).contains(&t_s) {
+            assert!((left_s - (2.0 - t_s)).abs() <= 0.0101, "t = {t_s}: time left {left_s}");
+            checked += 1;
+        }
+    }
+    assert!(checked > 120, "{checked} rows checked");
+}

@@ -149,6 +149,16 @@ impl Controller for GaSdc {
         self.model
             .output_for_force(force, m.speed_mps, self.params.coast_band_n)
     }
+
+    /// The last step's working (steps 5-9): the shrinking domain's time left, the
+    /// acceleration it asks for, and the required force.
+    fn signal_names(&self) -> Vec<String> {
+        ["time_left_s", "accel_mps2", "force_n"].map(String::from).to_vec()
+    }
+
+    fn signals(&self, out: &mut Vec<f64>) {
+        out.extend([self.last.time_left_s, self.last.accel_mps2, self.last.force_n]);
+    }
 }
 
 #[cfg(test)]
