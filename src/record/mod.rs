@@ -8,7 +8,7 @@ pub mod rerun_recorder;
 
 use crate::estimation::Measurements;
 use crate::sim::VehicleState;
-use crate::terrain::{Terrain, TerrainExtent};
+use crate::terrain::{Road, TerrainExtent};
 use crate::types::Mode;
 use crate::vehicle::VehicleParams;
 
@@ -47,7 +47,7 @@ pub struct RecordRow<'a> {
 /// run stops writing rows to a sink after its first failure and reports that failure.
 pub trait Sink {
     /// The static scene: world frame, terrain mesh and centre line, the car's shapes.
-    fn scene(&mut self, _terrain: &Terrain, _extent: TerrainExtent, _vehicle: &VehicleParams) {}
+    fn scene(&mut self, _terrain: &dyn Road, _extent: TerrainExtent, _vehicle: &VehicleParams) {}
     /// One trace row (every 10 ms of sim time).
     fn row(&mut self, row: &RecordRow) -> Result<(), SinkError>;
     /// A text-log line at sim time `t_s`.
@@ -57,7 +57,7 @@ pub trait Sink {
 }
 
 impl<S: Sink + ?Sized> Sink for Box<S> {
-    fn scene(&mut self, terrain: &Terrain, extent: TerrainExtent, vehicle: &VehicleParams) {
+    fn scene(&mut self, terrain: &dyn Road, extent: TerrainExtent, vehicle: &VehicleParams) {
         (**self).scene(terrain, extent, vehicle)
     }
     fn row(&mut self, row: &RecordRow) -> Result<(), SinkError> {
@@ -72,7 +72,7 @@ impl<S: Sink + ?Sized> Sink for Box<S> {
 }
 
 impl<S: Sink + ?Sized> Sink for &mut S {
-    fn scene(&mut self, terrain: &Terrain, extent: TerrainExtent, vehicle: &VehicleParams) {
+    fn scene(&mut self, terrain: &dyn Road, extent: TerrainExtent, vehicle: &VehicleParams) {
         (**self).scene(terrain, extent, vehicle)
     }
     fn row(&mut self, row: &RecordRow) -> Result<(), SinkError> {
@@ -129,7 +129,7 @@ impl<'a> Tee<'a> {
 }
 
 impl Sink for Tee<'_> {
-    fn scene(&mut self, terrain: &Terrain, extent: TerrainExtent, vehicle: &VehicleParams) {
+    fn scene(&mut self, terrain: &dyn Road, extent: TerrainExtent, vehicle: &VehicleParams) {
         for (s, _) in &mut self.sinks {
             s.scene(terrain, extent, vehicle);
         }

@@ -15,7 +15,7 @@ use rerun::{
 };
 
 use super::{LogLevel, RecordRow, Sink, SinkError};
-use crate::terrain::{Terrain, TerrainExtent};
+use crate::terrain::{Road, TerrainExtent};
 use crate::types::WHEEL_NAMES;
 use crate::vehicle::VehicleParams;
 
@@ -162,32 +162,35 @@ fn level_str(level: LogLevel) -> &'static str {
 }
 
 impl Sink for RerunRecorder {
-    fn scene(&mut self, terrain: &Terrain, extent: TerrainExtent, vehicle: &VehicleParams) {
+    fn scene(&mut self, terrain: &dyn Road, extent: TerrainExtent, vehicle: &VehicleParams) {
         let rec = &self.rec;
         let _ = rec.log_static("world", &ViewCoordinates::RIGHT_HAND_Z_UP());
-        // Terrain: one strip of quads along the road, a vertex pair per metre, coloured
-        // by grade (green flat, red uphill, blue downhill, saturating at 10 %).
-        let step = 1.0_f64.max(terrain.cell_size_m);
-        let half_w = 0.5 * terrain.road_width_m;
+        // Terrain: one strip of quads along the road, a vertex pair per metre of station
+        // (at the road's edges, in its frame), coloured by grade (green flat, red
+        // uphill, blue downhill, saturating at 10 %).
+        let step = 1.0_f64.max(terrain.cell_size_m());
+        let half_w = 0.5 * terrain.road_width_m();
         let n = ((extent.x_max_m - extent.x_min_m) / step).floor() as usize + 1;
         let mut positions = Vec::with_capacity(2 * n);
         let mut colors = Vec::with_capacity(2 * n);
         let mut centre = Vec::with_capacity(n);
         for k in 0..n {
-            let x = extent.x_min_m + k as f64 * step;
-            let h = terrain.height_m(x, 0.0);
-            let g = (terrain.grade_rad(x).tan() / 0.10).clamp(-1.0, 1.0);
+            let station = extent.x_min_m + k as f64 * step;
+            let (x, y) = terrain.world_xy_m(station, 0.0);
+            let h = terrain.height_m(x, y);
+            let g = (terrain.grade_rad(station).tan() / 0.10).clamp(-1.0, 1.0);
             let color = [
                 (128.0 + 127.0 * g.max(0.0)) as u8,
                 (160.0 - 100.0 * g.abs()) as u8,
                 (128.0 + 127.0 * (-g).max(0.0)) as u8,
                 255,
             ];
-            for y in [half_w, -half_w] {
-                positions.push([x as f32, y as f32, h as f32]);
+            for lateral in [half_w, -half_w] {
+                let (xe, ye) = terrain.world_xy_m(station, lateral);
+                positions.push([xe as f32, ye as f32, terrain.height_m(xe, ye) as f32]);
                 colors.push(color);
             }
-            centre.push([x as f32, 0.0, (h + 0.01) as f32]);
+            centre.push([x as f32, y as f32, (h + 0.01) as f32]);
         }
         let triangles: Vec<[u32; 3]> = (0..n.saturating_sub(1) as u32)
             .flat_map(|k| [[2 * k, 2 * k + 2, 2 * k + 1], [2 * k + 1, 2 * k + 2, 2 * k + 3]])

@@ -6,22 +6,27 @@
 //! the step (contacts, loads, speeds), then every state advances by `dt` (actuators,
 //! wheel spin, tire deflection, and the chassis through rapier).
 
+#[cfg(test)]
+mod road_tests;
 mod state;
 
 pub use state::{VehicleState, WheelState};
 
-use rapier3d::math::{Pose, Rotation, Vector};
+use rapier3d::dynamics::RigidBodyVelocity;
+use rapier3d::math::{Pose, Real, Rotation, Vector};
 use rapier3d::parry::query::{Ray, RayCast, RayIntersection};
 use rapier3d::parry::shape::Triangle;
 use rapier3d::prelude::{
     Collider, ColliderBuilder, ColliderHandle, MassProperties, PhysicsWorld, RigidBodyBuilder, RigidBodyHandle,
 };
 
-use crate::terrain::{build_heightfield, Terrain, TerrainExtent, RUN_UP_M};
+use std::sync::Arc;
+
+use crate::terrain::{Road, SharedRoad, TerrainExtent, RUN_UP_M};
 use crate::types::PedalCommand;
 use crate::vehicle::actuator::Actuator;
 use crate::vehicle::tire::{TireForces, TireInput, TireState};
-use crate::vehicle::VehicleParams;
+use crate::vehicle::{SuspensionParams, VehicleParams};
 use crate::{AIR_DENSITY_KGPM3, STANDARD_GRAVITY_MPS2};
 
 /// Default physics rate, Hz.
@@ -139,7 +144,8 @@ struct Wheel {
 /// The simulated vehicle on its terrain.
 pub struct Simulation {
     vehicle: VehicleParams,
-    terrain: Terrain,
+    /// The road, known only through [`Road`].
+    terrain: SharedRoad,
     extent: TerrainExtent,
     world: PhysicsWorld,
     chassis: RigidBodyHandle,
@@ -167,9 +173,15 @@ pub struct Simulation {
 impl Simulation {
     /// Builds the world: terrain heightfield, chassis at static ride height at the
     /// terrain's start station, pitched with the road, moving at the initial speed.
-    pub fn new(vehicle: VehicleParams, terrain: Terrain, config: &SimConfig) -> Self {
-        let x0 = terrain.start_station_m;
-        let (ground_collider, extent) = build_heightfield(&terrain, x0 - RUN_UP_M, x0 + config.road_ahead_m);
+    /// `terrain` is any [`Road`], e.g. a [`crate::terrain::Terrain`].
+    pub fn new(vehicle: VehicleParams, terrain: impl Road + Send + Sync + 'static, config: &SimConfig) -> Self {
+        Self::with_road(vehicle, Arc::new(terrain), config)
+    }
+
+    /// [`Simulation::new`] on a road that is already shared.
+    pub fn with_road(vehicle: VehicleParams, terrain: SharedRoad, config: &SimConfig) -> Self {
+        let s0 = terrain.start_station_m();
+        let (ground_collider, extent) = terrain.collider(s0 - RUN_UP_M, s0 + config.road_ahead_m);
         let mut world = PhysicsWorld::new();
         world.gravity = Vector::new(0.0, 0.0, -STANDARD_GRAVITY_MPS2);
         let dt_s = 1.0 / config.physics_rate_hz;
@@ -181,12 +193,17 @@ impl Simulation {
         let ground = world.colliders.insert(ground_collider);
 
         let ch = &vehicle.chassis;
-        let grade = terrain.grade_rad(x0);
-        let normal = terrain.normal(x0, 0.0);
-        let ground_point = Vector::new(x0, 0.0, terrain.height_m(x0, 0.0));
+        // On the centre line at the start station, heading along the road (yaw) and
+        // pitched with its grade.
+        let (x0, y0) = terrain.world_xy_m(s0, 0.0);
+        let grade = terrain.grade_rad(s0);
+        let tangent = terrain.tangent(s0);
+        let yaw = tangent.y.atan2(tangent.x);
+        let normal = terrain.normal(x0, y0);
+        let ground_point = Vector::new(x0, y0, terrain.height_m(x0, y0));
         let world_from_chassis = Pose::from_parts(
             ground_point + normal * ch.cg_height_m,
-            Rotation::from_rotation_y(-grade),
+            Rotation::from_rotation_z(yaw) * Rotation::from_rotation_y(-grade),
         );
         let forward = world_from_chassis.rotation * Vector::X;
         let body = RigidBodyBuilder::dynamic()
@@ -264,8 +281,13 @@ impl Simulation {
     }
 
     /// The terrain (ground truth).
-    pub fn terrain(&self) -> &Terrain {
-        &self.terrain
+    pub fn terrain(&self) -> &(dyn Road + Send + Sync) {
+        &*self.terrain
+    }
+
+    /// The terrain, shared (e.g. to keep it past the simulation).
+    pub fn shared_terrain(&self) -> SharedRoad {
+        Arc::clone(&self.terrain)
     }
 
     /// The stretch of road the heightfield covers.
@@ -327,15 +349,36 @@ impl Simulation {
 
     /// Advances the simulation by one physics step under `command`.
     pub fn step(&mut self, command: &PedalCommand) -> Result<(), SimError> {
-        // Phase 1: read. Contacts and loads at the start of the step.
-        let contacts: [Option<Contact>; 4] = [self.contact(0), self.contact(1), self.contact(2), self.contact(3)];
-
-        let dt = self.dt_s;
-        let v = &self.vehicle;
-        let world_from_chassis = self.world_from_chassis();
-        let heading = world_from_chassis.rotation * Vector::X;
+        // Phase 1: read. Contacts at the start of the step.
+        let contacts = self.contacts();
 
         // Phase 2: advance.
+        let drive_torque_per_wheel_nm = self.advance_powertrain(command);
+        let chassis = self.chassis_frame();
+        let mut patches: [Option<Patch>; 4] = [None; 4];
+        for (i, patch) in patches.iter_mut().enumerate() {
+            self.advance_corner(i, contacts[i], drive_torque_per_wheel_nm, &chassis, patch);
+        }
+        self.apply_chassis_forces(&patches);
+        self.advance_chassis();
+
+        // Post-step updates.
+        self.advance_tire_deflections(&patches);
+        self.update_acceleration();
+        self.check()
+    }
+
+    /// The four wheels' ray-cast contacts at the current chassis pose.
+    fn contacts(&mut self) -> [Option<Contact>; 4] {
+        [self.contact(0), self.contact(1), self.contact(2), self.contact(3)]
+    }
+
+    /// Advances the pedal and brake actuators under `command` and sets the motor's
+    /// speed (the mean driven-wheel spin times the gear ratio) and torque. Returns the
+    /// drive torque at each driven wheel (open differential: equal split), N m.
+    fn advance_powertrain(&mut self, command: &PedalCommand) -> f64 {
+        let dt = self.dt_s;
+        let v = &self.vehicle;
         self.pedal.advance(&v.actuators.pedal, command.pedal, dt);
         self.brake.advance(&v.actuators.brake, command.brake, dt);
         let driven = &self.driven;
@@ -347,129 +390,151 @@ impl Simulation {
             / driven_count;
         self.motor_speed_radps = mean_driven_omega * v.driveline.gear_ratio;
         self.motor_torque_nm = v.motor.torque_nm(self.pedal.position, self.motor_speed_radps);
-        let drive_torque_per_wheel = v.driveline.axle_torque_nm(self.motor_torque_nm) / driven_count;
+        v.driveline.axle_torque_nm(self.motor_torque_nm) / driven_count
+    }
 
-        let radius = v.wheel.radius_m;
-        let corner_mass_kg = 0.25 * v.chassis.mass_kg;
-        let friction_scale = self.terrain.surface.friction_scale;
+    /// The chassis' axes and velocities at the start of the step.
+    fn chassis_frame(&self) -> ChassisFrame {
         let body = &self.world.bodies[self.chassis];
-        let up = world_from_chassis.rotation * Vector::Z;
-        let mut forces: [(Vector, Vector); 4] = [(Vector::ZERO, Vector::ZERO); 4];
+        let rotation = body.position().rotation;
+        ChassisFrame {
+            heading: rotation * Vector::X,
+            up: rotation * Vector::Z,
+            vels: *body.vels(),
+            world_com: body.center_of_mass(),
+        }
+    }
 
-        let mut patches: [Option<Patch>; 4] = [None; 4];
-        for i in 0..4 {
-            let wheel = &mut self.wheels[i];
-            let j = self.wheel_inertia_kgm2[i];
-            let drive = if self.driven[i] { drive_torque_per_wheel } else { 0.0 };
-            let brake_capacity = if i < 2 {
-                v.brake.front_torque_nm(wheel.omega_radps, self.brake.position)
-            } else {
-                v.brake.rear_torque_nm(wheel.omega_radps, self.brake.position)
-            };
-            let Some(contact) = contacts[i] else {
-                // Airborne: spin under drive and brake only; the patch unloads.
-                let (omega, _) = spin(wheel.omega_radps, drive, brake_capacity, j, dt);
-                wheel.omega_radps = omega;
-                wheel.tire = TireState::default();
-                wheel.compression_m = 0.0;
-                wheel.angle_rad += wheel.omega_radps * dt;
-                wheel.last = WheelState {
-                    omega_radps: wheel.omega_radps,
-                    angle_rad: wheel.angle_rad,
-                    drive_torque_nm: drive,
-                    brake_torque_nm: brake_capacity,
-                    ..WheelState::default()
-                };
-                continue;
-            };
-            let s = &v.suspension;
-            let v_contact = body.velocity_at_point(contact.point);
-            // Compression rate from the body's velocity toward the ground at the contact
-            // point, projected on the strut (rapier's ray-cast vehicle does the same).
-            let compression_rate = -contact.normal.dot(v_contact) / contact.normal.dot(up).max(0.1);
-            let bump = (contact.compression_m - s.bump_stop_compression_m).max(0.0) * s.bump_stop_rate_npm;
-            let fz = (s.spring_rate_npm * contact.compression_m + s.damping_nspm * compression_rate + bump).max(0.0);
-            let long = (heading - contact.normal * heading.dot(contact.normal)).normalize();
-            let lat = contact.normal.cross(long);
-            let input = TireInput {
-                omega_radps: wheel.omega_radps,
-                radius_m: radius,
-                v_long_mps: v_contact.dot(long),
-                v_lat_mps: v_contact.dot(lat),
-                fz_n: fz,
-                friction_scale,
-                corner_mass_kg,
-            };
-            let TireForces { fx_n, fy_n, slip } = wheel.tire.forces(&v.tire, &input);
-            let rolling_resistance_nm = v.wheel.rolling_resistance_coefficient * fz * radius;
-            let (omega, _) = spin(
-                wheel.omega_radps,
-                drive - fx_n * radius,
-                brake_capacity + rolling_resistance_nm,
-                j,
-                dt,
-            );
+    /// One corner over the step: the suspension's normal load, the tire's forces and
+    /// the wheel's spin under drive, brake and rolling resistance. Sets `patch` to the
+    /// loaded contact patch (with its force on the chassis); leaves it `None` when the
+    /// wheel is airborne (it spins under drive and brake only; the patch unloads).
+    // The patch is written in place (returning it costs a 160-byte copy per wheel).
+    #[inline(always)]
+    fn advance_corner(
+        &mut self,
+        i: usize,
+        contact: Option<Contact>,
+        drive_torque_per_wheel_nm: f64,
+        chassis: &ChassisFrame,
+        patch: &mut Option<Patch>,
+    ) {
+        let dt = self.dt_s;
+        let v = &self.vehicle;
+        let wheel = &mut self.wheels[i];
+        let j = self.wheel_inertia_kgm2[i];
+        let drive = if self.driven[i] { drive_torque_per_wheel_nm } else { 0.0 };
+        let brake_capacity = if i < 2 {
+            v.brake.front_torque_nm(wheel.omega_radps, self.brake.position)
+        } else {
+            v.brake.rear_torque_nm(wheel.omega_radps, self.brake.position)
+        };
+        let Some(contact) = contact else {
+            let (omega, _) = spin(wheel.omega_radps, drive, brake_capacity, j, dt);
             wheel.omega_radps = omega;
-            wheel.compression_m = contact.compression_m;
+            wheel.tire = TireState::default();
+            wheel.compression_m = 0.0;
             wheel.angle_rad += wheel.omega_radps * dt;
             wheel.last = WheelState {
                 omega_radps: wheel.omega_radps,
                 angle_rad: wheel.angle_rad,
-                slip,
-                fz_n: fz,
-                fx_n,
-                fy_n,
-                compression_m: contact.compression_m,
-                in_contact: true,
                 drive_torque_nm: drive,
-                brake_torque_nm: brake_capacity,
+                brake_torque_capacity_nm: brake_capacity,
+                ..WheelState::default()
             };
-            // Every patch force acts on the body at the contact point, whose velocity
-            // drives it (the damper, the slip): collocated, so the coupling is passive.
-            // Applied at the ground, the tire's tangential force carries the drive and
-            // brake torque reactions with it, so the body gets no separate reaction torque.
-            forces[i] = (contact.normal * fz + long * fx_n + lat * fy_n, contact.point);
-            patches[i] = Some(Patch {
-                point: contact.point,
-                long,
-                lat,
-                input,
-            });
-        }
+            return;
+        };
+        let radius = v.wheel.radius_m;
+        // The body's velocity at the contact point (rapier's `velocity_at_point`).
+        let v_contact = chassis.vels.velocity_at_point(contact.point, chassis.world_com);
+        let fz = suspension_load_n(&v.suspension, &contact, v_contact, chassis.up);
+        let heading = chassis.heading;
+        let long = (heading - contact.normal * heading.dot(contact.normal)).normalize();
+        let lat = contact.normal.cross(long);
+        let input = TireInput {
+            omega_radps: wheel.omega_radps,
+            radius_m: radius,
+            v_long_mps: v_contact.dot(long),
+            v_lat_mps: v_contact.dot(lat),
+            fz_n: fz,
+            friction_scale: self.terrain.friction_scale(contact.point.x, contact.point.y),
+            corner_mass_kg: 0.25 * v.chassis.mass_kg,
+        };
+        let TireForces { fx_n, fy_n, slip } = wheel.tire.forces(&v.tire, &input);
+        let rolling_resistance_nm = v.wheel.rolling_resistance_coefficient * fz * radius;
+        let (omega, _) = spin(
+            wheel.omega_radps,
+            drive - fx_n * radius,
+            brake_capacity + rolling_resistance_nm,
+            j,
+            dt,
+        );
+        wheel.omega_radps = omega;
+        wheel.compression_m = contact.compression_m;
+        wheel.angle_rad += wheel.omega_radps * dt;
+        wheel.last = WheelState {
+            omega_radps: wheel.omega_radps,
+            angle_rad: wheel.angle_rad,
+            slip,
+            fz_n: fz,
+            fx_n,
+            fy_n,
+            compression_m: contact.compression_m,
+            in_contact: true,
+            drive_torque_nm: drive,
+            brake_torque_capacity_nm: brake_capacity,
+        };
+        // Every patch force acts on the body at the contact point, whose velocity
+        // drives it (the damper, the slip): collocated, so the coupling is passive.
+        // Applied at the ground, the tire's tangential force carries the drive and
+        // brake torque reactions with it, so the body gets no separate reaction torque.
+        *patch = Some(Patch {
+            point: contact.point,
+            force: contact.normal * fz + long * fx_n + lat * fy_n,
+            long,
+            lat,
+            input,
+        });
+    }
 
+    /// Sets the forces on the chassis for the step: every loaded patch's force at its
+    /// contact point and the aerodynamic drag at the centre of mass (rapier keeps user
+    /// forces and torques until cleared: both are cleared first).
+    fn apply_chassis_forces(&mut self, patches: &[Option<Patch>; 4]) {
+        let ch = &self.vehicle.chassis;
         let body = &mut self.world.bodies[self.chassis];
         body.reset_forces(false);
-        // rapier keeps user forces and torques until cleared: clear both every step.
         body.reset_torques(false);
-        for (force, point) in forces {
-            if force != Vector::ZERO {
-                body.add_force_at_point(force, point, true);
+        for patch in patches.iter().flatten() {
+            if patch.force != Vector::ZERO {
+                body.add_force_at_point(patch.force, patch.point, true);
             }
         }
         let velocity = body.linvel();
-        let drag = -0.5
-            * AIR_DENSITY_KGPM3
-            * v.chassis.drag_coefficient
-            * v.chassis.frontal_area_m2
-            * velocity.length()
-            * velocity;
+        let drag = -0.5 * AIR_DENSITY_KGPM3 * ch.drag_coefficient * ch.frontal_area_m2 * velocity.length() * velocity;
         body.add_force(drag, true);
+    }
 
+    /// Advances the chassis by the step: rapier's pipeline whenever the body can touch
+    /// the road (its collision box is live) and at the first step, which sets up its
+    /// mass properties; otherwise [`Simulation::advance_free_body`].
+    fn advance_chassis(&mut self) {
         if self.step_index.is_multiple_of(PROXIMITY_CHECK_STEPS) {
             self.gate_body_collider();
         }
-        // rapier's pipeline steps the body whenever it can touch the road (its collision
-        // box is live) and at the first step, which sets up its mass properties.
         if self.pipeline_every_step || self.step_index == 0 || self.body_collider_live() {
             self.world.step();
         } else {
             self.advance_free_body();
         }
         self.step_index += 1;
+    }
 
-        // The patch deflections advance with the velocities *after* the step (the
-        // wheels' spin was updated above): a symplectic update of the tire springs,
-        // which an explicit one would make grow at standstill.
+    /// The patch deflections advance with the velocities *after* the step (the
+    /// wheels' spin was updated before it): a symplectic update of the tire springs,
+    /// which an explicit one would make grow at standstill.
+    fn advance_tire_deflections(&mut self, patches: &[Option<Patch>; 4]) {
+        let dt = self.dt_s;
         let body = &self.world.bodies[self.chassis];
         for (wheel, patch) in self.wheels.iter_mut().zip(patches) {
             if let Some(Patch {
@@ -477,7 +542,8 @@ impl Simulation {
                 long,
                 lat,
                 mut input,
-            }) = patch
+                ..
+            }) = *patch
             {
                 let v_contact = body.velocity_at_point(point);
                 input.v_long_mps = v_contact.dot(long);
@@ -486,10 +552,13 @@ impl Simulation {
                 wheel.tire.advance(&self.vehicle.tire, &input, dt);
             }
         }
+    }
+
+    /// The chassis acceleration over the step, from the change in its velocity.
+    fn update_acceleration(&mut self) {
         let linvel = self.world.bodies[self.chassis].linvel();
-        self.accel_world_mps2 = (linvel - self.prev_linvel) / dt;
+        self.accel_world_mps2 = (linvel - self.prev_linvel) / self.dt_s;
         self.prev_linvel = linvel;
-        self.check()
     }
 
     /// Advances the chassis by one step while it can touch nothing (its collision box
@@ -586,9 +655,10 @@ impl Simulation {
             });
         }
         let half = 0.5 * self.vehicle.chassis.body_length_m + TERRAIN_END_MARGIN_M;
-        if p.x - half < self.extent.x_min_m || p.x + half > self.extent.x_max_m {
+        let (station_m, _) = self.terrain.road_coordinates_m(p.x, p.y);
+        if station_m - half < self.extent.x_min_m || station_m + half > self.extent.x_max_m {
             return fail(SimErrorKind::OffTerrain {
-                x_m: p.x,
+                x_m: station_m,
                 x_min_m: self.extent.x_min_m,
                 x_max_m: self.extent.x_max_m,
             });
@@ -601,8 +671,9 @@ impl Simulation {
         let body = &self.world.bodies[self.chassis];
         let world_from_chassis = *body.position();
         let p = world_from_chassis.translation;
-        let grade_rad = self.terrain.grade_rad(p.x);
-        let tangent = Vector::new(grade_rad.cos(), 0.0, grade_rad.sin());
+        // The road's frame at the car: station, tangent and grade.
+        let (station_m, _) = self.terrain.road_coordinates_m(p.x, p.y);
+        let (tangent, grade_rad) = self.terrain.tangent_and_grade(station_m);
         let forward = world_from_chassis.rotation * Vector::X;
         VehicleState {
             t_s: self.time_s(),
@@ -610,7 +681,7 @@ impl Simulation {
             linvel_world_mps: body.linvel(),
             angvel_world_radps: body.angvel(),
             accel_world_mps2: self.accel_world_mps2,
-            x_m: p.x,
+            x_m: station_m,
             z_m: p.z,
             v_mps: body.linvel().dot(tangent),
             a_mps2: self.accel_world_mps2.dot(tangent),
@@ -701,10 +772,35 @@ fn spin(omega_radps: f64, torque_nm: f64, friction_nm: f64, inertia_kgm2: f64, d
     (omega, (omega - free) * inertia_kgm2 / dt_s)
 }
 
-/// A loaded contact patch's frame and inputs, kept across the chassis step.
+/// The strut's normal load, N: spring, damper and bump stop at the contact's
+/// compression, never pulling. The compression rate is the body's velocity toward the
+/// ground at the contact point, projected on the strut (the chassis' `up`), as in
+/// rapier's ray-cast vehicle.
+fn suspension_load_n(s: &SuspensionParams, contact: &Contact, v_contact: Vector, up: Vector) -> f64 {
+    let compression_rate = -contact.normal.dot(v_contact) / contact.normal.dot(up).max(0.1);
+    let bump = (contact.compression_m - s.bump_stop_compression_m).max(0.0) * s.bump_stop_rate_npm;
+    (s.spring_rate_npm * contact.compression_m + s.damping_nspm * compression_rate + bump).max(0.0)
+}
+
+/// The chassis at the start of a step: its axes in the world frame and its velocities.
+#[derive(Debug, Clone, Copy)]
+struct ChassisFrame {
+    /// Chassis x (forward).
+    heading: Vector,
+    /// Chassis z (up), the struts' axis.
+    up: Vector,
+    /// Linear and angular velocity.
+    vels: RigidBodyVelocity<Real>,
+    /// World position of the centre of mass.
+    world_com: Vector,
+}
+
+/// A loaded contact patch's frame, force and inputs, kept across the chassis step.
 #[derive(Debug, Clone, Copy)]
 struct Patch {
     point: Vector,
+    /// The patch's force on the chassis (normal load and tire forces), at `point`.
+    force: Vector,
     long: Vector,
     lat: Vector,
     input: TireInput,

@@ -24,7 +24,7 @@ pub struct WheelState {
     /// Drive torque applied, N m.
     pub drive_torque_nm: f64,
     /// Brake torque capacity, N m.
-    pub brake_torque_nm: f64,
+    pub brake_torque_capacity_nm: f64,
 }
 
 /// The vehicle's true state after a step.

@@ -1,15 +1,14 @@
-//! Sampling a [`Terrain`] into a rapier heightfield collider.
+//! Sampling a [`Road`] into a rapier heightfield collider.
 
 use std::f64::consts::FRAC_PI_2;
 
 use rapier3d::math::{Pose, Rotation, Vector};
 use rapier3d::parry::shape::HeightFieldFlags;
-use rapier3d::parry::utils::Array2;
 use rapier3d::prelude::{Collider, ColliderBuilder};
 
-use super::Terrain;
+use super::Road;
 
-/// The stretch of road a heightfield covers.
+/// The stretch of road a collider covers, in stations.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TerrainExtent {
     /// First station, m.
@@ -18,27 +17,29 @@ pub struct TerrainExtent {
     pub x_max_m: f64,
 }
 
-/// Builds the terrain's heightfield collider over `[x_min_m, x_max_m]` (rounded out to
-/// whole cells and clipped to the profile's domain), centred on y = 0.
+/// Builds the road's heightfield collider over stations `[x_min_m, x_max_m]` (rounded
+/// in to whole cells and clipped to the road's domain), a grid along world x centred
+/// on y = 0: for a road whose centre line is the x axis (the default
+/// [`Road::collider`]).
 ///
 /// parry's heightfield is defined with local +y up, rows along local z and columns
-/// along local x; it is rotated by +90 degrees about x so local +y is world +z.
-/// Heights are exact samples of the analytic profile at the grid nodes.
-pub fn build_heightfield(terrain: &Terrain, x_min_m: f64, x_max_m: f64) -> (Collider, TerrainExtent) {
+/// along local x; it is rotated by +90 degrees about x so local +y is world +z and
+/// local z is world -y (row i lies at y = width / 2 - i cell). Heights are exact
+/// samples of the road ([`Road::grid_heights_m`]) at the grid nodes.
+pub fn build_heightfield<R: Road + ?Sized>(road: &R, x_min_m: f64, x_max_m: f64) -> (Collider, TerrainExtent) {
     let (mut lo, mut hi) = (x_min_m, x_max_m);
-    if let Some((d0, d1)) = terrain.domain_m() {
+    if let Some((d0, d1)) = road.domain_m() {
         lo = lo.max(d0);
         hi = hi.min(d1);
     }
-    let cell = terrain.cell_size_m;
+    let cell = road.cell_size_m();
     let ncols = (((hi - lo) / cell).floor() as usize).max(1) + 1;
-    let nrows = ((terrain.road_width_m / cell).ceil() as usize).max(1) + 1;
+    let nrows = ((road.road_width_m() / cell).ceil() as usize).max(1) + 1;
     let length_m = (ncols - 1) as f64 * cell;
     let width_m = (nrows - 1) as f64 * cell;
-    let column_heights: Vec<f64> = (0..ncols)
-        .map(|j| terrain.height_m(lo + j as f64 * cell, 0.0))
-        .collect();
-    let heights = Array2::from_fn(nrows, ncols, |_, j| column_heights[j]);
+    let x_m: Vec<f64> = (0..ncols).map(|j| lo + j as f64 * cell).collect();
+    let y_m: Vec<f64> = (0..nrows).map(|i| 0.5 * width_m - i as f64 * cell).collect();
+    let heights = road.grid_heights_m(&x_m, &y_m);
     let world_from_heightfield = Pose::from_parts(
         Vector::new(lo + 0.5 * length_m, 0.0, 0.0),
         Rotation::from_rotation_x(FRAC_PI_2),

@@ -1,9 +1,14 @@
 //! Terrain: the road's analytic definition (ground truth) and the rapier heightfield
 //! collider built from it.
 //!
-//! The road runs along world +x; its elevation h(x) does not vary across the road (y).
-//! Like Chrono's terrain, it answers three questions at a point: height, normal,
-//! friction. Controllers never ask it; tests, metrics and the simulator's trace do.
+//! The simulator knows a road only through the [`Road`] trait. Like Chrono's terrain,
+//! a road answers three questions at a world point (x, y): height, normal, friction;
+//! it also gives its own frame (station along the road, lateral offset, tangent and
+//! grade at a station) and how to build its collider. Controllers never ask it; tests,
+//! metrics and the simulator's trace do.
+//!
+//! [`Terrain`], the terrain file's road, runs along world +x (station = x, lateral
+//! offset = y) and its elevation h(x) does not vary across the road.
 
 mod file;
 mod heightfield;
@@ -15,12 +20,90 @@ pub use file::{
 pub use heightfield::{build_heightfield, TerrainExtent};
 
 use std::path::PathBuf;
+use std::sync::Arc;
 
 use profile::Profile;
 use rapier3d::math::Vector;
+use rapier3d::parry::utils::Array2;
+use rapier3d::prelude::Collider;
 
 /// Length of road kept behind the car's start station, m.
 pub const RUN_UP_M: f64 = 20.0;
+
+/// A road the simulator can drive on: the ground truth at world points, the road's
+/// own frame, and what its collider is built from.
+///
+/// Everything the simulator knows of the terrain goes through this trait, so a new
+/// kind of road (a surface whose height varies across the road, a road that curves so
+/// that its station is not x) is a new implementation, not a change to `sim`.
+///
+/// World frame: x, y horizontal (y to the left of a road running along +x), z up.
+/// The road frame: the *station* is the distance along the road's centre line
+/// (measured horizontally), the *lateral offset* the horizontal distance to its left.
+pub trait Road {
+    /// Human-readable name, e.g. the file stem `undulating`.
+    fn name(&self) -> &str;
+
+    /// Station where the car starts, m.
+    fn start_station_m(&self) -> f64;
+
+    /// Stations the road covers, or `None` when it extends without bound, m.
+    fn domain_m(&self) -> Option<(f64, f64)>;
+
+    /// Elevation of the surface at world (x, y), m.
+    fn height_m(&self, x_m: f64, y_m: f64) -> f64;
+
+    /// Unit surface normal (world frame, z up) at world (x, y).
+    fn normal(&self, x_m: f64, y_m: f64) -> Vector;
+
+    /// Scale of the tire's peak friction (PAC2002's lambda_mu) at world (x, y).
+    fn friction_scale(&self, x_m: f64, y_m: f64) -> f64;
+
+    /// The road frame's coordinates of world (x, y): (station, lateral offset), m.
+    fn road_coordinates_m(&self, x_m: f64, y_m: f64) -> (f64, f64);
+
+    /// The world (x, y) of the point at `station_m` and `lateral_m` (the inverse of
+    /// [`Road::road_coordinates_m`]), m.
+    fn world_xy_m(&self, station_m: f64, lateral_m: f64) -> (f64, f64);
+
+    /// Unit tangent of the centre line at `station_m` (world frame, toward increasing
+    /// station, climbing with the grade).
+    fn tangent(&self, station_m: f64) -> Vector;
+
+    /// Grade of the centre line at `station_m`: the angle of [`Road::tangent`] above the
+    /// horizontal, positive uphill toward increasing station, rad.
+    fn grade_rad(&self, station_m: f64) -> f64;
+
+    /// [`Road::tangent`] and [`Road::grade_rad`] at `station_m` together; an
+    /// implementation may share the work.
+    fn tangent_and_grade(&self, station_m: f64) -> (Vector, f64) {
+        (self.tangent(station_m), self.grade_rad(station_m))
+    }
+
+    /// Cell size of the road's heightfield, m.
+    fn cell_size_m(&self) -> f64;
+
+    /// Width of the modelled surface across the road (centred on the centre line), m.
+    fn road_width_m(&self) -> f64;
+
+    /// Heights at the nodes of a grid: element (i, j) is `height_m(x_m[j], y_m[i])`.
+    /// The default asks [`Road::height_m`] at every node; an implementation may answer
+    /// the same numbers faster.
+    fn grid_heights_m(&self, x_m: &[f64], y_m: &[f64]) -> Array2<f64> {
+        Array2::from_fn(y_m.len(), x_m.len(), |i, j| self.height_m(x_m[j], y_m[i]))
+    }
+
+    /// The road's collider between stations `station_min_m` and `station_max_m`, and
+    /// the stretch it covers. The default is [`build_heightfield`], a grid along world
+    /// x: right for a road whose centre line is the x axis (station = x, lateral = y),
+    /// whatever its surface; a road that curves gives its own.
+    fn collider(&self, station_min_m: f64, station_max_m: f64) -> (Collider, TerrainExtent) {
+        build_heightfield(self, station_min_m, station_max_m)
+    }
+}
+
+/// A road shared between the simulation and its users (the recorder, tests).
+pub type SharedRoad = Arc<dyn Road + Send + Sync>;
 
 /// The road surface.
 #[derive(Debug, Clone, PartialEq)]
@@ -128,5 +211,106 @@ impl Terrain {
     /// Stations the terrain can cover, or `None` when it extends without bound.
     pub fn domain_m(&self) -> Option<(f64, f64)> {
         self.profile.domain_m()
+    }
+}
+
+/// The terrain file's road: a straight road along world +x (station = x, lateral
+/// offset = y) whose elevation h(x) does not vary across it.
+impl Road for Terrain {
+    fn name(&self) -> &str {
+        &self.name
+    }
+
+    fn start_station_m(&self) -> f64 {
+        self.start_station_m
+    }
+
+    fn domain_m(&self) -> Option<(f64, f64)> {
+        Terrain::domain_m(self)
+    }
+
+    fn height_m(&self, x_m: f64, y_m: f64) -> f64 {
+        Terrain::height_m(self, x_m, y_m)
+    }
+
+    fn normal(&self, x_m: f64, y_m: f64) -> Vector {
+        Terrain::normal(self, x_m, y_m)
+    }
+
+    fn friction_scale(&self, x_m: f64, y_m: f64) -> f64 {
+        Terrain::friction_scale(self, x_m, y_m)
+    }
+
+    fn road_coordinates_m(&self, x_m: f64, y_m: f64) -> (f64, f64) {
+        (x_m, y_m)
+    }
+
+    fn world_xy_m(&self, station_m: f64, lateral_m: f64) -> (f64, f64) {
+        (station_m, lateral_m)
+    }
+
+    fn tangent(&self, station_m: f64) -> Vector {
+        let grade_rad = Terrain::grade_rad(self, station_m);
+        Vector::new(grade_rad.cos(), 0.0, grade_rad.sin())
+    }
+
+    fn grade_rad(&self, station_m: f64) -> f64 {
+        Terrain::grade_rad(self, station_m)
+    }
+
+    /// One evaluation of the profile for both.
+    fn tangent_and_grade(&self, station_m: f64) -> (Vector, f64) {
+        let grade_rad = Terrain::grade_rad(self, station_m);
+        (Vector::new(grade_rad.cos(), 0.0, grade_rad.sin()), grade_rad)
+    }
+
+    fn cell_size_m(&self) -> f64 {
+        self.cell_size_m
+    }
+
+    fn road_width_m(&self) -> f64 {
+        self.road_width_m
+    }
+
+    /// The profile once per column (x), copied across the road: h does not vary with y.
+    fn grid_heights_m(&self, x_m: &[f64], y_m: &[f64]) -> Array2<f64> {
+        let column: Vec<f64> = x_m.iter().map(|&x| Terrain::height_m(self, x, 0.0)).collect();
+        Array2::from_fn(y_m.len(), x_m.len(), |_, j| column[j])
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The terrain file's road as a [`Road`]: its grid heights (one profile sample per
+    /// column) are exactly the per-node heights the trait's default would sample, its
+    /// frame is the world's (station x, lateral y), and its tangent is the unit vector
+    /// at the grade's angle.
+    #[test]
+    fn terrain_is_a_straight_road_along_x() {
+        let terrain = Terrain::fractal_road(3, 0.08, 120.0);
+        let road: &dyn Road = &terrain;
+        let x_m: Vec<f64> = (0..200).map(|j| -20.0 + 0.37 * j as f64).collect();
+        let y_m = [4.0, 1.5, 0.0, -2.25, -4.0];
+        let grid = road.grid_heights_m(&x_m, &y_m);
+        for (i, &y) in y_m.iter().enumerate() {
+            for (j, &x) in x_m.iter().enumerate() {
+                assert_eq!(grid[(i, j)].to_bits(), road.height_m(x, y).to_bits(), "({x}, {y})");
+            }
+        }
+        for &x in &x_m {
+            assert_eq!(road.road_coordinates_m(x, 1.25), (x, 1.25));
+            assert_eq!(road.world_xy_m(x, -0.5), (x, -0.5));
+            let t = road.tangent(x);
+            assert_eq!(road.tangent_and_grade(x), (t, road.grade_rad(x)));
+            assert!((t.length() - 1.0).abs() < 1e-15 && t.y == 0.0);
+            assert!((t.z.atan2(t.x) - road.grade_rad(x)).abs() < 1e-15);
+            assert!(
+                road.normal(x, 0.0).dot(t).abs() < 1e-15,
+                "the normal is normal to the road"
+            );
+        }
+        assert_eq!(road.name(), terrain.name);
     }
 }
