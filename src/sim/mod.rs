@@ -6,8 +6,6 @@
 //! the step (contacts, loads, speeds), then every state advances by `dt` (actuators,
 //! wheel spin, tire deflection, and the chassis through rapier).
 
-#[cfg(test)]
-mod road_tests;
 mod state;
 
 pub use state::{VehicleState, WheelState};

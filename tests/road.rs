@@ -1,13 +1,13 @@
-//! The simulator on a road other than the terrain file's: it needs nothing but the
-//! [`Road`] trait.
+//! The simulator on a road other than the terrain file's: from outside the crate, a
+//! new kind of road needs nothing but an implementation of `terrain::Road`.
 
+mod common;
+
+use gradbed::sim::{SimConfig, Simulation};
+use gradbed::terrain::Road;
+use gradbed::types::PedalCommand;
+use gradbed::STANDARD_GRAVITY_MPS2;
 use rapier3d::math::Vector;
-
-use super::{SimConfig, Simulation};
-use crate::terrain::Road;
-use crate::types::PedalCommand;
-use crate::vehicle::VehicleParams;
-use crate::STANDARD_GRAVITY_MPS2;
 
 /// A straight road along x on a plane tilted across it: h = cross_slope y (the left
 /// edge higher), no grade along the road.
@@ -54,11 +54,6 @@ impl Road for TiltedPlane {
     }
 }
 
-fn e2o() -> VehicleParams {
-    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("vehicles/e2o.toml");
-    VehicleParams::load(&path).unwrap()
-}
-
 /// A car parked (full brake) on a plane tilted across the road by theta = atan(0.06)
 /// settles where its patch forces hold up its weight: the normal loads add up to
 /// m g cos(theta) and the lateral tire forces, pointing uphill, to m g sin(theta)
@@ -68,7 +63,7 @@ fn e2o() -> VehicleParams {
 /// ignored y would leave the car on level ground with no lateral force at all.
 #[test]
 fn car_parked_on_a_cross_slope_holds_its_weight() {
-    let vehicle = e2o();
+    let vehicle = common::vehicle("e2o");
     let cross_slope = 0.06;
     let theta = f64::atan(cross_slope);
     let weight_n = vehicle.chassis.mass_kg * STANDARD_GRAVITY_MPS2;
