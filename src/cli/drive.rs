@@ -137,14 +137,14 @@ pub(super) fn drive(args: DriveArgs, ctx: &Context) -> Result<(), CliError> {
     println!(
         "gradbed drive: {} on {}, pedal {:.2}, brake {:.2}",
         exp.platform().vehicle.name,
-        exp.terrain().name,
+        exp.terrain().name(),
         args.pedal,
         args.brake
     );
     println!("  sim time          {:>10.2} s", last.t_s);
     println!(
         "  distance          {:>10.1} m",
-        last.x_m - exp.terrain().start_station_m
+        last.x_m - exp.terrain().start_station_m()
     );
     println!("  final speed       {:>10.2} m/s", last.v_mps);
     println!("  speed min / max   {:>10.2} / {:.2} m/s", summary.v_min, summary.v_max);
@@ -175,7 +175,7 @@ pub(super) fn bench(args: BenchArgs, ctx: &Context) -> Result<(), CliError> {
         .terrain(&args.terrain)
         .build()
         .map_err(bad)?;
-    let (vehicle, terrain) = (exp.platform().vehicle.clone(), exp.terrain().clone());
+    let (vehicle, terrain) = (exp.platform().vehicle.clone(), exp.shared_terrain());
     let command = PedalCommand { pedal: 0.7, brake: 0.0 };
     let mut factors = Vec::new();
     for _ in 0..args.repeats.max(1) {
@@ -184,7 +184,7 @@ pub(super) fn bench(args: BenchArgs, ctx: &Context) -> Result<(), CliError> {
             ..SimConfig::for_duration(&vehicle, args.duration_s, 0.0)
         };
         let wall = Instant::now();
-        let mut sim = Simulation::new(vehicle.clone(), terrain.clone(), &config);
+        let mut sim = Simulation::with_road(vehicle.clone(), terrain.clone(), &config);
         run_open_loop(&mut sim, args.duration_s, RunPeriods::default(), |_| command, |_| {})
             .map_err(CliError::run_failed)?;
         factors.push(args.duration_s / wall.elapsed().as_secs_f64());
@@ -194,7 +194,7 @@ pub(super) fn bench(args: BenchArgs, ctx: &Context) -> Result<(), CliError> {
         "gradbed bench: {} s open-loop drive of {} on {} at {:.0} Hz physics{}, {} runs (including world setup)",
         args.duration_s,
         vehicle.name,
-        terrain.name,
+        terrain.name(),
         crate::sim::DEFAULT_PHYSICS_RATE_HZ,
         if args.pipeline_every_step {
             ", rapier's pipeline every step"

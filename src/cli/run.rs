@@ -182,12 +182,12 @@ pub(super) fn run(args: RunArgs, ctx: &Context) -> Result<(), CliError> {
     let controller_name = controller.name().to_owned();
     let default_recording = exp.data_dir().join("recordings").join(format!(
         "{scenario}-{}-{controller_name}-seed{}.rrd",
-        exp.terrain().name,
+        exp.terrain().name(),
         exp.seed()
     ));
     let name = format!(
         "{scenario} {} {controller_name} seed {}",
-        exp.terrain().name,
+        exp.terrain().name(),
         exp.seed()
     );
     if let Some(recorder) = super::record::open(&args.record, Some(default_recording.clone()), &name)? {

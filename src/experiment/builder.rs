@@ -10,7 +10,7 @@ use crate::config;
 use crate::plan::{Scenario, SpeedReference};
 use crate::platform::Platform;
 use crate::sim::DEFAULT_PHYSICS_RATE_HZ;
-use crate::terrain::Terrain;
+use crate::terrain::{Road, SharedRoad, Terrain};
 use crate::vehicle::VehicleParams;
 
 /// The vehicle an experiment uses unless told otherwise.
@@ -40,7 +40,7 @@ pub struct ExperimentBuilder {
     data_dir: Option<PathBuf>,
     vehicle: Input<Platform>,
     vehicle_name: Option<String>,
-    terrain: Input<Terrain>,
+    terrain: Input<SharedRoad>,
     reference: Option<Input<Arc<dyn SpeedReference>>>,
     seed: u64,
     control_rate_hz: f64,
@@ -108,8 +108,13 @@ impl ExperimentBuilder {
     }
 
     /// A terrain value.
-    pub fn terrain_value(mut self, terrain: Terrain) -> Self {
-        self.terrain = Input::Value(terrain);
+    pub fn terrain_value(self, terrain: Terrain) -> Self {
+        self.road(terrain)
+    }
+
+    /// Any road (a terrain file's, a 2-D surface, a curved road, one of the user's).
+    pub fn road(mut self, road: impl Road + Send + Sync + 'static) -> Self {
+        self.terrain = Input::Value(Arc::new(road));
         self
     }
 
@@ -187,8 +192,8 @@ impl ExperimentBuilder {
                 (p, name.clone(), name)
             }
         };
-        let terrain = match self.terrain {
-            Input::Name(name) => Terrain::load(&resolve("terrain", "terrains", &name)?)?,
+        let terrain: SharedRoad = match self.terrain {
+            Input::Name(name) => Arc::new(Terrain::load(&resolve("terrain", "terrains", &name)?)?),
             Input::Value(t) => t,
         };
         let reference: Option<Arc<dyn SpeedReference>> = match self.reference {

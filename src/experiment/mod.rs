@@ -47,7 +47,7 @@ use crate::plan::SpeedReference;
 use crate::platform::Platform;
 use crate::record::{EventDetector, LogLevel, RecordRow, Sink, SinkError};
 use crate::sim::{SimConfig, SimError, SimErrorKind, Simulation};
-use crate::terrain::Terrain;
+use crate::terrain::{Road, SharedRoad};
 use crate::trace;
 use crate::types::TRACE_PERIOD_S;
 
@@ -132,7 +132,7 @@ pub struct Experiment {
     vehicle_name: String,
     vehicle_source: String,
     platform: Platform,
-    terrain: Terrain,
+    terrain: SharedRoad,
     reference: Option<Arc<dyn SpeedReference>>,
     seed: u64,
     control_rate_hz: f64,
@@ -165,9 +165,14 @@ impl Experiment {
         &self.platform
     }
 
-    /// The terrain.
-    pub fn terrain(&self) -> &Terrain {
-        &self.terrain
+    /// The terrain (the road's surface and frame).
+    pub fn terrain(&self) -> &(dyn Road + Send + Sync) {
+        &*self.terrain
+    }
+
+    /// The terrain, shared (e.g. to build a simulation of one's own).
+    pub fn shared_terrain(&self) -> SharedRoad {
+        self.terrain.clone()
     }
 
     /// The speed reference (`None`: an open-loop drive).
@@ -244,7 +249,7 @@ impl Experiment {
             physics_rate_hz: self.physics_rate_hz,
             ..SimConfig::for_duration(vehicle, duration_s, self.initial_speed_mps())
         };
-        let mut sim = Simulation::new(vehicle.clone(), self.terrain.clone(), &config);
+        let mut sim = Simulation::with_road(vehicle.clone(), self.terrain.clone(), &config);
         let mut perception = self
             .platform
             .perception(sim.dt_s(), self.seed, &sim.state())
@@ -253,7 +258,7 @@ impl Experiment {
                 error,
             })?;
         if let Some(s) = sink.as_deref_mut() {
-            s.scene(&self.terrain, sim.extent(), vehicle);
+            s.scene(&*self.terrain, sim.extent(), vehicle);
         }
         controller.reset();
         let reference = self.reference.as_deref();
@@ -296,7 +301,7 @@ impl Experiment {
         };
         let summary = RunSummary {
             vehicle: self.vehicle_name.clone(),
-            terrain: self.terrain.name.clone(),
+            terrain: self.terrain.name().to_owned(),
             scenario: reference.map_or(String::new(), |r| r.name().to_owned()),
             controller: name,
             seed: self.seed,
