@@ -107,11 +107,11 @@ fn recording_holds_the_scene_and_the_trace() {
     }
 }
 
-/// A run interrupted by SIGINT stops cleanly (exit 1, "interrupted") and leaves a
-/// recording that rerun's decoder reads to its end.
+/// A run interrupted by `signal` (what Ctrl-C, `timeout`, Slurm preemption, container
+/// stops and a closed terminal send) stops cleanly (exit 1, "interrupted") and leaves
+/// a recording that rerun's decoder reads to its end.
 #[cfg(unix)]
-#[test]
-fn sigint_leaves_a_valid_recording() {
+fn signal_leaves_a_valid_recording(signal: &str) {
     let dir = tempfile::tempdir().unwrap();
     let rrd = dir.path().join("interrupted.rrd");
     let child = Command::new(env!("CARGO_BIN_EXE_gradbed"))
@@ -123,13 +123,13 @@ fn sigint_leaves_a_valid_recording() {
         .expect("starts");
     std::thread::sleep(Duration::from_millis(1500));
     let status = Command::new("kill")
-        .args(["-INT", &child.id().to_string()])
+        .args([&format!("-{signal}"), &child.id().to_string()])
         .status()
         .expect("kill runs");
     assert!(status.success());
     let out = child.wait_with_output().expect("exits");
     let stderr = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(1), "{stderr}");
+    assert_eq!(out.status.code(), Some(1), "SIG{signal}: {stderr}");
     assert!(stderr.contains("interrupted"), "{stderr}");
     let file = std::fs::File::open(&rrd).expect("the recording exists");
     let decoder =
@@ -141,6 +141,27 @@ fn sigint_leaves_a_valid_recording() {
         }
     }
     assert!(chunks > 10, "only {chunks} chunks");
+}
+
+/// SIGINT (Ctrl-C): see [`signal_leaves_a_valid_recording`].
+#[cfg(unix)]
+#[test]
+fn sigint_leaves_a_valid_recording() {
+    signal_leaves_a_valid_recording("INT");
+}
+
+/// SIGTERM (`timeout`, Slurm preemption, container stops) is handled like SIGINT.
+#[cfg(unix)]
+#[test]
+fn sigterm_leaves_a_valid_recording() {
+    signal_leaves_a_valid_recording("TERM");
+}
+
+/// SIGHUP (a closed terminal) is handled like SIGINT.
+#[cfg(unix)]
+#[test]
+fn sighup_leaves_a_valid_recording() {
+    signal_leaves_a_valid_recording("HUP");
 }
 
 /// Reads a recording with rerun's decoder: every message must decode; returns the
@@ -218,4 +239,62 @@ fn unwritable_recording_path_fails_before_the_run() {
     assert_eq!(out.status.code(), Some(2), "{stderr}");
     assert!(stderr.contains("/nonexistent-dir/x/run.rrd"), "{stderr}");
     assert!(String::from_utf8_lossy(&out.stdout).is_empty(), "no run happened");
+}
+
+/// A recording that cannot be written (here to /dev/full, a device that is always
+/// full) fails the run with exit 2, naming the recording's path, instead of exiting 0
+/// with a truncated file.
+#[cfg(target_os = "linux")]
+#[test]
+fn a_recording_that_cannot_be_written_fails_the_run() {
+    let out = Command::new(env!("CARGO_BIN_EXE_gradbed"))
+        .args(["run", "--record", "/dev/full"])
+        .output()
+        .expect("runs");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    assert!(stderr.contains("cannot write the recording /dev/full"), "{stderr}");
+}
+
+/// The first trace rows come before the tires have loaded: a run on the road logs no
+/// "wheel lifted off" before a wheel has been down (a set-point run on the undulating
+/// road keeps all four wheels on the road, so its log has none at all).
+#[test]
+fn no_lift_off_warning_before_the_wheels_are_down() {
+    let dir = tempfile::tempdir().unwrap();
+    let rrd = dir.path().join("run.rrd");
+    let out = Command::new(env!("CARGO_BIN_EXE_gradbed"))
+        .args(["run", "--record"])
+        .arg(&rrd)
+        .output()
+        .expect("runs");
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let (_, lines) = read_rrd(&rrd);
+    assert!(lines.iter().any(|l| l.starts_with("mode: ")), "{lines:?}");
+    let lifted: Vec<&String> = lines.iter().filter(|l| l.contains("lifted off")).collect();
+    assert!(lifted.is_empty(), "{lifted:?}");
+}
+
+/// A recording whose writes start failing mid-run (here a file-size limit, as a full
+/// disk would) fails the run with exit 2, naming the recording, instead of exiting 0
+/// with a truncated file.
+#[cfg(target_os = "linux")]
+#[test]
+fn a_recording_cut_short_by_a_full_disk_fails_the_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let rrd = dir.path().join("limited.rrd");
+    // The shell ignores SIGXFSZ (kept across exec), so a write past the limit fails
+    // with EFBIG instead of killing the process; 100 blocks of 512 bytes.
+    let script = format!(
+        "trap '' XFSZ; ulimit -f 100; exec '{}' run --scenario stop-and-go --record '{}'",
+        env!("CARGO_BIN_EXE_gradbed"),
+        rrd.display()
+    );
+    let out = Command::new("sh").args(["-c", &script]).output().expect("runs");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    assert!(
+        stderr.contains(&format!("cannot write the recording {}", rrd.display())),
+        "{stderr}"
+    );
 }

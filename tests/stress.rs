@@ -368,20 +368,20 @@ fn killed_sweep_resumes_to_the_uninterrupted_result() {
     );
 }
 
-/// Ctrl-C (SIGINT) stops a sweep with exit 1 and records no run it cut short: resuming
-/// gives exactly the lines of an uninterrupted run.
+/// `signal` (Ctrl-C's SIGINT; SIGTERM from `timeout`, Slurm preemption or a container
+/// stop) stops a sweep with exit 1 and records no run it cut short: resuming gives
+/// exactly the lines of an uninterrupted run.
 #[cfg(unix)]
-#[test]
-fn interrupted_sweep_exits_1_and_resumes_to_the_uninterrupted_result() {
+fn signalled_sweep_exits_1_and_resumes_to_the_uninterrupted_result(signal: &str) {
     let long = long_sweep();
-    let out = long.dir.path("interrupted.jsonl");
+    let out = long.dir.path(&format!("interrupted-{signal}.jsonl"));
     let mut child = spawn_stress(&long.sweep, &out);
     wait_for_lines(&mut child, &out, 1);
-    let signal = Command::new("kill")
-        .args(["-INT", &child.id().to_string()])
+    let sent = Command::new("kill")
+        .args([&format!("-{signal}"), &child.id().to_string()])
         .status()
-        .expect("run kill -INT");
-    assert!(signal.success(), "kill -INT failed: {signal}");
+        .expect("run kill");
+    assert!(sent.success(), "kill -{signal} failed: {sent}");
     let stopped = child.wait_with_output().expect("wait for the sweep");
     assert_exit(&stopped, 1, "an interrupted sweep");
     assert!(
@@ -407,6 +407,20 @@ fn interrupted_sweep_exits_1_and_resumes_to_the_uninterrupted_result() {
         canonical_lines(&out) == long.reference,
         "the resumed result differs from the uninterrupted one"
     );
+}
+
+/// SIGINT: see [`signalled_sweep_exits_1_and_resumes_to_the_uninterrupted_result`].
+#[cfg(unix)]
+#[test]
+fn interrupted_sweep_exits_1_and_resumes_to_the_uninterrupted_result() {
+    signalled_sweep_exits_1_and_resumes_to_the_uninterrupted_result("INT");
+}
+
+/// SIGTERM is handled like SIGINT.
+#[cfg(unix)]
+#[test]
+fn terminated_sweep_exits_1_and_resumes_to_the_uninterrupted_result() {
+    signalled_sweep_exits_1_and_resumes_to_the_uninterrupted_result("TERM");
 }
 
 /// Shards 1/3, 2/3 and 3/3 each run exactly their runs (index = K - 1 mod 3), and

@@ -211,7 +211,7 @@ pub(super) fn compare(args: CompareArgs, ctx: &Context) -> Result<(), CliError> 
             .map_err(CliError::bad_input)?;
     }
     let (rows, md) = compare_runs(ctx, &args.vehicle, args.seed, args.record_dir.as_deref())?;
-    print!("{md}");
+    out!("{md}");
     if let Some(path) = &args.json {
         let text = serde_json::to_string_pretty(&Rows { rows: &rows })
             .map_err(|e| CliError::bad_input(anyhow::Error::new(e)))?;

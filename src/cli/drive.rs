@@ -64,7 +64,7 @@ pub struct BenchArgs {
     #[arg(long = "duration", default_value_t = 60.0, value_parser = f64_in(1.0, 3600.0))]
     pub duration_s: f64,
     /// Number of timed runs.
-    #[arg(long, default_value_t = 5)]
+    #[arg(long, default_value_t = 5, allow_hyphen_values = true, value_parser = clap::value_parser!(u32).range(1..=10_000))]
     pub repeats: u32,
     /// Run rapier's whole pipeline every step, also while the chassis can touch nothing
     /// (the default advances it directly then: the same trajectory, cheaper).
@@ -116,6 +116,11 @@ pub(super) fn drive(args: DriveArgs, ctx: &Context) -> Result<(), CliError> {
         .seed(args.seed)
         .build()
         .map_err(bad)?;
+    let recording = super::record::file_path(&args.record, None);
+    let mut outputs: Vec<(&str, &std::path::Path)> = Vec::new();
+    outputs.extend(args.csv.as_deref().map(|p| ("--csv", p)));
+    outputs.extend(recording.as_deref().map(|p| ("--record", p)));
+    super::check_outputs(&outputs, exp.input_files())?;
     let mut summary = Summary::default();
     let mut sinks = Tee::new();
     if let Some(path) = &args.csv {
@@ -134,33 +139,33 @@ pub(super) fn drive(args: DriveArgs, ctx: &Context) -> Result<(), CliError> {
     let outcome = exp.run_with(&mut pedals, &mut sinks).map_err(bad)?;
     drop(sinks);
     let last = summary.last.expect("the run loop samples t = 0");
-    println!(
+    outln!(
         "gradbed drive: {} on {}, pedal {:.2}, brake {:.2}",
         exp.platform().vehicle.name,
         exp.terrain().name(),
         args.pedal,
         args.brake
     );
-    println!("  sim time          {:>10.2} s", last.t_s);
-    println!(
+    outln!("  sim time          {:>10.2} s", last.t_s);
+    outln!(
         "  distance          {:>10.1} m",
         last.x_m - exp.terrain().start_station_m()
     );
-    println!("  final speed       {:>10.2} m/s", last.v_mps);
-    println!("  speed min / max   {:>10.2} / {:.2} m/s", summary.v_min, summary.v_max);
-    println!(
+    outln!("  final speed       {:>10.2} m/s", last.v_mps);
+    outln!("  speed min / max   {:>10.2} / {:.2} m/s", summary.v_min, summary.v_max);
+    outln!(
         "  mean speed        {:>10.2} m/s",
         summary.v_sum / summary.samples as f64
     );
-    println!("  max |grade|       {:>10.2} %", summary.max_abs_grade.tan() * 100.0);
+    outln!("  max |grade|       {:>10.2} %", summary.max_abs_grade.tan() * 100.0);
     let wall_s = outcome.summary.wall_time_s;
-    println!(
+    outln!(
         "  wall time         {:>10.3} s ({:.0}x real time)",
         wall_s,
         last.t_s / wall_s.max(1e-9)
     );
     if let Some(path) = &args.csv {
-        println!("  trace             {} ({} rows)", path.display(), summary.samples);
+        outln!("  trace             {} ({} rows)", path.display(), summary.samples);
     }
     match outcome.failure {
         Some(e) => Err(CliError::run_failed(e)),
@@ -178,7 +183,7 @@ pub(super) fn bench(args: BenchArgs, ctx: &Context) -> Result<(), CliError> {
     let (vehicle, terrain) = (exp.platform().vehicle.clone(), exp.shared_terrain());
     let command = PedalCommand { pedal: 0.7, brake: 0.0 };
     let mut factors = Vec::new();
-    for _ in 0..args.repeats.max(1) {
+    for _ in 0..args.repeats {
         let config = SimConfig {
             pipeline_every_step: args.pipeline_every_step,
             ..SimConfig::for_duration(&vehicle, args.duration_s, 0.0)
@@ -190,7 +195,7 @@ pub(super) fn bench(args: BenchArgs, ctx: &Context) -> Result<(), CliError> {
         factors.push(args.duration_s / wall.elapsed().as_secs_f64());
     }
     factors.sort_by(f64::total_cmp);
-    println!(
+    outln!(
         "gradbed bench: {} s open-loop drive of {} on {} at {:.0} Hz physics{}, {} runs (including world setup)",
         args.duration_s,
         vehicle.name,
@@ -203,7 +208,7 @@ pub(super) fn bench(args: BenchArgs, ctx: &Context) -> Result<(), CliError> {
         },
         factors.len()
     );
-    println!(
+    outln!(
         "  real-time factor: median {:.0}x, best {:.0}x, worst {:.0}x",
         factors[factors.len() / 2],
         factors[factors.len() - 1],

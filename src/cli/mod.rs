@@ -3,13 +3,30 @@
 //! Exit codes: 0 success, 1 the run failed (a physics failure), 2 bad input (flags,
 //! data files, unwritable output).
 
+/// `println!` to stdout that ignores a closed pipe (`gradbed compare | head`): the
+/// command goes on and finishes its files instead of panicking.
+macro_rules! outln {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        let _ = writeln!(std::io::stdout(), $($arg)*);
+    }};
+}
+
+/// `print!` to stdout that ignores a closed pipe (see `outln!`).
+macro_rules! out {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        let _ = write!(std::io::stdout(), $($arg)*);
+    }};
+}
+
 pub mod compare;
 mod drive;
 pub mod record;
 pub mod run;
 pub mod stress;
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, OnceLock};
@@ -166,6 +183,47 @@ pub fn main_with(registry: ControllerRegistry) -> ExitCode {
             ExitCode::from(e.code)
         }
     }
+}
+
+/// A path as the file system will resolve it, for comparing outputs: the parent
+/// directory canonicalized when it exists (symlinks, `.` and `..` resolved), else the
+/// absolute path with `.` components dropped.
+fn file_identity(path: &Path) -> PathBuf {
+    let absolute = std::path::absolute(path).unwrap_or_else(|_| path.to_owned());
+    let cleaned: PathBuf = absolute
+        .components()
+        .filter(|c| !matches!(c, std::path::Component::CurDir))
+        .collect();
+    if let Ok(p) = cleaned.canonicalize() {
+        return p;
+    }
+    match (cleaned.parent(), cleaned.file_name()) {
+        (Some(dir), Some(name)) => dir.canonicalize().map_or(cleaned.clone(), |d| d.join(name)),
+        _ => cleaned,
+    }
+}
+
+/// Refuses, before anything is written, outputs that name the same file as each other
+/// or as one of the run's inputs (`outputs`: the flag and its path).
+pub(crate) fn check_outputs(outputs: &[(&str, &Path)], inputs: &[PathBuf]) -> Result<(), CliError> {
+    let ids: Vec<PathBuf> = outputs.iter().map(|(_, p)| file_identity(p)).collect();
+    for (i, (flag, path)) in outputs.iter().enumerate() {
+        if let Some(j) = ids[..i].iter().position(|id| *id == ids[i]) {
+            return Err(CliError::bad_input(anyhow::anyhow!(
+                "{} and {flag} name the same file {}: give each output its own file",
+                outputs[j].0,
+                path.display()
+            )));
+        }
+        if let Some(input) = inputs.iter().find(|input| file_identity(input) == ids[i]) {
+            return Err(CliError::bad_input(anyhow::anyhow!(
+                "{flag} {} is the same file as the input {}: an output must not overwrite an input",
+                path.display(),
+                input.display()
+            )));
+        }
+    }
+    Ok(())
 }
 
 /// A clap value parser for an f64 in `[lo, hi]`.

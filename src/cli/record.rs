@@ -36,17 +36,26 @@ fn check_writable(path: &Path) -> Result<(), CliError> {
         .map_err(|e| CliError::bad_input(anyhow::anyhow!("cannot write the recording {}: {e}", path.display())))
 }
 
+/// The file these flags record to (`default_path` when no sink flag is given), if
+/// any.
+pub fn file_path(args: &RecordArgs, default_path: Option<&Path>) -> Option<PathBuf> {
+    if args.no_record {
+        return None;
+    }
+    args.record.clone().or(if args.spawn || args.connect.is_some() {
+        None
+    } else {
+        default_path.map(Path::to_owned)
+    })
+}
+
 /// Opens the recorder these flags ask for; `default_path` is used when no sink flag
 /// is given (None: record nothing by default).
 pub fn open(args: &RecordArgs, default_path: Option<PathBuf>, name: &str) -> Result<Option<Box<dyn Sink>>, CliError> {
     if args.no_record {
         return Ok(None);
     }
-    let path = args.record.clone().or(if args.spawn || args.connect.is_some() {
-        None
-    } else {
-        default_path
-    });
+    let path = file_path(args, default_path.as_deref());
     if path.is_none() && !args.spawn && args.connect.is_none() {
         return Ok(None);
     }
@@ -64,7 +73,14 @@ fn open_sink(args: &RecordArgs, path: Option<&Path>, name: &str) -> Result<Optio
         (None, Some(url)) => Target::Connect(url),
         (None, None) => Target::Spawn,
     };
-    let recorder = RerunRecorder::new(sink, name, args.pose_rate_hz).map_err(CliError::bad_input)?;
+    let target = match (path, &args.connect) {
+        (Some(p), _) => format!("the recording {}", p.display()),
+        (None, Some(url)) => format!("the rerun viewer at {url}"),
+        (None, None) => "a spawned rerun viewer".to_owned(),
+    };
+    // rerun's errors repeat their sources in their messages: report the root cause once.
+    let recorder = RerunRecorder::new(sink, name, args.pose_rate_hz)
+        .map_err(|e| CliError::bad_input(anyhow::anyhow!("cannot write {target}: {}", e.root_cause())))?;
     Ok(Some(Box::new(recorder)))
 }
 

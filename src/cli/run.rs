@@ -88,39 +88,45 @@ fn fmt_opt(v: Option<f64>, digits: usize) -> String {
 /// Prints a summary as a table.
 pub fn print_summary(s: &RunSummary) {
     let m = &s.metrics;
-    println!(
+    outln!(
         "gradbed run: {} on {}, scenario {}, controller {}, seed {}",
-        s.vehicle, s.terrain, s.scenario, s.controller, s.seed
+        s.vehicle,
+        s.terrain,
+        s.scenario,
+        s.controller,
+        s.seed
     );
-    println!("  rise time 10-90 %        {:>10} s", fmt_opt(m.rise_time_s, 2));
-    println!("  RMS error (whole run)    {:>10} km/h", fmt_opt(m.rms_error_kmh, 4));
-    println!(
+    outln!("  rise time 10-90 %        {:>10} s", fmt_opt(m.rise_time_s, 2));
+    outln!("  RMS error (whole run)    {:>10} km/h", fmt_opt(m.rms_error_kmh, 4));
+    outln!(
         "  steady-state error       {:>10} km/h",
         fmt_opt(m.steady_state_error_kmh, 4)
     );
-    println!("  overshoot                {:>10} %", fmt_opt(m.overshoot_pct, 2));
-    println!("  settling time (2 %)      {:>10} s", fmt_opt(m.settling_time_s, 2));
-    println!(
+    outln!("  overshoot                {:>10} %", fmt_opt(m.overshoot_pct, 2));
+    outln!("  settling time (2 %)      {:>10} s", fmt_opt(m.settling_time_s, 2));
+    outln!(
         "  max |error|              {:>10} km/h",
         fmt_opt(m.max_abs_error_kmh, 3)
     );
-    println!("  energy (motor shaft)     {:>10} Wh", fmt_opt(m.energy_wh, 2));
-    println!("  RMS jerk                 {:>10} m/s^3", fmt_opt(m.rms_jerk_mps3, 2));
-    println!(
+    outln!("  energy (motor shaft)     {:>10} Wh", fmt_opt(m.energy_wh, 2));
+    outln!("  RMS jerk                 {:>10} m/s^3", fmt_opt(m.rms_jerk_mps3, 2));
+    outln!(
         "  pedal/brake reversals    {:>10}",
         m.pedal_brake_reversals.map_or("n/a".into(), |r| r.to_string())
     );
-    println!(
+    outln!(
         "  control step median/p99  {:>10} / {} ns",
         fmt_opt(m.control_step_ns_median, 0),
         fmt_opt(m.control_step_ns_p99, 0)
     );
-    println!(
+    outln!(
         "  sim {:.1} s in {:.3} s wall ({:.0}x real time)",
-        s.sim_time_s, s.wall_time_s, s.real_time_factor
+        s.sim_time_s,
+        s.wall_time_s,
+        s.real_time_factor
     );
     if let Some(e) = &s.error {
-        println!("  run ended early: {e}");
+        outln!("  run ended early: {e}");
     }
 }
 
@@ -144,7 +150,7 @@ pub(super) fn run(args: RunArgs, ctx: &Context) -> Result<(), CliError> {
                 )));
             }
             let case = prepared.sweep.case(index);
-            println!(
+            outln!(
                 "gradbed run: replaying run {index} of {}: {:?}",
                 path.display(),
                 case.params
@@ -165,6 +171,24 @@ pub(super) fn run(args: RunArgs, ctx: &Context) -> Result<(), CliError> {
             (exp, controller)
         }
     };
+    let scenario = exp.reference().map_or("", |r| r.name()).to_owned();
+    let controller_name = controller.name().to_owned();
+    let default_recording = exp.data_dir().join("recordings").join(format!(
+        "{scenario}-{}-{controller_name}-seed{}.rrd",
+        exp.terrain().name(),
+        exp.seed()
+    ));
+    let name = format!(
+        "{scenario} {} {controller_name} seed {}",
+        exp.terrain().name(),
+        exp.seed()
+    );
+    let recording = super::record::file_path(&args.record, Some(&default_recording));
+    let mut outputs: Vec<(&str, &std::path::Path)> = Vec::new();
+    outputs.extend(args.json.as_deref().map(|p| ("--json", p)));
+    outputs.extend(args.csv.as_deref().map(|p| ("--csv", p)));
+    outputs.extend(recording.as_deref().map(|p| ("--record", p)));
+    super::check_outputs(&outputs, exp.input_files())?;
     let json_out = args
         .json
         .as_ref()
@@ -178,18 +202,6 @@ pub(super) fn run(args: RunArgs, ctx: &Context) -> Result<(), CliError> {
             .map_err(CliError::bad_input)?;
         sinks.push(csv);
     }
-    let scenario = exp.reference().map_or("", |r| r.name()).to_owned();
-    let controller_name = controller.name().to_owned();
-    let default_recording = exp.data_dir().join("recordings").join(format!(
-        "{scenario}-{}-{controller_name}-seed{}.rrd",
-        exp.terrain().name(),
-        exp.seed()
-    ));
-    let name = format!(
-        "{scenario} {} {controller_name} seed {}",
-        exp.terrain().name(),
-        exp.seed()
-    );
     if let Some(recorder) = super::record::open(&args.record, Some(default_recording.clone()), &name)? {
         sinks.push_boxed(recorder);
     }
@@ -202,13 +214,18 @@ pub(super) fn run(args: RunArgs, ctx: &Context) -> Result<(), CliError> {
         && args.record.connect.is_none())
     .then_some(&default_recording))
     {
-        println!("  recording               {}", path.display());
+        outln!("  recording               {}", path.display());
     }
     if let Some(mut f) = json_out {
         serde_json::to_writer_pretty(&mut f, summary)
             .map_err(anyhow::Error::from)
             .and_then(|_| writeln!(f).map_err(anyhow::Error::from))
-            .context("cannot write the summary JSON")
+            .with_context(|| {
+                format!(
+                    "cannot write the summary JSON {}",
+                    args.json.as_ref().map_or(String::new(), |p| p.display().to_string())
+                )
+            })
             .map_err(CliError::bad_input)?;
     }
     match &summary.error {
@@ -249,7 +266,7 @@ pub(super) fn tune(args: TuneArgs, ctx: &Context) -> Result<(), CliError> {
     std::fs::write(&out, text)
         .with_context(|| format!("cannot write {}", out.display()))
         .map_err(CliError::bad_input)?;
-    println!(
+    outln!(
         "gradbed tune: {vehicle_name}: kp = {:.1} N/(m/s), ki = {:.1} N/m, kd = {:.1} N/(m/s^2), ITAE {cost:.4} m s -> {}",
         gains.kp_n_per_mps,
         gains.ki_n_per_m,

@@ -31,14 +31,14 @@ pub struct StressArgs {
     #[arg(long, conflicts_with_all = ["resume", "jobs", "no_plots"])]
     pub list: bool,
     /// Worker threads (default: the machine's cores).
-    #[arg(long, value_parser = clap::value_parser!(u32).range(1..=1024))]
+    #[arg(long, allow_hyphen_values = true, value_parser = clap::value_parser!(u32).range(1..=1024))]
     pub jobs: Option<u32>,
     /// Continue an existing result file: run exactly the runs it lacks. On a complete
     /// file (e.g. after `gradbed merge`) this runs nothing and only reports.
     #[arg(long)]
     pub resume: bool,
     /// Run only shard K of N (runs whose index is K-1 modulo N).
-    #[arg(long, value_parser = clap::value_parser!(Shard))]
+    #[arg(long, allow_hyphen_values = true, value_parser = clap::value_parser!(Shard))]
     pub shard: Option<Shard>,
     /// Write no plots.
     #[arg(long = "no-plots")]
@@ -72,7 +72,7 @@ pub(super) fn stress(args: StressArgs, ctx: &Context) -> Result<(), CliError> {
         (Some(out), false) => out.clone(),
         _ => return list(sweep, shard),
     };
-    println!(
+    outln!(
         "gradbed stress: {} ({}): {} cells x {} samples = {} runs{}, {jobs} jobs, sweep {fingerprint}",
         sweep_path.display(),
         sweep.description,
@@ -96,12 +96,12 @@ pub(super) fn stress(args: StressArgs, ctx: &Context) -> Result<(), CliError> {
         other => CliError::bad_input(other),
     })?;
     if summary.torn_bytes > 0 {
-        println!(
+        outln!(
             "  dropped a torn last line ({} bytes) left by an earlier crash",
             summary.torn_bytes
         );
     }
-    println!(
+    outln!(
         "  {} runs already done, {} run now in {:.1} s wall ({:.2} runs/s; {:.0} s simulated, {:.0}x real time over {jobs} jobs)",
         summary.already_done,
         summary.ran,
@@ -120,12 +120,12 @@ pub(super) fn stress(args: StressArgs, ctx: &Context) -> Result<(), CliError> {
     }
     let records = &summary.records;
     let report = report::build(sweep, &fingerprint, records, summary.shard_runs);
-    print!(
+    out!(
         "{}",
         report::render(&report, &sweep_path.display().to_string(), MAX_FAILURES_PRINTED)
     );
     if shard != Shard::ALL {
-        println!(
+        outln!(
             "\n(the report covers shard {shard} only, so its thresholds do not set the exit code: merge the shards, then \
              `gradbed stress SWEEP --out MERGED --resume` reports on and gates the whole sweep)"
         );
@@ -140,15 +140,16 @@ pub(super) fn stress(args: StressArgs, ctx: &Context) -> Result<(), CliError> {
         })
         .with_context(|| format!("cannot write {}", summary_path.display()))
         .map_err(CliError::bad_input)?;
-    println!("\n  summary  {}", summary_path.display());
+    outln!("\n  summary  {}", summary_path.display());
     if !args.no_plots {
         match crate::stress::plot::write(sweep, records, &out) {
             Ok(paths) => {
                 for p in paths {
-                    println!("  plot     {}", p.display());
+                    outln!("  plot     {}", p.display());
                 }
             }
-            Err(e) => eprintln!("gradbed stress: warning: no plots: {e}"),
+            Err(e @ crate::stress::plot::PlotError::NoFont(_)) => eprintln!("gradbed stress: warning: no plots: {e}"),
+            Err(e) => return Err(CliError::bad_input(e)),
         }
     }
     if shard == Shard::ALL && !report.thresholds_pass() {
@@ -179,11 +180,23 @@ fn list(sweep: &Sweep, shard: Shard) -> Result<(), CliError> {
             "seed": case.seed,
             "params": case.params,
         });
-        if writeln!(stdout, "{line}").is_err() {
-            break; // a closed pipe (`| head`) ends the listing
+        match writeln!(stdout, "{line}") {
+            Ok(()) => {}
+            // A closed pipe (`| head`) ends the listing.
+            Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => return Ok(()),
+            Err(e) => {
+                return Err(CliError::bad_input(anyhow!(
+                    "cannot write the listing to standard output: {e}"
+                )))
+            }
         }
     }
-    Ok(())
+    match stdout.flush() {
+        Err(e) if e.kind() != std::io::ErrorKind::BrokenPipe => Err(CliError::bad_input(anyhow!(
+            "cannot write the listing to standard output: {e}"
+        ))),
+        _ => Ok(()),
+    }
 }
 
 pub(super) fn merge(args: MergeArgs) -> Result<(), CliError> {
@@ -202,10 +215,10 @@ pub(super) fn merge(args: MergeArgs) -> Result<(), CliError> {
         .map_err(CliError::bad_input)?;
     for (path, bytes) in args.shards.iter().zip(torn) {
         if bytes > 0 {
-            println!("  {}: dropped a torn last line ({bytes} bytes)", path.display());
+            outln!("  {}: dropped a torn last line ({bytes} bytes)", path.display());
         }
     }
-    println!(
+    outln!(
         "gradbed merge: {} runs from {} files -> {} (sorted by run index)",
         records.len(),
         args.shards.len(),

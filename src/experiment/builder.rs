@@ -6,7 +6,7 @@ use std::sync::Arc;
 
 use super::{Experiment, ExperimentError};
 use crate::closed_loop::{CONTROL_RATE_RANGE_HZ, DEFAULT_CONTROL_RATE_HZ};
-use crate::config;
+use crate::config::{self, ConfigError};
 use crate::plan::{Scenario, SpeedReference};
 use crate::platform::Platform;
 use crate::sim::DEFAULT_PHYSICS_RATE_HZ;
@@ -181,7 +181,12 @@ impl ExperimentBuilder {
     /// Loads and checks every file and setting.
     pub fn build(self) -> Result<Experiment, ExperimentError> {
         let data_dir = self.data_dir.unwrap_or_else(config::data_dir);
-        let resolve = |what, sub: &str, name: &str| config::resolve(what, &data_dir.join(sub), name);
+        let mut input_files = Vec::new();
+        let mut resolve = |what, sub: &str, name: &str| {
+            let path = config::resolve(what, &data_dir.join(sub), name)?;
+            input_files.push(path.clone());
+            Ok::<_, ConfigError>(path)
+        };
         let (platform, file_name, vehicle_source) = match self.vehicle {
             Input::Name(name) => {
                 let path = resolve("vehicle", "vehicles", &name)?;
@@ -219,6 +224,7 @@ impl ExperimentBuilder {
         Ok(Experiment {
             vehicle_name: self.vehicle_name.unwrap_or(file_name),
             vehicle_source,
+            input_files,
             data_dir,
             platform,
             terrain,

@@ -131,6 +131,7 @@ pub struct Experiment {
     data_dir: PathBuf,
     vehicle_name: String,
     vehicle_source: String,
+    input_files: Vec<PathBuf>,
     platform: Platform,
     terrain: SharedRoad,
     reference: Option<Arc<dyn SpeedReference>>,
@@ -158,6 +159,11 @@ impl Experiment {
     /// by (e.g. `controllers/pid-<name>.toml`).
     pub fn vehicle_name(&self) -> &str {
         &self.vehicle_name
+    }
+
+    /// The data files the experiment was loaded from (those given by name or path).
+    pub fn input_files(&self) -> &[PathBuf] {
+        &self.input_files
     }
 
     /// The vehicle, its sensors and estimator.

@@ -172,6 +172,9 @@ pub struct EventDetector {
     mode: Option<Mode>,
     plan_target_mps: Option<f64>,
     airborne: [bool; 4],
+    /// Whether each wheel has touched the road yet (the first rows come before the
+    /// tires have loaded: no lift-off is reported before a wheel has been down).
+    touched: [bool; 4],
     saturated: bool,
     diverged: bool,
 }
@@ -206,7 +209,8 @@ impl EventDetector {
         }
         for (i, w) in state.wheels.iter().enumerate() {
             let airborne = !w.in_contact;
-            if airborne && !self.airborne[i] {
+            self.touched[i] |= w.in_contact;
+            if airborne && !self.airborne[i] && self.touched[i] {
                 out.push((
                     LogLevel::Warn,
                     format!("wheel {} lifted off", crate::types::WHEEL_NAMES[i]),

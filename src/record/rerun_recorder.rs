@@ -55,6 +55,8 @@ pub struct RerunRecorder {
     free_length_m: f64,
     wheel_radius_m: f64,
     finished: bool,
+    /// What it writes to, for error messages.
+    target: String,
 }
 
 fn units(name: &str) -> &'static str {
@@ -79,13 +81,20 @@ fn units(name: &str) -> &'static str {
 impl RerunRecorder {
     /// A recording named after the run, sent to `sink`.
     pub fn new(sink: Target, recording_name: &str, pose_rate_hz: f64) -> anyhow::Result<Self> {
+        let target = match &sink {
+            Target::File(path) => format!("the recording {}", path.display()),
+            Target::Spawn => "the spawned rerun viewer".to_owned(),
+            Target::Connect(url) => format!("the rerun viewer at {url}"),
+        };
         let builder = RecordingStreamBuilder::new("gradbed").recording_name(recording_name);
         let rec = match sink {
             Target::File(path) => builder.save(path)?,
             Target::Spawn => builder.spawn()?,
             Target::Connect(url) => builder.connect_grpc_opts(url)?,
         };
-        Ok(Self::with_stream(rec, pose_rate_hz))
+        let mut recorder = Self::with_stream(rec, pose_rate_hz);
+        recorder.target = target;
+        Ok(recorder)
     }
 
     /// A recorder around an existing stream (e.g. rerun's memory sink, for tests).
@@ -104,6 +113,7 @@ impl RerunRecorder {
             free_length_m: 0.0,
             wheel_radius_m: 0.0,
             finished: false,
+            target: "a rerun stream".to_owned(),
         }
     }
 
@@ -306,10 +316,15 @@ impl Sink for RerunRecorder {
         }
         self.finished = true;
         self.flush_columns();
-        let _ = self.rec.flush_blocking();
+        // A sink that could not write everything (a full disk, a closed viewer) fails
+        // its flush: the run reports it instead of leaving a truncated file silently.
+        let flushed = self.rec.flush_blocking();
         // Writes a file sink's footer; leaves streaming and memory sinks alone.
         self.rec.finalize_deferred_sinks();
-        Ok(())
+        flushed.map_err(|e| SinkError {
+            sink: self.target.clone(),
+            error: std::io::Error::other(e.to_string()),
+        })
     }
 }
 

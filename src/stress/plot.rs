@@ -284,10 +284,25 @@ macro_rules! png_and_svg {
     }};
 }
 
+/// Why no (or not every) plot was written.
+#[derive(Debug, thiserror::Error)]
+pub enum PlotError {
+    /// No usable TrueType font: plots cannot be drawn on this machine.
+    #[error("{0}")]
+    NoFont(String),
+    /// A plot file could not be drawn or written (the message names it).
+    #[error("cannot write a plot: {0}")]
+    Write(String),
+}
+
 /// Writes the sweep's plots beside `results` (same folder, the file's stem first);
 /// returns the files written.
-pub fn write(sweep: &Sweep, records: &BTreeMap<u64, RunRecord>, results: &Path) -> Result<Vec<PathBuf>, String> {
-    ensure_font()?;
+pub fn write(sweep: &Sweep, records: &BTreeMap<u64, RunRecord>, results: &Path) -> Result<Vec<PathBuf>, PlotError> {
+    ensure_font().map_err(PlotError::NoFont)?;
+    write_plots(sweep, records, results).map_err(PlotError::Write)
+}
+
+fn write_plots(sweep: &Sweep, records: &BTreeMap<u64, RunRecord>, results: &Path) -> Result<Vec<PathBuf>, String> {
     let all: Vec<&RunRecord> = records.values().collect();
     let spec = &sweep.plots;
     let mut written = Vec::new();

@@ -1,0 +1,137 @@
+//! Reliability at the process's edges: closed pipes, signals, outputs that collide.
+
+use std::process::{Command, Stdio};
+
+/// A command whose standard output is closed at once (`gradbed run | head -0`) neither
+/// panics nor loses its files: it finishes the run, writes its summary JSON and exits 0.
+#[test]
+fn a_closed_stdout_is_not_a_crash() {
+    let dir = tempfile::tempdir().unwrap();
+    let json = dir.path().join("run.json");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_gradbed"))
+        .args(["run", "--no-record", "--json"])
+        .arg(&json)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("starts");
+    drop(child.stdout.take());
+    let out = child.wait_with_output().expect("exits");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    assert_eq!(out.status.code(), Some(0), "{stderr}");
+    let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    assert!(summary["metrics"]["rms_error_kmh"].as_f64().is_some());
+}
+
+/// Two outputs of one run given the same file (`--csv X --record X`, `--csv X --json X`)
+/// are refused before the run (exit 2, naming both flags and the file), and so is an
+/// output that is one of the run's input files; nothing is written.
+#[test]
+fn outputs_that_collide_are_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let x = dir.path().join("x.out");
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let vehicle = root.join("vehicles/e2o.toml");
+    let before = std::fs::read(&vehicle).unwrap();
+    let cases: Vec<Vec<std::ffi::OsString>> = vec![
+        vec![
+            "drive".into(),
+            "--csv".into(),
+            x.clone().into(),
+            "--record".into(),
+            x.clone().into(),
+        ],
+        vec![
+            "run".into(),
+            "--csv".into(),
+            x.clone().into(),
+            "--json".into(),
+            x.clone().into(),
+            "--no-record".into(),
+        ],
+        vec![
+            "run".into(),
+            "--json".into(),
+            x.clone().into(),
+            "--record".into(),
+            dir.path().join(".").join("x.out").into(),
+        ],
+        vec![
+            "run".into(),
+            "--no-record".into(),
+            "--csv".into(),
+            vehicle.clone().into(),
+        ],
+    ];
+    for args in cases {
+        let out = Command::new(env!("CARGO_BIN_EXE_gradbed"))
+            .args(&args)
+            .output()
+            .expect("runs");
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {stderr}");
+        assert!(stderr.contains("same file"), "{args:?}: {stderr}");
+        assert!(!x.exists(), "{args:?} wrote {}", x.display());
+    }
+    assert_eq!(std::fs::read(&vehicle).unwrap(), before, "the vehicle file was touched");
+}
+
+/// Unsigned flags given a negative or zero value name the flag and the allowed range
+/// (exit 2), instead of clap's "unexpected argument" or a silent single run.
+#[test]
+fn negative_and_zero_counts_name_their_range() {
+    for (args, flag, range) in [
+        (
+            &["stress", "stress/ci.toml", "--out", "/tmp/never.jsonl", "--jobs", "-2"][..],
+            "--jobs",
+            "1..=1024",
+        ),
+        (&["bench", "--repeats", "-1"][..], "--repeats", "1..=10000"),
+        (&["bench", "--repeats", "0"][..], "--repeats", "1..=10000"),
+    ] {
+        let out = Command::new(env!("CARGO_BIN_EXE_gradbed"))
+            .args(args)
+            .current_dir(env!("CARGO_MANIFEST_DIR"))
+            .output()
+            .expect("runs");
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {stderr}");
+        assert!(stderr.contains(flag) && stderr.contains(range), "{args:?}: {stderr}");
+    }
+    let out = Command::new(env!("CARGO_BIN_EXE_gradbed"))
+        .args([
+            "stress",
+            "stress/ci.toml",
+            "--out",
+            "/tmp/never.jsonl",
+            "--shard",
+            "-1/3",
+        ])
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .expect("runs");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    assert!(stderr.contains("--shard") && stderr.contains("1 <= K <= N"), "{stderr}");
+}
+
+/// `stress --list` to a full device fails (exit 2, naming standard output) instead of
+/// exiting 0 with nothing written.
+#[cfg(target_os = "linux")]
+#[test]
+fn listing_to_a_full_device_fails() {
+    let full = std::fs::OpenOptions::new()
+        .write(true)
+        .open("/dev/full")
+        .expect("/dev/full");
+    let out = Command::new(env!("CARGO_BIN_EXE_gradbed"))
+        .args(["stress", "stress/ci.toml", "--list"])
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .stdout(full)
+        .output()
+        .expect("runs");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    assert!(stderr.contains("standard output"), "{stderr}");
+}
