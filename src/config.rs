@@ -193,6 +193,74 @@ fn key_with_value(table_text: &str, value: &str) -> Option<String> {
     found.next().is_none().then_some(first)
 }
 
+/// The dotted key of a field, built from the field's own path so that the two cannot
+/// drift apart: the path's first segment (the value holding the section, e.g. `self` or
+/// `p`) is dropped and the rest joined with dots, after an optional prefix naming the
+/// section the value lives in.
+///
+/// - `key!(self.chassis.mass_kg)` is `"chassis.mass_kg"`;
+/// - `key!("sensors.imu.", self.rate_hz)` is `"sensors.imu.rate_hz"`;
+/// - `key!(probability)`, a binding named after its field (`Dead { after_s, .. }`), is
+///   `"probability"`;
+/// - `key!(format!("segments[{i}]."), seg.until_s)` is the `String` `"segments[2].until_s"`
+///   for `i = 2` (a prefix is a string literal or a `format!`).
+///
+/// The path itself is compiled (borrowed, then dropped), so renaming the field without
+/// the key breaks the build. With a literal prefix or none the key is a `&'static str`.
+macro_rules! key {
+    ($root:ident . $first:ident $(. $rest:ident)*) => {{
+        let _ = &$root.$first $(.$rest)*;
+        concat!(stringify!($first) $(, ".", stringify!($rest))*)
+    }};
+    ($field:ident) => {{
+        let _ = &$field;
+        stringify!($field)
+    }};
+    ($prefix:literal, $root:ident . $first:ident $(. $rest:ident)*) => {{
+        let _ = &$root.$first $(.$rest)*;
+        concat!($prefix, stringify!($first) $(, ".", stringify!($rest))*)
+    }};
+    ($prefix:literal, $field:ident) => {{
+        let _ = &$field;
+        concat!($prefix, stringify!($field))
+    }};
+    (format!($($prefix:tt)+), $($path:tt)+) => {
+        format!("{}{}", format!($($prefix)+), $crate::config::key!($($path)+))
+    };
+}
+pub(crate) use key;
+
+/// Calls the [`Checker`] method `$method` on a field, with the key made by [`key!`]
+/// from the field's path: `check!(c, range, self.chassis.mass_kg, 50.0, 50_000.0, "kg")`
+/// is `c.range("chassis.mass_kg", self.chassis.mass_kg, 50.0, 50_000.0, "kg")`.
+///
+/// An optional prefix (a string literal or a `format!`) comes before the path:
+/// `check!(c, range_open_low, "sensors.imu.", self.rate_hz, 0.0, 2000.0, "Hz")`. A path
+/// starting with `&` is passed by reference, for the methods that take a slice:
+/// `check!(c, strictly_increasing, "brake.", &self.map_pedal, 2)`. The remaining
+/// arguments are the method's own; the call evaluates to the method's result.
+macro_rules! check {
+    ($c:expr, $method:ident, & $root:ident $(. $field:ident)*, $($arg:expr),+ $(,)?) => {
+        $c.$method(&$crate::config::key!($root $(. $field)*), &$root $(. $field)*, $($arg),+)
+    };
+    ($c:expr, $method:ident, $root:ident $(. $field:ident)*, $($arg:expr),+ $(,)?) => {
+        $c.$method(&$crate::config::key!($root $(. $field)*), $root $(. $field)*, $($arg),+)
+    };
+    ($c:expr, $method:ident, $prefix:literal, & $root:ident $(. $field:ident)*, $($arg:expr),+ $(,)?) => {
+        $c.$method(&$crate::config::key!($prefix, $root $(. $field)*), &$root $(. $field)*, $($arg),+)
+    };
+    ($c:expr, $method:ident, $prefix:literal, $root:ident $(. $field:ident)*, $($arg:expr),+ $(,)?) => {
+        $c.$method(&$crate::config::key!($prefix, $root $(. $field)*), $root $(. $field)*, $($arg),+)
+    };
+    ($c:expr, $method:ident, format!($($prefix:tt)+), & $root:ident $(. $field:ident)*, $($arg:expr),+ $(,)?) => {
+        $c.$method(&$crate::config::key!(format!($($prefix)+), $root $(. $field)*), &$root $(. $field)*, $($arg),+)
+    };
+    ($c:expr, $method:ident, format!($($prefix:tt)+), $root:ident $(. $field:ident)*, $($arg:expr),+ $(,)?) => {
+        $c.$method(&$crate::config::key!(format!($($prefix)+), $root $(. $field)*), $root $(. $field)*, $($arg),+)
+    };
+}
+pub(crate) use check;
+
 /// Checks values of one file, producing [`ConfigError::Value`] errors that name it.
 #[derive(Debug, Clone)]
 pub struct Checker {
@@ -243,6 +311,21 @@ impl Checker {
                 value,
                 format!("must be a finite number in ({lo}, {hi}]{}", unit_suffix(unit)),
             ))
+        }
+    }
+
+    /// `value` must be an integer in `[lo, hi]`.
+    pub fn int_range<T: PartialOrd + fmt::Display + Copy>(
+        &self,
+        key: &str,
+        value: T,
+        lo: T,
+        hi: T,
+    ) -> Result<T, ConfigError> {
+        if lo <= value && value <= hi {
+            Ok(value)
+        } else {
+            Err(self.error(key, value, format!("must be an integer in [{lo}, {hi}]")))
         }
     }
 
@@ -346,6 +429,52 @@ mod tests {
         let text = "name = \"x\"\n[chassis]\nmass_kg = \"heavy\"\n";
         let offset = text.find("\"heavy\"").unwrap();
         assert_eq!(key_at(text, offset, "").as_deref(), Some("chassis.mass_kg"));
+    }
+
+    struct Section {
+        inner: Inner,
+        rate_hz: f64,
+        values: Vec<f64>,
+    }
+
+    struct Inner {
+        mass_kg: f64,
+    }
+
+    #[test]
+    fn keys_come_from_the_field_paths() {
+        let s = Section {
+            inner: Inner { mass_kg: 1.0 },
+            rate_hz: 2.0,
+            values: vec![1.0, 0.5],
+        };
+        let after_s = 3.0;
+        let i = 4;
+        assert_eq!(key!(s.inner.mass_kg), "inner.mass_kg");
+        assert_eq!(key!("sensors.imu.", s.rate_hz), "sensors.imu.rate_hz");
+        assert_eq!(key!(after_s), "after_s");
+        assert_eq!(key!(format!("faults[{i}]."), after_s), "faults[4].after_s");
+        let c = Checker::new(Path::new("f.toml"));
+        let message = |r: Result<f64, ConfigError>| r.unwrap_err().to_string();
+        assert_eq!(
+            message(check!(c, range, s.inner.mass_kg, 5.0, 6.0, "kg")),
+            "f.toml: key `inner.mass_kg` = 1: must be a finite number in [5, 6] kg"
+        );
+        assert_eq!(
+            message(check!(c, range_open_low, "a.", s.rate_hz, 2.0, 6.0, "Hz")),
+            "f.toml: key `a.rate_hz` = 2: must be a finite number in (2, 6] Hz"
+        );
+        assert_eq!(
+            message(check!(c, range, format!("faults[{i}]."), after_s, 0.0, 1.0, "s")),
+            "f.toml: key `faults[4].after_s` = 3: must be a finite number in [0, 1] s"
+        );
+        let err = check!(c, strictly_increasing, "b.", &s.values, 2)
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("key `b.values[1]` = 0.5"), "{err}");
+        let err = check!(c, int_range, "c.", i, 5, 9).unwrap_err().to_string();
+        assert_eq!(err, "f.toml: key `c.i` = 4: must be an integer in [5, 9]");
+        assert_eq!(check!(c, int_range, i, 1, 4).unwrap(), 4);
     }
 
     #[test]

@@ -10,7 +10,7 @@ use std::path::Path;
 
 use serde::Deserialize;
 
-use crate::config::{read_toml, Checker, ConfigError};
+use crate::config::{check, key, read_toml, Checker, ConfigError};
 
 /// How the reference reaches a segment's target.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
@@ -173,17 +173,25 @@ impl Scenario {
     }
 
     fn check(&self, c: &Checker) -> Result<(), ConfigError> {
-        c.range_open_low("planner_rate_hz", self.planner_rate_hz, 0.0, 1000.0, "Hz")?;
-        c.range_open_low("lookahead_s", self.lookahead_s, 0.0, 60.0, "s")?;
-        c.range_open_low("min_horizon_s", self.min_horizon_s, 0.0, self.lookahead_s, "s")?;
-        c.range("initial_speed_mps", self.initial_speed_mps, 0.0, 60.0, "m/s")?;
+        check!(c, range_open_low, self.planner_rate_hz, 0.0, 1000.0, "Hz")?;
+        check!(c, range_open_low, self.lookahead_s, 0.0, 60.0, "s")?;
+        check!(c, range_open_low, self.min_horizon_s, 0.0, self.lookahead_s, "s")?;
+        check!(c, range, self.initial_speed_mps, 0.0, 60.0, "m/s")?;
         if self.segments.is_empty() {
-            return Err(c.error("segments", "[]", "must list at least one segment"));
+            return Err(c.error(key!(self.segments), "[]", "must list at least one segment"));
         }
-        let mut prev = 0.0;
+        let (segments, mut prev) = (key!(self.segments), 0.0);
         for (i, seg) in self.segments.iter().enumerate() {
-            let until = c.range_open_low(&format!("segments[{i}].until_s"), seg.until_s, prev, 3600.0, "s")?;
-            c.range(&format!("segments[{i}].target_mps"), seg.target_mps, 0.0, 60.0, "m/s")?;
+            let until = check!(
+                c,
+                range_open_low,
+                format!("{segments}[{i}]."),
+                seg.until_s,
+                prev,
+                3600.0,
+                "s"
+            )?;
+            check!(c, range, format!("{segments}[{i}]."), seg.target_mps, 0.0, 60.0, "m/s")?;
             prev = until;
         }
         Ok(())

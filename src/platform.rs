@@ -9,7 +9,7 @@ use std::path::Path;
 
 use serde::Deserialize;
 
-use crate::config::{read_toml, Checker, ConfigError};
+use crate::config::{key, read_toml, Checker, ConfigError};
 use crate::estimation::{EstimatorParams, GradeEstimatorKind, Perception, RateError};
 use crate::sensors::SensorParams;
 use crate::sim::VehicleState;
@@ -88,9 +88,9 @@ impl Platform {
         self.estimation.check(c)?;
         if self.estimation.grade_estimator == GradeEstimatorKind::AhrsPitch && !self.sensors.imu.ahrs_enabled {
             return Err(c.error(
-                "estimation.grade_estimator",
+                key!(self.estimation.grade_estimator),
                 "\"ahrs-pitch\"",
-                "needs sensors.imu.ahrs_enabled = true",
+                format!("needs {} = true", key!(self.sensors.imu.ahrs_enabled)),
             ));
         }
         Ok(())

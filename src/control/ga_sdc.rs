@@ -15,7 +15,7 @@ use serde::Deserialize;
 
 use super::model::LongitudinalModel;
 use super::{ControlOutput, Controller, ControllerRegistry, PreparedController};
-use crate::config::{read_toml, Checker, ConfigError};
+use crate::config::{check, read_toml, Checker, ConfigError};
 use crate::estimation::Measurements;
 use crate::plan::{Plan, PlanClock};
 
@@ -41,11 +41,11 @@ impl GaSdcParams {
     pub fn load(path: &Path) -> Result<Self, ConfigError> {
         let p: Self = read_toml(path)?;
         let c = Checker::new(path);
-        c.range_open_low("max_accel_mps2", p.max_accel_mps2, 0.0, 20.0, "m/s^2")?;
-        c.range("dead_band_mps2", p.dead_band_mps2, 0.0, p.max_accel_mps2, "m/s^2")?;
-        c.range_open_low("min_time_s", p.min_time_s, 0.0, 10.0, "s")?;
-        c.range("coast_band_n", p.coast_band_n, 0.0, 1000.0, "N")?;
-        c.range("rest_speed_mps", p.rest_speed_mps, 0.0, 1.0, "m/s")?;
+        check!(c, range_open_low, p.max_accel_mps2, 0.0, 20.0, "m/s^2")?;
+        check!(c, range, p.dead_band_mps2, 0.0, p.max_accel_mps2, "m/s^2")?;
+        check!(c, range_open_low, p.min_time_s, 0.0, 10.0, "s")?;
+        check!(c, range, p.coast_band_n, 0.0, 1000.0, "N")?;
+        check!(c, range, p.rest_speed_mps, 0.0, 1.0, "m/s")?;
         Ok(p)
     }
 }

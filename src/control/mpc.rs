@@ -18,7 +18,7 @@ use serde::Deserialize;
 
 use super::model::LongitudinalModel;
 use super::{ControlOutput, Controller, ControllerRegistry, PreparedController};
-use crate::config::{read_toml, Checker, ConfigError};
+use crate::config::{check, key, read_toml, Checker, ConfigError};
 use crate::estimation::Measurements;
 use crate::plan::{Plan, PlanClock};
 use crate::STANDARD_GRAVITY_MPS2;
@@ -52,18 +52,16 @@ impl MpcParams {
     pub fn load(path: &Path) -> Result<Self, ConfigError> {
         let p: Self = read_toml(path)?;
         let c = Checker::new(path);
-        if !(1..=200).contains(&p.horizon_steps) {
-            return Err(c.error("horizon_steps", p.horizon_steps, "must be an integer in [1, 200]"));
-        }
-        c.range_open_low("step_s", p.step_s, 0.0, 1.0, "s")?;
-        c.range_open_low("speed_weight", p.speed_weight, 0.0, 1e6, "")?;
-        c.range("effort_weight", p.effort_weight, 0.0, 1e6, "")?;
-        c.range("smoothness_weight", p.smoothness_weight, 0.0, 1e6, "")?;
-        c.range_open_low("force_rate_limit_n_per_s", p.force_rate_limit_n_per_s, 0.0, 1e7, "N/s")?;
-        c.range("coast_band_n", p.coast_band_n, 0.0, 1000.0, "N")?;
+        check!(c, int_range, p.horizon_steps, 1, 200)?;
+        check!(c, range_open_low, p.step_s, 0.0, 1.0, "s")?;
+        check!(c, range_open_low, p.speed_weight, 0.0, 1e6, "")?;
+        check!(c, range, p.effort_weight, 0.0, 1e6, "")?;
+        check!(c, range, p.smoothness_weight, 0.0, 1e6, "")?;
+        check!(c, range_open_low, p.force_rate_limit_n_per_s, 0.0, 1e7, "N/s")?;
+        check!(c, range, p.coast_band_n, 0.0, 1000.0, "N")?;
         if let Some(period) = p.solve_period_s {
             c.range_open_low(
-                "solve_period_s",
+                key!(p.solve_period_s),
                 period,
                 0.0,
                 p.step_s * p.horizon_steps as f64,

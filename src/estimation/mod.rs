@@ -21,7 +21,7 @@
 
 use serde::Deserialize;
 
-use crate::config::{Checker, ConfigError};
+use crate::config::{check, Checker, ConfigError};
 use crate::sensors::encoder::{EncoderSample, Encoders};
 use crate::sensors::imu::{Imu, ImuSample, ImuTruth};
 use crate::sensors::SensorParams;
@@ -91,27 +91,33 @@ impl Default for EstimatorParams {
 impl EstimatorParams {
     /// Checks ranges.
     pub fn check(&self, c: &Checker) -> Result<(), ConfigError> {
-        c.range_open_low("estimation.speed_fusion_gain", self.speed_fusion_gain, 0.0, 1.0, "")?;
-        c.range(
-            "estimation.accel_filter_time_constant_s",
+        check!(c, range_open_low, "estimation.", self.speed_fusion_gain, 0.0, 1.0, "")?;
+        check!(
+            c,
+            range,
+            "estimation.",
             self.accel_filter_time_constant_s,
             0.0,
             10.0,
-            "s",
+            "s"
         )?;
-        c.range_open_low(
-            "estimation.complementary_time_constant_s",
+        check!(
+            c,
+            range_open_low,
+            "estimation.",
             self.complementary_time_constant_s,
             0.0,
             100.0,
-            "s",
+            "s"
         )?;
-        c.range_open_low(
-            "estimation.slip_min_speed_mps",
+        check!(
+            c,
+            range_open_low,
+            "estimation.",
             self.slip_min_speed_mps,
             0.0,
             10.0,
-            "m/s",
+            "m/s"
         )?;
         Ok(())
     }

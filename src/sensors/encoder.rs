@@ -9,7 +9,7 @@
 use serde::Deserialize;
 
 use super::noise::{stream, Noise};
-use crate::config::{Checker, ConfigError};
+use crate::config::{check, key, Checker, ConfigError};
 use crate::types::WHEEL_NAMES;
 
 /// Encoder parameters (`[sensors.encoders]` in the vehicle file).
@@ -57,29 +57,31 @@ pub enum EncoderFault {
 impl EncoderParams {
     /// Checks ranges.
     pub fn check(&self, c: &Checker) -> Result<(), ConfigError> {
-        if !(1..=100_000).contains(&self.counts_per_rev) {
-            return Err(c.error(
-                "sensors.encoders.counts_per_rev",
-                self.counts_per_rev,
-                "must be an integer in [1, 100000]",
-            ));
-        }
-        c.range_open_low("sensors.encoders.rate_hz", self.rate_hz, 0.0, 10_000.0, "Hz")?;
+        check!(c, int_range, "sensors.encoders.", self.counts_per_rev, 1, 100_000)?;
+        check!(
+            c,
+            range_open_low,
+            "sensors.encoders.",
+            self.rate_hz,
+            0.0,
+            10_000.0,
+            "Hz"
+        )?;
+        let faults = key!("sensors.encoders.", self.faults);
         for (i, fault) in self.faults.iter().enumerate() {
-            let key = |k: &str| format!("sensors.encoders.faults[{i}].{k}");
-            let wheel = match fault {
-                EncoderFault::MissedCounts { wheel, probability } => {
-                    c.range(&key("probability"), *probability, 0.0, 1.0, "")?;
+            let wheel = match *fault {
+                EncoderFault::MissedCounts { ref wheel, probability } => {
+                    check!(c, range, format!("{faults}[{i}]."), probability, 0.0, 1.0, "")?;
                     wheel
                 }
-                EncoderFault::Dead { wheel, after_s } => {
-                    c.range(&key("after_s"), *after_s, 0.0, 1e6, "s")?;
+                EncoderFault::Dead { ref wheel, after_s } => {
+                    check!(c, range, format!("{faults}[{i}]."), after_s, 0.0, 1e6, "s")?;
                     wheel
                 }
             };
             if !WHEEL_NAMES.contains(&wheel.as_str()) {
                 return Err(c.error(
-                    &key("wheel"),
+                    &format!("{faults}[{i}].{}", key!(wheel)),
                     format!("\"{wheel}\""),
                     format!("must be one of {}", WHEEL_NAMES.join(", ")),
                 ));

@@ -16,7 +16,7 @@
 use serde::Deserialize;
 
 use super::noise::{stream, Noise};
-use crate::config::{Checker, ConfigError};
+use crate::config::{check, Checker, ConfigError};
 
 /// IMU parameters (`[sensors.imu]` in the vehicle file).
 #[derive(Debug, Clone, PartialEq, Deserialize)]
@@ -72,57 +72,71 @@ impl Default for ImuParams {
 impl ImuParams {
     /// Checks ranges.
     pub fn check(&self, c: &Checker) -> Result<(), ConfigError> {
-        c.range_open_low("sensors.imu.rate_hz", self.rate_hz, 0.0, 2000.0, "Hz")?;
-        c.range(
-            "sensors.imu.accel_noise_density_mps2_per_sqrt_hz",
+        check!(c, range_open_low, "sensors.imu.", self.rate_hz, 0.0, 2000.0, "Hz")?;
+        check!(
+            c,
+            range,
+            "sensors.imu.",
             self.accel_noise_density_mps2_per_sqrt_hz,
             0.0,
             1.0,
-            "(m/s^2)/sqrt(Hz)",
+            "(m/s^2)/sqrt(Hz)"
         )?;
-        c.all_in_range("sensors.imu.accel_bias_mps2", &self.accel_bias_mps2, -5.0, 5.0, "m/s^2")?;
-        c.range(
-            "sensors.imu.accel_bias_walk_mps2_per_sqrt_s",
+        check!(
+            c,
+            all_in_range,
+            "sensors.imu.",
+            &self.accel_bias_mps2,
+            -5.0,
+            5.0,
+            "m/s^2"
+        )?;
+        check!(
+            c,
+            range,
+            "sensors.imu.",
             self.accel_bias_walk_mps2_per_sqrt_s,
             0.0,
             0.1,
-            "(m/s^2)/sqrt(s)",
+            "(m/s^2)/sqrt(s)"
         )?;
-        c.range(
-            "sensors.imu.gyro_noise_density_radps_per_sqrt_hz",
+        check!(
+            c,
+            range,
+            "sensors.imu.",
             self.gyro_noise_density_radps_per_sqrt_hz,
             0.0,
             0.1,
-            "(rad/s)/sqrt(Hz)",
+            "(rad/s)/sqrt(Hz)"
         )?;
-        c.all_in_range("sensors.imu.gyro_bias_radps", &self.gyro_bias_radps, -1.0, 1.0, "rad/s")?;
-        c.range(
-            "sensors.imu.gyro_bias_walk_radps_per_sqrt_s",
+        check!(
+            c,
+            all_in_range,
+            "sensors.imu.",
+            &self.gyro_bias_radps,
+            -1.0,
+            1.0,
+            "rad/s"
+        )?;
+        check!(
+            c,
+            range,
+            "sensors.imu.",
             self.gyro_bias_walk_radps_per_sqrt_s,
             0.0,
             0.01,
-            "(rad/s)/sqrt(s)",
+            "(rad/s)/sqrt(s)"
         )?;
-        c.range(
-            "sensors.imu.ahrs_static_error_rad",
-            self.ahrs_static_error_rad,
-            0.0,
-            0.2,
-            "rad",
-        )?;
-        c.range(
-            "sensors.imu.ahrs_dynamic_error_rad",
-            self.ahrs_dynamic_error_rad,
-            0.0,
-            0.2,
-            "rad",
-        )?;
-        c.range_open_low(
-            "sensors.imu.ahrs_error_time_constant_s",
+        check!(c, range, "sensors.imu.", self.ahrs_static_error_rad, 0.0, 0.2, "rad")?;
+        check!(c, range, "sensors.imu.", self.ahrs_dynamic_error_rad, 0.0, 0.2, "rad")?;
+        check!(
+            c,
+            range_open_low,
+            "sensors.imu.",
             self.ahrs_error_time_constant_s,
             0.0,
             1000.0,
-            "s",
+            "s"
         )?;
         Ok(())
     }

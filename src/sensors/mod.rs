@@ -13,7 +13,7 @@ pub mod noise;
 
 use serde::Deserialize;
 
-use crate::config::{Checker, ConfigError};
+use crate::config::{check, Checker, ConfigError};
 use encoder::EncoderParams;
 use imu::ImuParams;
 
@@ -43,7 +43,7 @@ impl Default for SensorParams {
 impl SensorParams {
     /// Checks ranges.
     pub fn check(&self, c: &Checker) -> Result<(), ConfigError> {
-        c.range("sensors.noise_scale", self.noise_scale, 0.0, 100.0, "")?;
+        check!(c, range, "sensors.", self.noise_scale, 0.0, 100.0, "")?;
         self.imu.check(c)?;
         self.encoders.check(c)
     }

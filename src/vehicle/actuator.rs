@@ -5,7 +5,7 @@ use std::collections::VecDeque;
 
 use serde::Deserialize;
 
-use crate::config::{Checker, ConfigError};
+use crate::config::{check, Checker, ConfigError};
 
 /// A pedal actuator's dynamics.
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
@@ -26,21 +26,17 @@ pub const MAX_DEAD_TIME_S: f64 = 1.0;
 impl ActuatorParams {
     /// Checks ranges; `key` is the table, e.g. `actuators.pedal`.
     pub fn check(&self, c: &Checker, key: &str) -> Result<(), ConfigError> {
-        c.range(&format!("{key}.time_constant_s"), self.time_constant_s, 0.0, 5.0, "s")?;
-        c.range_open_low(
-            &format!("{key}.rate_limit_per_s"),
+        check!(c, range, format!("{key}."), self.time_constant_s, 0.0, 5.0, "s")?;
+        check!(
+            c,
+            range_open_low,
+            format!("{key}."),
             self.rate_limit_per_s,
             0.0,
             1000.0,
-            "1/s",
+            "1/s"
         )?;
-        c.range(
-            &format!("{key}.dead_time_s"),
-            self.dead_time_s,
-            0.0,
-            MAX_DEAD_TIME_S,
-            "s",
-        )?;
+        check!(c, range, format!("{key}."), self.dead_time_s, 0.0, MAX_DEAD_TIME_S, "s")?;
         Ok(())
     }
 }

@@ -3,7 +3,7 @@
 
 use serde::Deserialize;
 
-use crate::config::{Checker, ConfigError};
+use crate::config::{check, key, Checker, ConfigError};
 
 /// Brake parameters.
 ///
@@ -28,49 +28,52 @@ pub struct BrakeParams {
 impl BrakeParams {
     /// Checks the map's shape and values.
     pub fn check(&self, c: &Checker) -> Result<(), ConfigError> {
-        c.range_open_low("brake.brake_radius_m", self.brake_radius_m, 0.0, 1.0, "m")?;
-        c.range("brake.rear_force_scale", self.rear_force_scale, 0.0, 2.0, "")?;
-        c.strictly_increasing("brake.map_wheel_speed_radps", &self.map_wheel_speed_radps, 1)?;
-        c.all_in_range(
-            "brake.map_wheel_speed_radps",
+        check!(c, range_open_low, "brake.", self.brake_radius_m, 0.0, 1.0, "m")?;
+        check!(c, range, "brake.", self.rear_force_scale, 0.0, 2.0, "")?;
+        check!(c, strictly_increasing, "brake.", &self.map_wheel_speed_radps, 1)?;
+        check!(
+            c,
+            all_in_range,
+            "brake.",
             &self.map_wheel_speed_radps,
             0.0,
             1000.0,
-            "rad/s",
+            "rad/s"
         )?;
         if self.map_wheel_speed_radps[0] != 0.0 {
             return Err(c.error(
-                "brake.map_wheel_speed_radps[0]",
+                &format!("{}[0]", key!("brake.", self.map_wheel_speed_radps)),
                 self.map_wheel_speed_radps[0],
                 "must be 0",
             ));
         }
-        c.strictly_increasing("brake.map_pedal", &self.map_pedal, 2)?;
+        check!(c, strictly_increasing, "brake.", &self.map_pedal, 2)?;
         let n = self.map_pedal.len();
         if self.map_pedal[0] != 0.0 || self.map_pedal[n - 1] != 1.0 {
             return Err(c.error(
-                "brake.map_pedal",
+                key!("brake.", self.map_pedal),
                 format!("{:?}", self.map_pedal),
                 "must start at 0 and end at 1",
             ));
         }
         if self.map_pad_force_n.len() != self.map_wheel_speed_radps.len() {
             return Err(c.error(
-                "brake.map_pad_force_n",
+                key!("brake.", self.map_pad_force_n),
                 format!("{} rows", self.map_pad_force_n.len()),
                 format!(
-                    "must have one row per map_wheel_speed_radps entry ({})",
+                    "must have one row per {} entry ({})",
+                    key!(self.map_wheel_speed_radps),
                     self.map_wheel_speed_radps.len()
                 ),
             ));
         }
         for (i, row) in self.map_pad_force_n.iter().enumerate() {
-            let key = format!("brake.map_pad_force_n[{i}]");
+            let key = format!("{}[{i}]", key!("brake.", self.map_pad_force_n));
             if row.len() != n {
                 return Err(c.error(
                     &key,
                     format!("{} values", row.len()),
-                    format!("must have one value per map_pedal entry ({n})"),
+                    format!("must have one value per {} entry ({n})", key!(self.map_pedal)),
                 ));
             }
             c.all_in_range(&key, row, 0.0, 1e6, "N")?;

@@ -15,7 +15,7 @@ pub mod tire;
 
 use serde::Deserialize;
 
-use crate::config::{Checker, ConfigError};
+use crate::config::{check, key, Checker, ConfigError};
 use crate::STANDARD_GRAVITY_MPS2;
 use actuator::ActuatorParams;
 use brake::BrakeParams;
@@ -123,52 +123,47 @@ pub struct VehicleParams {
 impl VehicleParams {
     /// Checks every value's range and the consistency between the vehicle's subsystems.
     pub fn check(&self, c: &Checker) -> Result<(), ConfigError> {
+        check!(c, range, self.chassis.mass_kg, 50.0, 50_000.0, "kg")?;
+        check!(c, range_open_low, self.chassis.roll_inertia_kgm2, 0.0, 1e6, "kg m^2")?;
+        check!(c, range_open_low, self.chassis.pitch_inertia_kgm2, 0.0, 1e6, "kg m^2")?;
+        check!(c, range_open_low, self.chassis.yaw_inertia_kgm2, 0.0, 1e6, "kg m^2")?;
+        check!(c, range, self.chassis.cg_height_m, 0.1, 3.0, "m")?;
+        check!(c, range, self.chassis.wheelbase_m, 0.5, 10.0, "m")?;
+        check!(c, range, self.chassis.track_m, 0.5, 3.0, "m")?;
+        check!(c, range, self.chassis.front_axle_load_fraction, 0.2, 0.8, "")?;
+        check!(c, range, self.chassis.body_length_m, 0.5, 20.0, "m")?;
+        check!(c, range, self.chassis.body_width_m, 0.5, 3.0, "m")?;
+        check!(c, range, self.chassis.body_height_m, 0.1, 5.0, "m")?;
+        check!(c, range, self.chassis.ground_clearance_m, 0.02, 1.0, "m")?;
         let ch = &self.chassis;
-        c.range("chassis.mass_kg", ch.mass_kg, 50.0, 50_000.0, "kg")?;
-        c.range_open_low("chassis.roll_inertia_kgm2", ch.roll_inertia_kgm2, 0.0, 1e6, "kg m^2")?;
-        c.range_open_low("chassis.pitch_inertia_kgm2", ch.pitch_inertia_kgm2, 0.0, 1e6, "kg m^2")?;
-        c.range_open_low("chassis.yaw_inertia_kgm2", ch.yaw_inertia_kgm2, 0.0, 1e6, "kg m^2")?;
-        c.range("chassis.cg_height_m", ch.cg_height_m, 0.1, 3.0, "m")?;
-        c.range("chassis.wheelbase_m", ch.wheelbase_m, 0.5, 10.0, "m")?;
-        c.range("chassis.track_m", ch.track_m, 0.5, 3.0, "m")?;
-        c.range(
-            "chassis.front_axle_load_fraction",
-            ch.front_axle_load_fraction,
-            0.2,
-            0.8,
-            "",
-        )?;
-        c.range("chassis.body_length_m", ch.body_length_m, 0.5, 20.0, "m")?;
-        c.range("chassis.body_width_m", ch.body_width_m, 0.5, 3.0, "m")?;
-        c.range("chassis.body_height_m", ch.body_height_m, 0.1, 5.0, "m")?;
-        c.range("chassis.ground_clearance_m", ch.ground_clearance_m, 0.02, 1.0, "m")?;
         if ch.ground_clearance_m >= ch.cg_height_m {
             return Err(c.error(
-                "chassis.ground_clearance_m",
+                key!(self.chassis.ground_clearance_m),
                 ch.ground_clearance_m,
-                format!("must be below chassis.cg_height_m ({})", ch.cg_height_m),
+                format!("must be below {} ({})", key!(self.chassis.cg_height_m), ch.cg_height_m),
             ));
         }
-        c.range("chassis.frontal_area_m2", ch.frontal_area_m2, 0.0, 20.0, "m^2")?;
-        c.range("chassis.drag_coefficient", ch.drag_coefficient, 0.0, 2.0, "")?;
+        check!(c, range, self.chassis.frontal_area_m2, 0.0, 20.0, "m^2")?;
+        check!(c, range, self.chassis.drag_coefficient, 0.0, 2.0, "")?;
 
+        check!(c, range_open_low, self.suspension.spring_rate_npm, 0.0, 1e7, "N/m")?;
+        check!(c, range, self.suspension.damping_nspm, 0.0, 1e6, "N s/m")?;
+        check!(c, range, self.suspension.free_length_m, 0.05, 1.0, "m")?;
         let s = &self.suspension;
-        c.range_open_low("suspension.spring_rate_npm", s.spring_rate_npm, 0.0, 1e7, "N/m")?;
-        c.range("suspension.damping_nspm", s.damping_nspm, 0.0, 1e6, "N s/m")?;
-        c.range("suspension.free_length_m", s.free_length_m, 0.05, 1.0, "m")?;
-        c.range(
-            "suspension.bump_stop_compression_m",
-            s.bump_stop_compression_m,
+        check!(
+            c,
+            range,
+            self.suspension.bump_stop_compression_m,
             0.01,
             s.free_length_m,
-            "m",
+            "m"
         )?;
-        c.range("suspension.bump_stop_rate_npm", s.bump_stop_rate_npm, 0.0, 1e8, "N/m")?;
+        check!(c, range, self.suspension.bump_stop_rate_npm, 0.0, 1e8, "N/m")?;
         let heaviest_corner_n = self.max_static_corner_load_n();
         let static_compression_m = heaviest_corner_n / s.spring_rate_npm;
         if static_compression_m >= s.bump_stop_compression_m {
             return Err(c.error(
-                "suspension.spring_rate_npm",
+                key!(self.suspension.spring_rate_npm),
                 s.spring_rate_npm,
                 format!(
                     "is too soft: the static load ({heaviest_corner_n:.0} N per corner) compresses it {static_compression_m:.3} m, past the bump stop at {} m; must exceed {:.0} N/m",
@@ -178,29 +173,26 @@ impl VehicleParams {
             ));
         }
 
-        let w = &self.wheel;
-        c.range("wheel.radius_m", w.radius_m, 0.1, 1.5, "m")?;
-        c.range_open_low("wheel.inertia_kgm2", w.inertia_kgm2, 0.0, 100.0, "kg m^2")?;
-        c.range(
-            "wheel.rolling_resistance_coefficient",
-            w.rolling_resistance_coefficient,
-            0.0,
-            0.1,
-            "",
-        )?;
-        if w.radius_m >= ch.cg_height_m + s.free_length_m {
+        check!(c, range, self.wheel.radius_m, 0.1, 1.5, "m")?;
+        check!(c, range_open_low, self.wheel.inertia_kgm2, 0.0, 100.0, "kg m^2")?;
+        check!(c, range, self.wheel.rolling_resistance_coefficient, 0.0, 0.1, "")?;
+        if self.wheel.radius_m >= ch.cg_height_m + s.free_length_m {
             return Err(c.error(
-                "wheel.radius_m",
-                w.radius_m,
-                "must be smaller than chassis.cg_height_m + suspension.free_length_m",
+                key!(self.wheel.radius_m),
+                self.wheel.radius_m,
+                format!(
+                    "must be smaller than {} + {}",
+                    key!(self.chassis.cg_height_m),
+                    key!(self.suspension.free_length_m)
+                ),
             ));
         }
         self.tire.check(c)?;
         self.motor.check(c)?;
         self.driveline.check(c)?;
         self.brake.check(c)?;
-        self.actuators.pedal.check(c, "actuators.pedal")?;
-        self.actuators.brake.check(c, "actuators.brake")?;
+        self.actuators.pedal.check(c, key!(self.actuators.pedal))?;
+        self.actuators.brake.check(c, key!(self.actuators.brake))?;
         Ok(())
     }
 

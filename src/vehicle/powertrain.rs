@@ -2,7 +2,7 @@
 
 use serde::Deserialize;
 
-use crate::config::{Checker, ConfigError};
+use crate::config::{check, Checker, ConfigError};
 
 /// A traction motor model, selected by `model` in the vehicle file.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
@@ -43,7 +43,7 @@ pub enum MotorParams {
 impl MotorParams {
     /// Checks ranges.
     pub fn check(&self, c: &Checker) -> Result<(), ConfigError> {
-        match self {
+        match *self {
             Self::InductionVf {
                 k1_nm_per_v2,
                 k2_s_per_rad,
@@ -53,13 +53,13 @@ impl MotorParams {
                 max_speed_radps,
                 rotor_inertia_kgm2,
             } => {
-                c.range_open_low("motor.k1_nm_per_v2", *k1_nm_per_v2, 0.0, 100.0, "N m/V^2")?;
-                c.range_open_low("motor.k2_s_per_rad", *k2_s_per_rad, 0.0, 1.0, "s/rad")?;
-                c.range_open_low("motor.max_voltage_v", *max_voltage_v, 0.0, 1000.0, "V")?;
-                c.range_open_low("motor.max_torque_nm", *max_torque_nm, 0.0, 5000.0, "N m")?;
-                c.range("motor.min_torque_nm", *min_torque_nm, -5000.0, 0.0, "N m")?;
-                c.range_open_low("motor.max_speed_radps", *max_speed_radps, 0.0, 3000.0, "rad/s")?;
-                c.range("motor.rotor_inertia_kgm2", *rotor_inertia_kgm2, 0.0, 10.0, "kg m^2")?;
+                check!(c, range_open_low, "motor.", k1_nm_per_v2, 0.0, 100.0, "N m/V^2")?;
+                check!(c, range_open_low, "motor.", k2_s_per_rad, 0.0, 1.0, "s/rad")?;
+                check!(c, range_open_low, "motor.", max_voltage_v, 0.0, 1000.0, "V")?;
+                check!(c, range_open_low, "motor.", max_torque_nm, 0.0, 5000.0, "N m")?;
+                check!(c, range, "motor.", min_torque_nm, -5000.0, 0.0, "N m")?;
+                check!(c, range_open_low, "motor.", max_speed_radps, 0.0, 3000.0, "rad/s")?;
+                check!(c, range, "motor.", rotor_inertia_kgm2, 0.0, 10.0, "kg m^2")?;
             }
             Self::PmsmTorqueControl {
                 max_torque_nm,
@@ -67,10 +67,10 @@ impl MotorParams {
                 max_speed_radps,
                 rotor_inertia_kgm2,
             } => {
-                c.range_open_low("motor.max_torque_nm", *max_torque_nm, 0.0, 5000.0, "N m")?;
-                c.range_open_low("motor.max_power_w", *max_power_w, 0.0, 1e6, "W")?;
-                c.range_open_low("motor.max_speed_radps", *max_speed_radps, 0.0, 3000.0, "rad/s")?;
-                c.range("motor.rotor_inertia_kgm2", *rotor_inertia_kgm2, 0.0, 10.0, "kg m^2")?;
+                check!(c, range_open_low, "motor.", max_torque_nm, 0.0, 5000.0, "N m")?;
+                check!(c, range_open_low, "motor.", max_power_w, 0.0, 1e6, "W")?;
+                check!(c, range_open_low, "motor.", max_speed_radps, 0.0, 3000.0, "rad/s")?;
+                check!(c, range, "motor.", rotor_inertia_kgm2, 0.0, 10.0, "kg m^2")?;
             }
         }
         Ok(())
@@ -187,8 +187,8 @@ pub struct DrivelineParams {
 impl DrivelineParams {
     /// Checks ranges.
     pub fn check(&self, c: &Checker) -> Result<(), ConfigError> {
-        c.range("driveline.gear_ratio", self.gear_ratio, 1.0, 50.0, "")?;
-        c.range_open_low("driveline.efficiency", self.efficiency, 0.0, 1.0, "")?;
+        check!(c, range, "driveline.", self.gear_ratio, 1.0, 50.0, "")?;
+        check!(c, range_open_low, "driveline.", self.efficiency, 0.0, 1.0, "")?;
         Ok(())
     }
 

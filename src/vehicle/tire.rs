@@ -14,7 +14,7 @@
 
 use serde::Deserialize;
 
-use crate::config::{Checker, ConfigError};
+use crate::config::{check, Checker, ConfigError};
 
 /// PAC2002 longitudinal pure-slip coefficients and the transient-model parameters.
 ///
@@ -73,51 +73,27 @@ pub const MAX_ABS_SLIP: f64 = 1.0;
 impl TireParams {
     /// Checks every coefficient's range.
     pub fn check(&self, c: &Checker) -> Result<(), ConfigError> {
-        c.range("tire.nominal_load_n", self.nominal_load_n, 100.0, 1e5, "N")?;
-        c.range("tire.p_cx1", self.p_cx1, 1.0, 2.0, "")?;
-        c.range("tire.p_dx1", self.p_dx1, 0.1, 3.0, "")?;
-        c.range("tire.p_dx2", self.p_dx2, -1.0, 1.0, "")?;
-        c.range("tire.p_ex1", self.p_ex1, -10.0, 1.0, "")?;
-        c.range("tire.p_ex2", self.p_ex2, -10.0, 10.0, "")?;
-        c.range("tire.p_ex3", self.p_ex3, -10.0, 10.0, "")?;
-        c.range("tire.p_ex4", self.p_ex4, -1.0, 1.0, "")?;
-        c.range("tire.p_kx1", self.p_kx1, 1.0, 100.0, "")?;
-        c.range("tire.p_kx2", self.p_kx2, -50.0, 50.0, "")?;
-        c.range("tire.p_kx3", self.p_kx3, -5.0, 5.0, "")?;
-        c.range("tire.p_hx1", self.p_hx1, -0.1, 0.1, "")?;
-        c.range("tire.p_hx2", self.p_hx2, -0.1, 0.1, "")?;
-        c.range("tire.p_vx1", self.p_vx1, -0.1, 0.1, "")?;
-        c.range("tire.p_vx2", self.p_vx2, -0.1, 0.1, "")?;
-        c.range(
-            "tire.relaxation_length_long_m",
-            self.relaxation_length_long_m,
-            0.02,
-            2.0,
-            "m",
-        )?;
-        c.range(
-            "tire.relaxation_length_lat_m",
-            self.relaxation_length_lat_m,
-            0.02,
-            3.0,
-            "m",
-        )?;
-        c.range(
-            "tire.cornering_stiffness_per_rad",
-            self.cornering_stiffness_per_rad,
-            1.0,
-            50.0,
-            "1/rad",
-        )?;
-        c.range("tire.lateral_friction", self.lateral_friction, 0.1, 3.0, "")?;
-        c.range("tire.low_speed_mps", self.low_speed_mps, 0.05, 5.0, "m/s")?;
-        c.range(
-            "tire.low_speed_damping_ratio",
-            self.low_speed_damping_ratio,
-            0.0,
-            1.0,
-            "",
-        )?;
+        check!(c, range, "tire.", self.nominal_load_n, 100.0, 1e5, "N")?;
+        check!(c, range, "tire.", self.p_cx1, 1.0, 2.0, "")?;
+        check!(c, range, "tire.", self.p_dx1, 0.1, 3.0, "")?;
+        check!(c, range, "tire.", self.p_dx2, -1.0, 1.0, "")?;
+        check!(c, range, "tire.", self.p_ex1, -10.0, 1.0, "")?;
+        check!(c, range, "tire.", self.p_ex2, -10.0, 10.0, "")?;
+        check!(c, range, "tire.", self.p_ex3, -10.0, 10.0, "")?;
+        check!(c, range, "tire.", self.p_ex4, -1.0, 1.0, "")?;
+        check!(c, range, "tire.", self.p_kx1, 1.0, 100.0, "")?;
+        check!(c, range, "tire.", self.p_kx2, -50.0, 50.0, "")?;
+        check!(c, range, "tire.", self.p_kx3, -5.0, 5.0, "")?;
+        check!(c, range, "tire.", self.p_hx1, -0.1, 0.1, "")?;
+        check!(c, range, "tire.", self.p_hx2, -0.1, 0.1, "")?;
+        check!(c, range, "tire.", self.p_vx1, -0.1, 0.1, "")?;
+        check!(c, range, "tire.", self.p_vx2, -0.1, 0.1, "")?;
+        check!(c, range, "tire.", self.relaxation_length_long_m, 0.02, 2.0, "m")?;
+        check!(c, range, "tire.", self.relaxation_length_lat_m, 0.02, 3.0, "m")?;
+        check!(c, range, "tire.", self.cornering_stiffness_per_rad, 1.0, 50.0, "1/rad")?;
+        check!(c, range, "tire.", self.lateral_friction, 0.1, 3.0, "")?;
+        check!(c, range, "tire.", self.low_speed_mps, 0.05, 5.0, "m/s")?;
+        check!(c, range, "tire.", self.low_speed_damping_ratio, 0.0, 1.0, "")?;
         Ok(())
     }
 

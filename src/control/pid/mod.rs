@@ -18,7 +18,7 @@ use serde::{Deserialize, Serialize};
 
 use super::model::LongitudinalModel;
 use super::{ControlOutput, Controller, ControllerError, ControllerRegistry, PreparedController};
-use crate::config::{read_toml, Checker, ConfigError};
+use crate::config::{check, read_toml, Checker, ConfigError};
 use crate::estimation::Measurements;
 use crate::plan::{Plan, PlanClock};
 
@@ -55,12 +55,12 @@ impl PidParams {
 
     /// Checks ranges.
     pub fn check(&self, c: &Checker) -> Result<(), ConfigError> {
-        c.range("kp_n_per_mps", self.kp_n_per_mps, 0.0, 1e6, "N/(m/s)")?;
-        c.range("ki_n_per_m", self.ki_n_per_m, 0.0, 1e6, "N/m")?;
-        c.range("kd_n_per_mps2", self.kd_n_per_mps2, 0.0, 1e6, "N/(m/s^2)")?;
-        c.range_open_low("derivative_filter_s", self.derivative_filter_s, 0.0, 10.0, "s")?;
-        c.range_open_low("feedforward_filter_s", self.feedforward_filter_s, 0.0, 10.0, "s")?;
-        c.range("coast_band_n", self.coast_band_n, 0.0, 1000.0, "N")?;
+        check!(c, range, self.kp_n_per_mps, 0.0, 1e6, "N/(m/s)")?;
+        check!(c, range, self.ki_n_per_m, 0.0, 1e6, "N/m")?;
+        check!(c, range, self.kd_n_per_mps2, 0.0, 1e6, "N/(m/s^2)")?;
+        check!(c, range_open_low, self.derivative_filter_s, 0.0, 10.0, "s")?;
+        check!(c, range_open_low, self.feedforward_filter_s, 0.0, 10.0, "s")?;
+        check!(c, range, self.coast_band_n, 0.0, 1000.0, "N")?;
         Ok(())
     }
 }
