@@ -104,21 +104,22 @@ fn location(text: &str, span: Option<std::ops::Range<usize>>) -> String {
 /// - An error spanning a table header (serde buffers internally tagged tables such as
 ///   `[profile]` and `[motor]`, and reports missing fields at the header) is resolved
 ///   from the message: `missing field `x`` names the field; an invalid value names the
-///   offending text, which is looked up among the table's `key = value` lines.
+///   offending text, which is looked up among the table's `key = value` lines. At an
+///   array of tables' first `[[table]]` header the element `table[n]` is found the same
+///   way.
+/// - An error spanning a whole array (serde buffers internally tagged elements such as
+///   encoder faults) names the element, and its key, that holds the offending value.
 fn key_at(text: &str, offset: usize, message: &str) -> Option<String> {
     let offset = offset.min(text.len());
     let line_start = text[..offset].rfind('\n').map_or(0, |i| i + 1);
     let line_end = text[offset..].find('\n').map_or(text.len(), |i| offset + i);
     let line = text[line_start..line_end].trim();
     if let Some(table) = header_name(line) {
-        let table_end = text[line_end..]
-            .lines()
-            .position(|l| header_name(l.trim()).is_some())
-            .map_or(text.len(), |n| {
-                line_end + text[line_end..].lines().take(n).map(|l| l.len() + 1).sum::<usize>()
-            });
+        if line.starts_with("[[") {
+            return array_table_key(text, &table, message);
+        }
         let field = backticked(message, "missing field ")
-            .or_else(|| offending_value(message).and_then(|v| key_with_value(&text[line_end..table_end], &v)))?;
+            .or_else(|| offending_value(message).and_then(|v| key_with_value(table_body(text, line_end), &v)))?;
         return Some(join(&table, &field));
     }
     // The key on this line, or on the line that opened the multi-line value.
@@ -132,10 +133,151 @@ fn key_at(text: &str, offset: usize, message: &str) -> Option<String> {
         (!k.is_empty() && !k.starts_with('#')).then(|| Some(k.to_owned()))
     })??;
     let table = text[..line_start].lines().rev().find_map(|l| header_name(l.trim()));
+    // An error spanning a whole array (serde buffers internally tagged elements such as
+    // encoder faults): the element, and its key, at fault.
+    let key = match element_at_fault(&text[offset..], message) {
+        Some(element) => key + &element,
+        None => key,
+    };
     Some(match table {
         Some(table) => join(&table, &key),
         None => key,
     })
+}
+
+/// The text of a table from `start` (the end of its header line) to the next header.
+fn table_body(text: &str, start: usize) -> &str {
+    let rest = &text[start..];
+    let end = rest
+        .lines()
+        .position(|l| header_name(l.trim()).is_some())
+        .map_or(rest.len(), |n| rest.lines().take(n).map(|l| l.len() + 1).sum());
+    &rest[..end]
+}
+
+/// The key an error at an array of tables' first `[[table]]` header is about (serde
+/// buffers internally tagged elements and reports at the array's start): the element
+/// `table[n]` that lacks the missing field or holds the offending value, when exactly
+/// one does.
+fn array_table_key(text: &str, table: &str, message: &str) -> Option<String> {
+    let mut bodies = Vec::new();
+    let mut at = 0;
+    for l in text.split_inclusive('\n') {
+        at += l.len();
+        let l = l.trim();
+        if l.starts_with("[[") && header_name(l).as_deref() == Some(table) {
+            bodies.push(table_body(text, at));
+        }
+    }
+    let only = |found: Vec<(usize, String)>| match found.as_slice() {
+        [(n, key)] => Some(format!("{table}[{n}].{key}")),
+        _ => None,
+    };
+    if let Some(field) = backticked(message, "missing field ") {
+        let has = |body: &str| {
+            body.lines()
+                .any(|l| l.split_once('=').is_some_and(|(k, _)| k.trim() == field))
+        };
+        let lacking = bodies.iter().enumerate().filter(|(_, b)| !has(b));
+        return only(lacking.map(|(n, _)| (n, field.clone())).collect()).or_else(|| Some(join(table, &field)));
+    }
+    let value = offending_value(message)?;
+    only(
+        bodies
+            .iter()
+            .enumerate()
+            .filter_map(|(n, b)| Some((n, key_with_value(b, &value)?)))
+            .collect(),
+    )
+}
+
+/// The element of the array that `array` starts with that `message` is about: for an
+/// offending value, `[1].wheel` for `wheel = "xx"` in the second element when the
+/// elements are inline tables, `[1]` when the second element is that value; for a
+/// missing field `f`, `[1].f` when the second element is the inline table without it.
+/// `None` unless `array` starts with `[` and exactly one element fits.
+fn element_at_fault(array: &str, message: &str) -> Option<String> {
+    let elements = items(array, '[', ']')?;
+    let pairs = |element: &str| -> Vec<(String, String)> {
+        items(element, '{', '}')
+            .into_iter()
+            .flatten()
+            .filter_map(|pair| {
+                pair.split_once('=')
+                    .map(|(k, v)| (k.trim().to_owned(), v.trim().to_owned()))
+            })
+            .collect()
+    };
+    let mut found = Vec::new();
+    if let Some(field) = backticked(message, "missing field ") {
+        for (i, element) in elements.iter().enumerate() {
+            if element.starts_with('{') && pairs(element).iter().all(|(k, _)| *k != field) {
+                found.push(format!("[{i}].{field}"));
+            }
+        }
+    } else {
+        let value = offending_value(message)?;
+        for (i, element) in elements.iter().enumerate() {
+            if *element == value {
+                found.push(format!("[{i}]"));
+            } else if element.starts_with('{') {
+                for (k, _) in pairs(element).into_iter().filter(|(_, v)| *v == value) {
+                    found.push(format!("[{i}].{k}"));
+                }
+            }
+        }
+    }
+    (found.len() == 1).then(|| found.remove(0))
+}
+
+/// The comma-separated items, trimmed, of the array or inline table that `text` starts
+/// with (`open` ... its matching `close`); brackets and braces nest, strings and
+/// comments are skipped. `None` if `text` does not start with `open` or never closes.
+fn items(text: &str, open: char, close: char) -> Option<Vec<&str>> {
+    let body = text.strip_prefix(open)?;
+    let mut items = Vec::new();
+    let (mut depth, mut start) = (0usize, 0);
+    let mut chars = body.char_indices();
+    while let Some((i, ch)) = chars.next() {
+        match ch {
+            '"' | '\'' => {
+                let mut escaped = false;
+                for (_, c) in chars.by_ref() {
+                    if c == ch && !escaped {
+                        break;
+                    }
+                    escaped = ch == '"' && c == '\\' && !escaped;
+                }
+            }
+            '#' => {
+                let _ = chars.by_ref().find(|&(_, c)| c == '\n');
+            }
+            '[' | '{' => depth += 1,
+            ']' | '}' if depth > 0 => depth -= 1,
+            c if c == close => {
+                items.push(uncommented(&body[start..i]));
+                items.retain(|item| !item.is_empty());
+                return Some(items);
+            }
+            ',' if depth == 0 => {
+                items.push(uncommented(&body[start..i]));
+                start = i + 1;
+            }
+            _ => {}
+        }
+    }
+    None
+}
+
+/// `item` trimmed, without the comment lines before it.
+fn uncommented(mut item: &str) -> &str {
+    loop {
+        item = item.trim();
+        match item.strip_prefix('#') {
+            Some(comment) => item = comment.split_once('\n').map_or("", |(_, rest)| rest),
+            None => return item,
+        }
+    }
 }
 
 /// `abc.def` for the header line `[abc.def]` (or `[[abc.def]]`).
@@ -429,6 +571,42 @@ mod tests {
         let text = "name = \"x\"\n[chassis]\nmass_kg = \"heavy\"\n";
         let offset = text.find("\"heavy\"").unwrap();
         assert_eq!(key_at(text, offset, "").as_deref(), Some("chassis.mass_kg"));
+    }
+
+    fn message_xx() -> &'static str {
+        "invalid value: string \"xx\", expected one of fl, fr, rl, rr"
+    }
+
+    #[test]
+    fn key_at_finds_the_element_in_a_buffered_array() {
+        let text = "[sensors.encoders]\nfaults = [\n  { kind = \"dead\", wheel = \"fl\" }, # one\n  # two\n  { kind = \"dead\", wheel = \"xx\", after_s = 1.0 },\n]\n";
+        let offset = text.find('[').unwrap() + text[text.find('[').unwrap() + 1..].find('[').unwrap() + 1;
+        let message = message_xx();
+        assert_eq!(
+            key_at(text, offset, message).as_deref(),
+            Some("sensors.encoders.faults[1].wheel")
+        );
+        // A value found in two places names only the array.
+        let message = "invalid type: string \"dead\", expected f64";
+        assert_eq!(
+            key_at(text, offset, message).as_deref(),
+            Some("sensors.encoders.faults")
+        );
+        assert_eq!(
+            key_at(text, offset, "missing field `after_s`").as_deref(),
+            Some("sensors.encoders.faults[0].after_s")
+        );
+        let message = "invalid type: integer `3`, expected a string";
+        assert_eq!(element_at_fault("[1, \"a,]\", 3]", message).as_deref(), Some("[2]"));
+        let text = "[[f]]\nwheel = \"fl\"\n[other]\nx = 1\n[[f]]\nwheel = \"xx\"\n[[f]]\nn = 1\n";
+        assert_eq!(key_at(text, 0, message_xx()).as_deref(), Some("f[1].wheel"));
+        assert_eq!(key_at(text, 0, "missing field `wheel`").as_deref(), Some("f[2].wheel"));
+        assert_eq!(key_at(text, 0, "missing field `n`").as_deref(), Some("f.n"));
+        assert_eq!(
+            items("{ a = [1, 2], b = 'x}' }", '{', '}'),
+            Some(vec!["a = [1, 2]", "b = 'x}'"])
+        );
+        assert_eq!(items("[1, 2", '[', ']'), None);
     }
 
     struct Section {

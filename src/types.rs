@@ -2,6 +2,7 @@
 //! trace period. A leaf module: it imports nothing from the rest of the crate, so any
 //! module may use it without forming a cycle.
 
+use serde::de::{self, Deserializer};
 use serde::{Deserialize, Serialize};
 
 /// Trace sampling period, s (one row per 10 ms).
@@ -12,7 +13,10 @@ pub const TRACE_PERIOD_S: f64 = 0.01;
 pub const WHEEL_NAMES: [&str; 4] = ["fl", "fr", "rl", "rr"];
 
 /// One of the four wheels; its index is its place in [`WHEEL_NAMES`] order.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+///
+/// Written and read as its name (`fl`, `fr`, `rl`, `rr`); reading any other name fails
+/// with `invalid value: string "x", expected one of fl, fr, rl, rr`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum WheelId {
     /// Front left.
@@ -37,6 +41,16 @@ impl WheelId {
     /// `fl`, `fr`, `rl` or `rr`.
     pub fn name(self) -> &'static str {
         WHEEL_NAMES[self.index()]
+    }
+}
+
+impl<'de> Deserialize<'de> for WheelId {
+    fn deserialize<D: Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
+        let name = String::deserialize(deserializer)?;
+        WheelId::ALL.into_iter().find(|w| w.name() == name).ok_or_else(|| {
+            let expected = format!("one of {}", WHEEL_NAMES.join(", "));
+            de::Error::invalid_value(de::Unexpected::Str(&name), &expected.as_str())
+        })
     }
 }
 
@@ -93,6 +107,14 @@ mod tests {
             assert_eq!(w.name(), WHEEL_NAMES[i]);
             let json = serde_json::to_string(&w).unwrap();
             assert_eq!(json, format!("\"{}\"", WHEEL_NAMES[i]));
+            assert_eq!(serde_json::from_str::<WheelId>(&json).unwrap(), w);
         }
+        let err = serde_json::from_str::<WheelId>("\"front-left\"")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains(r#"invalid value: string "front-left", expected one of fl, fr, rl, rr"#),
+            "{err}"
+        );
     }
 }

@@ -10,7 +10,7 @@ use serde::Deserialize;
 
 use super::noise::{stream, Noise};
 use crate::config::{check, key, Checker, ConfigError};
-use crate::types::WHEEL_NAMES;
+use crate::types::WheelId;
 
 /// Encoder parameters (`[sensors.encoders]` in the vehicle file).
 #[derive(Debug, Clone, PartialEq, Deserialize)]
@@ -40,22 +40,22 @@ impl Default for EncoderParams {
 pub enum EncoderFault {
     /// Each edge is lost with this probability (a dirty codewheel, EMI).
     MissedCounts {
-        /// `fl`, `fr`, `rl` or `rr`.
-        wheel: String,
+        /// The wheel (`fl`, `fr`, `rl` or `rr` in the file).
+        wheel: WheelId,
         /// Probability that an edge is not counted, in [0, 1].
         probability: f64,
     },
     /// The count freezes from `after_s` on (a dead sensor or cut cable).
     Dead {
-        /// `fl`, `fr`, `rl` or `rr`.
-        wheel: String,
+        /// The wheel (`fl`, `fr`, `rl` or `rr` in the file).
+        wheel: WheelId,
         /// Sim time the encoder dies, s.
         after_s: f64,
     },
 }
 
 impl EncoderParams {
-    /// Checks ranges.
+    /// Checks ranges (the faults' wheels are checked as the file is read).
     pub fn check(&self, c: &Checker) -> Result<(), ConfigError> {
         check!(c, int_range, "sensors.encoders.", self.counts_per_rev, 1, 100_000)?;
         check!(
@@ -69,22 +69,13 @@ impl EncoderParams {
         )?;
         let faults = key!("sensors.encoders.", self.faults);
         for (i, fault) in self.faults.iter().enumerate() {
-            let wheel = match *fault {
-                EncoderFault::MissedCounts { ref wheel, probability } => {
+            match *fault {
+                EncoderFault::MissedCounts { probability, .. } => {
                     check!(c, range, format!("{faults}[{i}]."), probability, 0.0, 1.0, "")?;
-                    wheel
                 }
-                EncoderFault::Dead { ref wheel, after_s } => {
+                EncoderFault::Dead { after_s, .. } => {
                     check!(c, range, format!("{faults}[{i}]."), after_s, 0.0, 1e6, "s")?;
-                    wheel
                 }
-            };
-            if !WHEEL_NAMES.contains(&wheel.as_str()) {
-                return Err(c.error(
-                    &format!("{faults}[{i}].{}", key!(wheel)),
-                    format!("\"{wheel}\""),
-                    format!("must be one of {}", WHEEL_NAMES.join(", ")),
-                ));
             }
         }
         Ok(())
@@ -131,9 +122,9 @@ impl Encoders {
             for fault in &params.faults {
                 match fault {
                     EncoderFault::MissedCounts { wheel, probability } => {
-                        missed_probability[wheel_index(wheel)] = (probability * scale).min(1.0)
+                        missed_probability[wheel.index()] = (probability * scale).min(1.0)
                     }
-                    EncoderFault::Dead { wheel, after_s } => dead_after_s[wheel_index(wheel)] = *after_s,
+                    EncoderFault::Dead { wheel, after_s } => dead_after_s[wheel.index()] = *after_s,
                 }
             }
         }
@@ -177,11 +168,4 @@ impl Encoders {
             omega_radps,
         }
     }
-}
-
-fn wheel_index(name: &str) -> usize {
-    WHEEL_NAMES
-        .iter()
-        .position(|&w| w == name)
-        .expect("wheel names are checked at load")
 }
