@@ -26,7 +26,7 @@ pub enum PrepareError {
     /// A file the sweep names, with the sweep key that named it.
     #[error("{key}: {error}")]
     Named {
-        /// `SWEEP: key `axes.vehicle[0]` = "name"`.
+        /// The sweep file and key, e.g. ``SWEEP: key `axes.vehicle[0]` = "name"``.
         key: String,
         /// What is wrong with it.
         error: Box<dyn std::error::Error + Send + Sync>,
