@@ -135,3 +135,62 @@ fn listing_to_a_full_device_fails() {
     assert_eq!(out.status.code(), Some(2), "{stderr}");
     assert!(stderr.contains("standard output"), "{stderr}");
 }
+
+/// `--connect` to an address where no viewer listens fails at once (exit 2, naming the
+/// URL) instead of hanging: the child is given 60 s before the test calls it hung.
+#[test]
+fn connect_to_no_viewer_fails_instead_of_hanging() {
+    let port = std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port();
+    let url = format!("rerun+http://127.0.0.1:{port}/proxy");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_gradbed"))
+        .args(["run", "--connect", &url])
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("starts");
+    let start = std::time::Instant::now();
+    while child.try_wait().expect("waits").is_none() {
+        if start.elapsed() > std::time::Duration::from_secs(60) {
+            let _ = child.kill();
+            panic!("`run --connect {url}` hung");
+        }
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+    let out = child.wait_with_output().expect("exits");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    assert!(stderr.contains(&url), "{stderr}");
+}
+
+/// A run shorter than one control or trace period (`--duration 0.001`) simulates
+/// nothing and is refused (exit 2, naming the setting and the shortest allowed run).
+#[test]
+fn a_run_that_simulates_nothing_is_refused() {
+    let out = Command::new(env!("CARGO_BIN_EXE_gradbed"))
+        .args(["drive", "--duration", "0.001", "--physics-rate", "200"])
+        .output()
+        .expect("runs");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    assert!(stderr.contains("duration_s") && stderr.contains("0.01 s"), "{stderr}");
+}
+
+/// Writes to the trace CSV and the summary JSON that fail (a full device) name the
+/// file and exit 2.
+#[cfg(target_os = "linux")]
+#[test]
+fn failed_csv_and_json_writes_name_the_file() {
+    for flag in ["--csv", "--json"] {
+        let out = Command::new(env!("CARGO_BIN_EXE_gradbed"))
+            .args(["run", "--no-record", flag, "/dev/full"])
+            .output()
+            .expect("runs");
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{flag}: {stderr}");
+        assert!(stderr.contains("/dev/full"), "{flag}: {stderr}");
+    }
+}

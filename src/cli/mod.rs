@@ -136,8 +136,14 @@ fn ctrl_c_flag() -> Arc<AtomicBool> {
     FLAG.get_or_init(|| {
         let flag = Arc::new(AtomicBool::new(false));
         let handler = flag.clone();
-        // Ctrl-C stops the run at its next control step, so recordings are finished.
-        let _ = ctrlc::set_handler(move || handler.store(true, Ordering::Relaxed));
+        // The first SIGINT, SIGTERM or SIGHUP stops the run at its next control step, so
+        // recordings are finished and sweeps keep their lines; a second one (the run did
+        // not stop: e.g. an output hangs) exits at once.
+        let _ = ctrlc::set_handler(move || {
+            if handler.swap(true, Ordering::Relaxed) {
+                std::process::exit(i32::from(EXIT_RUN_FAILED));
+            }
+        });
         flag
     })
     .clone()

@@ -78,10 +78,45 @@ fn open_sink(args: &RecordArgs, path: Option<&Path>, name: &str) -> Result<Optio
         (None, Some(url)) => format!("the rerun viewer at {url}"),
         (None, None) => "a spawned rerun viewer".to_owned(),
     };
+    if let (None, Some(url)) = (path, &args.connect) {
+        check_viewer_reachable(url)?;
+    }
     // rerun's errors repeat their sources in their messages: report the root cause once.
     let recorder = RerunRecorder::new(sink, name, args.pose_rate_hz)
         .map_err(|e| CliError::bad_input(anyhow::anyhow!("cannot write {target}: {}", e.root_cause())))?;
     Ok(Some(Box::new(recorder)))
+}
+
+/// How long `--connect` waits for the viewer's port to accept a connection.
+#[cfg(feature = "rerun")]
+const VIEWER_CONNECT_TIMEOUT: std::time::Duration = std::time::Duration::from_secs(3);
+
+/// Fails (exit 2, naming the URL) unless a viewer accepts connections at `url`: rerun's
+/// gRPC sink would otherwise wait for one forever once its buffer fills.
+#[cfg(feature = "rerun")]
+fn check_viewer_reachable(url: &str) -> Result<(), CliError> {
+    use std::net::{TcpStream, ToSocketAddrs};
+    let fail = |why: String| CliError::bad_input(anyhow::anyhow!("cannot connect to the rerun viewer at {url}: {why}"));
+    let rest = url
+        .split_once("://")
+        .map(|(_, rest)| rest)
+        .ok_or_else(|| fail("not a URL like rerun+http://127.0.0.1:9876/proxy".into()))?;
+    let authority = rest.split('/').next().unwrap_or_default();
+    let addrs: Vec<_> = authority
+        .to_socket_addrs()
+        .map_err(|e| fail(format!("`{authority}` is not a host:port ({e})")))?
+        .collect();
+    let mut last = None;
+    for addr in addrs {
+        match TcpStream::connect_timeout(&addr, VIEWER_CONNECT_TIMEOUT) {
+            Ok(_) => return Ok(()),
+            Err(e) => last = Some(e),
+        }
+    }
+    Err(fail(match last {
+        Some(e) => format!("{e} (is a viewer running? start one with `rerun`)"),
+        None => format!("`{authority}` resolves to no address"),
+    }))
 }
 
 #[cfg(not(feature = "rerun"))]

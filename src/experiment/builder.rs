@@ -11,6 +11,7 @@ use crate::plan::{Scenario, SpeedReference};
 use crate::platform::Platform;
 use crate::sim::DEFAULT_PHYSICS_RATE_HZ;
 use crate::terrain::{Road, SharedRoad, Terrain};
+use crate::types::TRACE_PERIOD_S;
 use crate::vehicle::VehicleParams;
 
 /// The vehicle an experiment uses unless told otherwise.
@@ -213,6 +214,19 @@ impl ExperimentBuilder {
         }
         if let Some(v) = self.initial_speed_mps {
             check_range("initial_speed_mps", v, INITIAL_SPEED_RANGE_MPS, "m/s")?;
+        }
+        // A run shorter than one control period or one trace row would simulate nothing
+        // a controller or the trace sees.
+        let shortest_s = TRACE_PERIOD_S.max(1.0 / self.control_rate_hz);
+        let duration_s = self.duration_s.or(reference.as_ref().map(|r| r.duration_s()));
+        if let Some(d) = duration_s.filter(|&d| d < shortest_s) {
+            return Err(ExperimentError::Setting {
+                key: "duration_s",
+                value: d.to_string(),
+                allowed: format!(
+                    "must be at least one control period and one trace period ({shortest_s} s): shorter runs simulate nothing"
+                ),
+            });
         }
         if reference.is_none() && self.duration_s.is_none() {
             return Err(ExperimentError::Setting {

@@ -7,6 +7,7 @@
 //! [`BATCH_ROWS`] rows (`send_columns`), not one `log` call per value.
 
 use std::path::Path;
+use std::time::Duration;
 
 use rerun::blueprint::{Blueprint, Horizontal, Spatial3DView, TextLogView, TimeSeriesView, Vertical};
 use rerun::{
@@ -57,7 +58,13 @@ pub struct RerunRecorder {
     finished: bool,
     /// What it writes to, for error messages.
     target: String,
+    /// How long `finish` waits for the data to reach the sink.
+    flush_timeout: Duration,
 }
+
+/// How long a recording streamed to a viewer waits, when it finishes, for its data to
+/// reach the viewer: a viewer that is not running fails the run instead of hanging it.
+pub const VIEWER_FLUSH_TIMEOUT: Duration = Duration::from_secs(10);
 
 fn units(name: &str) -> &'static str {
     let suffixes = [
@@ -86,6 +93,7 @@ impl RerunRecorder {
             Target::Spawn => "the spawned rerun viewer".to_owned(),
             Target::Connect(url) => format!("the rerun viewer at {url}"),
         };
+        let is_file = matches!(sink, Target::File(_));
         let builder = RecordingStreamBuilder::new("gradbed").recording_name(recording_name);
         let rec = match sink {
             Target::File(path) => builder.save(path)?,
@@ -93,6 +101,9 @@ impl RerunRecorder {
             Target::Connect(url) => builder.connect_grpc_opts(url)?,
         };
         let mut recorder = Self::with_stream(rec, pose_rate_hz);
+        if !is_file {
+            recorder.flush_timeout = VIEWER_FLUSH_TIMEOUT;
+        }
         recorder.target = target;
         Ok(recorder)
     }
@@ -114,6 +125,7 @@ impl RerunRecorder {
             wheel_radius_m: 0.0,
             finished: false,
             target: "a rerun stream".to_owned(),
+            flush_timeout: Duration::MAX,
         }
     }
 
@@ -318,7 +330,7 @@ impl Sink for RerunRecorder {
         self.flush_columns();
         // A sink that could not write everything (a full disk, a closed viewer) fails
         // its flush: the run reports it instead of leaving a truncated file silently.
-        let flushed = self.rec.flush_blocking();
+        let flushed = self.rec.flush_with_timeout(self.flush_timeout);
         // Writes a file sink's footer; leaves streaming and memory sinks alone.
         self.rec.finalize_deferred_sinks();
         flushed.map_err(|e| SinkError {
