@@ -66,12 +66,60 @@ pub enum ConfigError {
     },
 }
 
-/// Reads and deserializes a TOML file, naming the key at fault in parse errors.
-pub fn read_toml<T: DeserializeOwned>(path: &Path) -> Result<T, ConfigError> {
-    let text = std::fs::read_to_string(path).map_err(|error| ConfigError::Read {
+/// The largest input data file read, bytes (64 MiB): every TOML file (vehicle,
+/// terrain, scenario, controller settings, sweep) and CSV elevation profile. The
+/// largest real one is a few kB; the cap stops a special file (`/dev/zero`) or a
+/// runaway file from being read until memory runs out.
+pub const MAX_INPUT_BYTES: u64 = 64 << 20;
+
+/// The whole of `path`, refused with an error naming the cap when it holds more than
+/// `cap` bytes (reading stops just past the cap, so a never-ending file is fine).
+pub fn read_capped(path: &Path, cap: u64) -> std::io::Result<Vec<u8>> {
+    use std::io::Read;
+    let file = std::fs::File::open(path)?;
+    let mut bytes = Vec::new();
+    file.take(cap + 1).read_to_end(&mut bytes)?;
+    if bytes.len() as u64 > cap {
+        return Err(std::io::Error::new(
+            std::io::ErrorKind::FileTooLarge,
+            format!("holds more than {}, the cap on input data files", human_bytes(cap)),
+        ));
+    }
+    Ok(bytes)
+}
+
+/// `64 MiB`, `4 GiB`, or bytes when not a whole number of MiB.
+pub fn human_bytes(n: u64) -> String {
+    const MIB: u64 = 1 << 20;
+    const GIB: u64 = 1 << 30;
+    if n >= GIB && n % GIB == 0 {
+        format!("{} GiB", n / GIB)
+    } else if n >= MIB && n % MIB == 0 {
+        format!("{} MiB", n / MIB)
+    } else {
+        format!("{n} bytes")
+    }
+}
+
+/// [`read_capped`] to the input cap [`MAX_INPUT_BYTES`], as UTF-8 text.
+pub fn read_input_text(path: &Path) -> Result<String, ConfigError> {
+    let read_err = |error| ConfigError::Read {
         path: path.to_owned(),
         error,
-    })?;
+    };
+    let bytes = read_capped(path, MAX_INPUT_BYTES).map_err(read_err)?;
+    String::from_utf8(bytes).map_err(|e| {
+        read_err(std::io::Error::new(
+            std::io::ErrorKind::InvalidData,
+            format!("not UTF-8 text (at byte {})", e.utf8_error().valid_up_to()),
+        ))
+    })
+}
+
+/// Reads and deserializes a TOML file, naming the key at fault in parse errors. The
+/// file may hold at most [`MAX_INPUT_BYTES`].
+pub fn read_toml<T: DeserializeOwned>(path: &Path) -> Result<T, ConfigError> {
+    let text = read_input_text(path)?;
     toml::from_str(&text).map_err(|err| {
         let key_hint = err
             .span()

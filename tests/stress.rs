@@ -789,3 +789,97 @@ fn list_prints_the_cases_the_sweep_runs() {
         }
     }
 }
+
+/// The sweep the resume-refusal tests continue: two short pid runs, and the text of
+/// its complete result file.
+fn two_run_sweep(dir: &Dir) -> (PathBuf, String) {
+    let scenario = dir.scenario("short.toml", 3.0);
+    let sweep = dir.write(
+        "sweep.toml",
+        &sweep_text(
+            &scenario,
+            3,
+            1,
+            "controller = [\"pid\"]\ngrade_amplitude_pct = [0.0, 4.0]\n",
+            "",
+        ),
+    );
+    let reference = dir.path("reference.jsonl");
+    assert_exit(&stress(&sweep, &reference, &["--jobs", "1"]), 0, "the reference sweep");
+    let text = fs::read_to_string(&reference).expect("read the reference");
+    (sweep, text)
+}
+
+/// `--resume` refuses (exit 2, naming the file, which is left byte for byte) a file
+/// that is not a result file of the sweep: a text file whose only line has no newline,
+/// a result file whose last line, without a newline, does not begin as a record does,
+/// and a file holding only the torn start of another sweep's record. An empty file is
+/// resumed (it holds nothing to lose), and so is a file holding only the torn start of
+/// this sweep's first record (what a crash in the first write leaves).
+#[test]
+fn resume_refuses_a_file_that_is_not_a_result_file() {
+    let dir = Dir::new();
+    let (sweep, reference) = two_run_sweep(&dir);
+    let first = reference.lines().next().expect("a first line");
+    let refused = [
+        ("notes.txt", "my notes, with no newline at the end".to_owned()),
+        ("garbage-tail.jsonl", format!("{first}\nnot a record")),
+        ("other-sweep.jsonl", "{\"sweep\":\"0123456789abcdef\",\"ind".to_owned()),
+    ];
+    for (name, text) in refused {
+        let out = dir.write(name, &text);
+        let run = stress(&sweep, &out, &["--jobs", "1", "--resume"]);
+        assert_exit(&run, 2, name);
+        let err = stderr(&run);
+        assert!(
+            err.contains(s(&out)) && err.contains("not a gradbed stress result file"),
+            "{name}: {}",
+            describe(&run)
+        );
+        assert_eq!(fs::read_to_string(&out).expect("read"), text, "{name} was changed");
+    }
+    for (name, text) in [("empty.jsonl", ""), ("first-torn.jsonl", &first[..first.len() / 2])] {
+        let out = dir.write(name, text);
+        let run = stress(&sweep, &out, &["--jobs", "1", "--resume"]);
+        assert_exit(&run, 0, name);
+        assert!(
+            canonical_lines(&out) == canonical_lines(&dir.path("reference.jsonl")),
+            "{name}: the resumed result differs from the uninterrupted one"
+        );
+    }
+}
+
+/// A torn last line that ends inside a multi-byte UTF-8 character is a torn line like
+/// any other: `--resume` drops it (saying how many bytes), keeps the complete lines and
+/// finishes the sweep to the uninterrupted result (exit 0).
+#[test]
+fn a_tear_inside_a_utf8_character_resumes() {
+    let dir = Dir::new();
+    let (sweep, reference) = two_run_sweep(&dir);
+    let first = reference.lines().next().expect("a first line");
+    let fingerprint = serde_json::from_str::<Value>(first).expect("JSON")["sweep"]
+        .as_str()
+        .expect("sweep")
+        .to_owned();
+    let mut bytes = format!("{first}\n").into_bytes();
+    // The start of a record whose failure text holds an `é`, torn after its first byte.
+    let torn = [
+        format!("{{\"sweep\":\"{fingerprint}\",\"error\":\"caf").as_bytes(),
+        &"é".as_bytes()[..1],
+    ]
+    .concat();
+    bytes.extend_from_slice(&torn);
+    let out = dir.path("torn-utf8.jsonl");
+    fs::write(&out, &bytes).expect("write the torn file");
+    let run = stress(&sweep, &out, &["--jobs", "1", "--resume"]);
+    assert_exit(&run, 0, "--resume after a tear inside a character");
+    assert!(
+        stdout(&run).contains(&format!("dropped a torn last line ({} bytes)", torn.len())),
+        "{}",
+        describe(&run)
+    );
+    assert!(
+        canonical_lines(&out) == canonical_lines(&dir.path("reference.jsonl")),
+        "the resumed result differs from the uninterrupted one"
+    );
+}

@@ -73,7 +73,7 @@ pub struct PreparedSweep {
 }
 
 fn read_bytes(path: &Path) -> Result<Vec<u8>, PrepareError> {
-    std::fs::read(path).map_err(|error| PrepareError::Read {
+    config::read_capped(path, config::MAX_INPUT_BYTES).map_err(|error| PrepareError::Read {
         path: path.to_owned(),
         error,
     })

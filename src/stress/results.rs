@@ -7,7 +7,7 @@
 
 use std::collections::BTreeMap;
 use std::fs::{File, OpenOptions};
-use std::io::{Read, Write};
+use std::io::{BufRead, BufReader, Read, Write};
 use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
@@ -95,6 +95,33 @@ pub enum ResultsError {
         /// The file.
         path: PathBuf,
     },
+    /// The file is not a result file (of this sweep): its last line, without a newline,
+    /// cannot be a torn record, so it is neither dropped nor cut off.
+    #[error("{path} is not a gradbed stress result file: {why}; it is left as it is (write to another file)")]
+    NotResults {
+        /// The file.
+        path: PathBuf,
+        /// What shows it.
+        why: String,
+    },
+    /// The file is larger than any result file can be.
+    #[error("{path}: holds more than {cap}, the cap on result files: not a gradbed stress result file")]
+    TooLarge {
+        /// The file.
+        path: PathBuf,
+        /// The cap, e.g. `4 GiB`.
+        cap: String,
+    },
+    /// A line is longer than any record can be.
+    #[error("{path}: line {line} is longer than {cap}, the longest a record may be: not a gradbed stress result file")]
+    LineTooLong {
+        /// The file.
+        path: PathBuf,
+        /// 1-based line.
+        line: usize,
+        /// The cap, e.g. `1 MiB`.
+        cap: String,
+    },
     /// A line's parameters or seed are not those of its run index in this sweep.
     #[error("{path}: run {index} has other parameters or seed than this sweep's run {index}: it was written by another version of gradbed or sweep")]
     Mismatch {
@@ -120,6 +147,19 @@ fn io(path: &Path) -> impl Fn(std::io::Error) -> ResultsError + '_ {
     }
 }
 
+/// Largest result file read, bytes (4 GiB): the most runs a sweep may define
+/// ([`super::MAX_RUNS`]) at about 0.7 kB a line take under 1 GiB, so the cap is met
+/// only by a file that is not a result file (a special file such as `/dev/zero`).
+pub const MAX_RESULT_BYTES: u64 = 4 << 30;
+
+/// Longest line of a result file, bytes (1 MiB): a record is under 1 kB, plus the text
+/// of its physics failure. The file is read a line at a time, so memory holds at most
+/// one line beyond the records.
+pub const MAX_LINE_BYTES: usize = 1 << 20;
+
+/// How every line of a result file begins (the record's first field, its sweep).
+const RECORD_START: &[u8] = b"{\"sweep\":\"";
+
 /// What an existing result file holds.
 #[derive(Debug, Default)]
 pub struct Existing {
@@ -132,19 +172,23 @@ pub struct Existing {
 /// Reads every complete line of `path`; a trailing line without its newline is torn
 /// and reported in [`Existing::torn_bytes`], not parsed. With `expected_sweep`, every
 /// line must carry that fingerprint.
+///
+/// A file that is not a result file is refused ([`ResultsError::NotResults`]) rather
+/// than have its last line taken for a torn record: when that line does not begin as
+/// a record does, or when no complete record precedes it (unless it is the torn start
+/// of a record of `expected_sweep`, fingerprint and all). An empty file holds no
+/// records and is accepted. The file may hold at most [`MAX_RESULT_BYTES`], in lines
+/// of at most [`MAX_LINE_BYTES`].
 pub fn read(path: &Path, expected_sweep: Option<&str>) -> Result<Existing, ResultsError> {
-    let mut text = String::new();
-    File::open(path)
-        .and_then(|mut f| f.read_to_string(&mut text))
-        .map_err(io(path))?;
-    parse(&text, path, expected_sweep)
+    let f = File::open(path).map_err(io(path))?;
+    parse(BufReader::new(f), path, expected_sweep)
 }
 
 /// Opens (creating it if need be) the result file `path` to continue it: takes an
 /// exclusive lock, so a second `gradbed stress` on the same file stops instead of
-/// interleaving its lines, and reads what the file holds.
+/// interleaving its lines, and reads what the file holds (as [`read`] does).
 pub fn open_locked(path: &Path, expected_sweep: &str) -> Result<(File, Existing), ResultsError> {
-    let mut f = OpenOptions::new()
+    let f = OpenOptions::new()
         .read(true)
         .append(true)
         .create(true)
@@ -157,33 +201,70 @@ pub fn open_locked(path: &Path, expected_sweep: &str) -> Result<(File, Existing)
             error,
         },
     })?;
-    let mut text = String::new();
-    f.read_to_string(&mut text).map_err(io(path))?;
-    let existing = parse(&text, path, Some(expected_sweep))?;
+    let existing = parse(BufReader::new(&f), path, Some(expected_sweep))?;
     Ok((f, existing))
 }
 
-fn parse(text: &str, path: &Path, expected_sweep: Option<&str>) -> Result<Existing, ResultsError> {
-    let complete = text.rfind('\n').map_or(0, |i| i + 1);
-    let mut out = Existing {
-        torn_bytes: text.len() - complete,
-        ..Default::default()
-    };
+/// Parses the result file text from `reader` a line at a time. The torn tail is kept
+/// as bytes and never decoded, so a tear inside a multi-byte character is only a torn
+/// line like any other.
+fn parse(reader: impl BufRead, path: &Path, expected_sweep: Option<&str>) -> Result<Existing, ResultsError> {
+    let mut reader = reader.take(MAX_RESULT_BYTES + 1);
+    let mut out = Existing::default();
     let mut expected = expected_sweep.map(str::to_owned);
-    for (i, line) in text[..complete].lines().enumerate() {
+    let mut buf = Vec::new();
+    let mut total = 0u64;
+    let mut i = 0;
+    loop {
+        buf.clear();
+        let n = (&mut reader)
+            .take(MAX_LINE_BYTES as u64 + 1)
+            .read_until(b'\n', &mut buf)
+            .map_err(io(path))?;
+        if n == 0 {
+            break;
+        }
+        i += 1;
+        total += n as u64;
+        if total > MAX_RESULT_BYTES {
+            return Err(ResultsError::TooLarge {
+                path: path.to_owned(),
+                cap: crate::config::human_bytes(MAX_RESULT_BYTES),
+            });
+        }
+        let Some(line) = buf.strip_suffix(b"\n") else {
+            if buf.len() > MAX_LINE_BYTES {
+                return Err(ResultsError::LineTooLong {
+                    path: path.to_owned(),
+                    line: i,
+                    cap: crate::config::human_bytes(MAX_LINE_BYTES as u64),
+                });
+            }
+            // A line without its newline that is not over the cap ends the file.
+            break;
+        };
+        if line.len() > MAX_LINE_BYTES {
+            return Err(ResultsError::LineTooLong {
+                path: path.to_owned(),
+                line: i,
+                cap: crate::config::human_bytes(MAX_LINE_BYTES as u64),
+            });
+        }
+        let corrupt = |message: String| ResultsError::Corrupt {
+            path: path.to_owned(),
+            line: i,
+            message,
+        };
+        let line = std::str::from_utf8(line).map_err(|e| corrupt(format!("not UTF-8 text: {e}")))?;
         if line.trim().is_empty() {
             continue;
         }
-        let record: RunRecord = serde_json::from_str(line).map_err(|e| ResultsError::Corrupt {
-            path: path.to_owned(),
-            line: i + 1,
-            message: e.to_string(),
-        })?;
+        let record: RunRecord = serde_json::from_str(line).map_err(|e| corrupt(e.to_string()))?;
         match &expected {
             Some(id) if *id != record.sweep => {
                 return Err(ResultsError::OtherSweep {
                     path: path.to_owned(),
-                    line: i + 1,
+                    line: i,
                     expected: id.clone(),
                     found: record.sweep,
                 })
@@ -193,7 +274,45 @@ fn parse(text: &str, path: &Path, expected_sweep: Option<&str>) -> Result<Existi
         }
         insert(&mut out.records, record, path)?;
     }
+    out.torn_bytes = buf.len();
+    if let Some(why) = torn_tail_problem(&buf, expected.as_deref(), !out.records.is_empty()) {
+        return Err(ResultsError::NotResults {
+            path: path.to_owned(),
+            why,
+        });
+    }
     Ok(out)
+}
+
+/// Why a torn last line `tail` (the bytes after the last newline) shows that the file
+/// is not a result file, if it does: it does not begin as a record does; or no
+/// complete record came before it (`has_records` false) and it is not the torn start
+/// of a record of the sweep `fingerprint` (which a crash during the first write
+/// leaves).
+fn torn_tail_problem(tail: &[u8], fingerprint: Option<&str>, has_records: bool) -> Option<String> {
+    if tail.is_empty() {
+        return None;
+    }
+    let begins_as_record = if tail.len() <= RECORD_START.len() {
+        RECORD_START.starts_with(tail)
+    } else {
+        tail.starts_with(RECORD_START)
+    };
+    if !begins_as_record {
+        return Some(format!(
+            "its last line ({} bytes, no newline) does not begin as a record does (`{}`)",
+            tail.len(),
+            String::from_utf8_lossy(RECORD_START)
+        ));
+    }
+    let own_start = fingerprint.map(|fp| format!("{{\"sweep\":\"{fp}\","));
+    if !has_records && !own_start.is_some_and(|start| tail.starts_with(start.as_bytes())) {
+        return Some(format!(
+            "it holds no complete record of this sweep, only a last line of {} bytes without a newline",
+            tail.len()
+        ));
+    }
+    None
 }
 
 fn insert(records: &mut BTreeMap<u64, RunRecord>, record: RunRecord, path: &Path) -> Result<(), ResultsError> {
@@ -314,6 +433,52 @@ mod tests {
         drop(f);
         let again = read(&path, Some("ab")).unwrap();
         assert_eq!((again.records.len(), again.torn_bytes), (3, 0));
+    }
+
+    /// A torn tail that ends inside a multi-byte character is cut as bytes, never
+    /// decoded: the complete lines are read and the tail's length is its byte count.
+    #[test]
+    fn a_tear_inside_a_character_is_a_torn_line() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("r.jsonl");
+        let mut bytes = record("ab", 0, 1.0).line().into_bytes();
+        let torn = [
+            b"{\"sweep\":\"ab\",\"error\":\"caf".as_slice(),
+            &"\u{e9}".as_bytes()[..1],
+        ]
+        .concat();
+        bytes.extend_from_slice(&torn);
+        std::fs::write(&path, &bytes).unwrap();
+        let existing = read(&path, Some("ab")).unwrap();
+        assert_eq!((existing.records.len(), existing.torn_bytes), (1, torn.len()));
+    }
+
+    /// A last line without a newline that cannot be a torn record is refused, with the
+    /// file's records or without; an empty file, a torn tail after records, and the
+    /// torn start of this sweep's first record alone are accepted.
+    #[test]
+    fn a_tail_that_is_not_a_record_is_refused() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("r.jsonl");
+        let line = record("ab", 0, 1.0).line();
+        let cases: [(String, bool); 8] = [
+            (String::new(), true),
+            ("\n\n".into(), true),
+            (format!("{line}{{\"swe"), true),
+            (format!("{line}{{\"sweep\":\"zz\",\"in"), true),
+            ("{\"sweep\":\"ab\",\"ind".into(), true),
+            ("notes with no newline".into(), false),
+            (format!("{line}notes"), false),
+            ("{\"sweep\":\"a".into(), false),
+        ];
+        for (text, ok) in cases {
+            std::fs::write(&path, &text).unwrap();
+            let got = read(&path, Some("ab"));
+            assert_eq!(got.is_ok(), ok, "{text:?}: {got:?}");
+            if !ok {
+                assert!(matches!(got, Err(ResultsError::NotResults { .. })), "{text:?}: {got:?}");
+            }
+        }
     }
 
     /// Lines of another sweep, and two different results for one run, are refused.

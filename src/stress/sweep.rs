@@ -10,7 +10,7 @@
 //! serde reads each axis's value into one of those shapes ([`AxisFile`]); the checks
 //! here then turn it into values, naming the file, the key and what is allowed.
 
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, HashSet};
 use std::fmt;
 use std::marker::PhantomData;
 use std::path::{Path, PathBuf};
@@ -673,8 +673,11 @@ fn parse_axis(c: &Checker, name: AxisName, v: &AxisFile, controllers: &[String])
             if values.is_empty() {
                 return Err(c.error(&key, "[]", "must list at least one value"));
             }
+            // A set of the values seen, so a long list is checked in linear time (the
+            // values are finite; `+ 0.0` makes -0 and 0 one value, as `==` has them).
+            let mut seen = HashSet::with_capacity(values.len());
             for (i, w) in values.iter().enumerate() {
-                if values[..i].contains(w) {
+                if !seen.insert((w + 0.0).to_bits()) {
                     return Err(c.error(&format!("{key}[{i}]"), w, "is listed twice"));
                 }
             }
@@ -752,6 +755,7 @@ fn text_values(
     if names.is_empty() {
         return Err(c.error(key, "[]", "must list at least one name"));
     }
+    let mut seen = HashSet::with_capacity(names.len());
     for (i, n) in names.iter().enumerate() {
         if let Some(allowed) = &allowed {
             if !allowed.contains(n) {
@@ -762,7 +766,7 @@ fn text_values(
                 ));
             }
         }
-        if names[..i].contains(n) {
+        if !seen.insert(n.as_str()) {
             return Err(c.error(&format!("{key}[{i}]"), format!("\"{n}\""), "is listed twice"));
         }
     }

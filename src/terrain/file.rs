@@ -235,18 +235,22 @@ pub fn fractal_components(
         .collect()
 }
 
-/// Reads a `distance_m,elevation_m` CSV with a header row.
+/// Reads a `distance_m,elevation_m` CSV with a header row, of at most
+/// [`crate::config::MAX_INPUT_BYTES`].
 pub fn read_profile_csv(path: &Path) -> Result<(Vec<f64>, Vec<f64>), ConfigError> {
     let csv_err = |line: usize, message: String| ConfigError::Csv {
         path: path.to_owned(),
         line,
         message,
     };
-    let file = std::fs::File::open(path).map_err(|error| ConfigError::Read {
-        path: path.to_owned(),
-        error,
-    })?;
-    let mut reader = csv::ReaderBuilder::new().trim(csv::Trim::All).from_reader(file);
+    let bytes =
+        crate::config::read_capped(path, crate::config::MAX_INPUT_BYTES).map_err(|error| ConfigError::Read {
+            path: path.to_owned(),
+            error,
+        })?;
+    let mut reader = csv::ReaderBuilder::new()
+        .trim(csv::Trim::All)
+        .from_reader(bytes.as_slice());
     let headers = reader
         .headers()
         .map_err(|e| csv_err(1, format!("cannot read the header row: {e}")))?
