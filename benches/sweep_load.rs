@@ -1,7 +1,8 @@
 //! Criterion benchmark of loading a sweep file whose list axis holds a million values
 //! (the most runs a sweep may define): parsing, range checks and the duplicate check,
 //! which must stay linear (or n log n) in the number of values. Issue 11, item 10:
-//! the quadratic check it replaced took about 2 minutes for this file.
+//! the quadratic check it replaced took about 2 minutes for this file; the linear one
+//! loads it in under a second (2026-12-15, this project's 2-core machine).
 
 use std::fmt::Write;
 
@@ -29,6 +30,7 @@ fn load_million_value_axis(c: &mut Criterion) {
     std::fs::write(&path, text).expect("write the sweep");
     let mut group = c.benchmark_group("sweep");
     group.sample_size(10);
+    group.measurement_time(std::time::Duration::from_secs(12));
     group.bench_function("load_1e6_value_list_axis", |b| {
         b.iter(|| {
             let sweep = Sweep::load(&path, &["pid"]).expect("the sweep loads");
