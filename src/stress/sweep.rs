@@ -970,6 +970,22 @@ mod tests {
         load(text, &["ga-sdc", "pid"]).unwrap_err()
     }
 
+    /// The duplicate check (a hash set, linear in the list) names the first value that
+    /// repeats an earlier one, takes -0 and 0 for one value as `==` does, and works the
+    /// same for names; distinct values, however many, pass.
+    #[test]
+    fn duplicates_are_found_at_their_first_repeat() {
+        let e = err("[axes]\ngrade_amplitude_pct = [1.0, 2.0, 3.0, 2.0, 1.0]\n");
+        assert!(e.contains("key `axes.grade_amplitude_pct[3]`") && e.contains("listed twice"), "{e}");
+        let e = err("[axes]\nmass_error_pct = [5.0, 0.0, -0.0]\n");
+        assert!(e.contains("key `axes.mass_error_pct[2]`") && e.contains("listed twice"), "{e}");
+        let e = err("[axes]\ncontroller = [\"pid\", \"ga-sdc\", \"pid\"]\n");
+        assert!(e.contains("key `axes.controller[2]`") && e.contains("listed twice"), "{e}");
+        let many: Vec<String> = (0..10_000).map(|k| format!("{:.3}", k as f64 * 1e-3)).collect();
+        let v = values(&format!("grade_amplitude_pct = [{}]", many.join(", ")), "grade_amplitude_pct");
+        assert!(matches!(v, AxisValues::Numbers(ref n) if n.len() == 10_000));
+    }
+
     /// serde reads every shape an axis can take (integers as numbers).
     #[test]
     fn every_axis_shape_parses() {
