@@ -976,13 +976,25 @@ mod tests {
     #[test]
     fn duplicates_are_found_at_their_first_repeat() {
         let e = err("[axes]\ngrade_amplitude_pct = [1.0, 2.0, 3.0, 2.0, 1.0]\n");
-        assert!(e.contains("key `axes.grade_amplitude_pct[3]`") && e.contains("listed twice"), "{e}");
+        assert!(
+            e.contains("key `axes.grade_amplitude_pct[3]`") && e.contains("listed twice"),
+            "{e}"
+        );
         let e = err("[axes]\nmass_error_pct = [5.0, 0.0, -0.0]\n");
-        assert!(e.contains("key `axes.mass_error_pct[2]`") && e.contains("listed twice"), "{e}");
+        assert!(
+            e.contains("key `axes.mass_error_pct[2]`") && e.contains("listed twice"),
+            "{e}"
+        );
         let e = err("[axes]\ncontroller = [\"pid\", \"ga-sdc\", \"pid\"]\n");
-        assert!(e.contains("key `axes.controller[2]`") && e.contains("listed twice"), "{e}");
+        assert!(
+            e.contains("key `axes.controller[2]`") && e.contains("listed twice"),
+            "{e}"
+        );
         let many: Vec<String> = (0..10_000).map(|k| format!("{:.3}", k as f64 * 1e-3)).collect();
-        let v = values(&format!("grade_amplitude_pct = [{}]", many.join(", ")), "grade_amplitude_pct");
+        let v = values(
+            &format!("grade_amplitude_pct = [{}]", many.join(", ")),
+            "grade_amplitude_pct",
+        );
         assert!(matches!(v, AxisValues::Numbers(ref n) if n.len() == 10_000));
     }
 
