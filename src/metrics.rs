@@ -10,8 +10,11 @@ use crate::types::Mode;
 pub const KMH_PER_MPS: f64 = 3.6;
 /// Each hold window's first seconds are transient, not steady state, s.
 pub const STEADY_STATE_ALLOWANCE_S: f64 = 3.0;
-/// Settling band around the set-point, fraction of the set-point.
+/// Settling band around the set-point, fraction of the step's size.
 pub const SETTLING_BAND: f64 = 0.02;
+/// Smallest step, |set-point - initial speed|, for which rise time, overshoot and
+/// settling time apply, m/s: below it they are `None` (a step of nothing has no rise).
+pub const MIN_STEP_MPS: f64 = 0.01;
 
 /// One 10 ms row of a closed-loop run, as the metrics need it.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -33,15 +36,18 @@ pub struct MetricSample {
 /// A run's metrics; `None` where a metric does not apply.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
 pub struct Metrics {
-    /// 10 % to 90 % of the set-point (set-point scenarios), s.
+    /// From 10 % to 90 % of the way from the initial speed to the set-point (set-point
+    /// scenarios with a step of at least [`MIN_STEP_MPS`]), s.
     pub rise_time_s: Option<f64>,
     /// RMS of `v - v_ref` over the whole run, km/h.
     pub rms_error_kmh: Option<f64>,
     /// Mean |v - v_ref| over the reference's holds, each after its first 3 s, km/h.
     pub steady_state_error_kmh: Option<f64>,
-    /// Peak above the set-point, % of it (set-point scenarios).
+    /// Peak beyond the set-point in the step's direction, % of the step's size (as
+    /// rise time).
     pub overshoot_pct: Option<f64>,
-    /// Time after which v stays within 2 % of the set-point (set-point scenarios), s.
+    /// Time after which v stays within 2 % of the step's size of the set-point (as rise
+    /// time), s.
     pub settling_time_s: Option<f64>,
     /// Largest |v - v_ref|, km/h.
     pub max_abs_error_kmh: Option<f64>,
@@ -169,18 +175,7 @@ pub fn compute(reference: &dyn SpeedReference, rows: &[MetricSample], step_ns: &
     }
     m.pedal_brake_reversals = Some(reversals);
     if let Some(target) = reference.set_point_mps() {
-        let first = |frac: f64| rows.iter().find(|r| r.v_mps >= frac * target).map(|r| r.t_s);
-        m.rise_time_s = first(0.1).zip(first(0.9)).map(|(a, b)| b - a);
-        let peak = rows.iter().map(|r| r.v_mps).fold(f64::NEG_INFINITY, f64::max);
-        m.overshoot_pct = Some(((peak - target) / target * 100.0).max(0.0));
-        let outside = rows
-            .iter()
-            .rposition(|r| (r.v_mps - target).abs() > SETTLING_BAND * target);
-        m.settling_time_s = match outside {
-            None => Some(rows[0].t_s),
-            Some(i) if i + 1 < rows.len() => Some(rows[i + 1].t_s),
-            Some(_) => None,
-        };
+        set_point_metrics(&mut m, rows, reference.initial_speed_mps(), target);
     }
     if !step_ns.is_empty() {
         let mut sorted = step_ns.to_vec();
@@ -190,6 +185,42 @@ pub fn compute(reference: &dyn SpeedReference, rows: &[MetricSample], step_ns: &
         m.control_step_ns_p99 = Some(at(0.99));
     }
     m
+}
+
+/// Rise time, overshoot and settling time of a step from `initial` to `target`, m/s, in
+/// either direction; none of them for a step smaller than [`MIN_STEP_MPS`]. (For a step
+/// up from rest these are exactly the set-point's: thresholds `frac * target`, overshoot
+/// and band relative to `target`.)
+fn set_point_metrics(m: &mut Metrics, rows: &[MetricSample], initial: f64, target: f64) {
+    let step = target - initial;
+    if !(step.abs() >= MIN_STEP_MPS) {
+        return;
+    }
+    let up = step > 0.0;
+    // Whether v has come `frac` of the way from the initial speed to the target.
+    let reached = |v: f64, frac: f64| {
+        let threshold = initial + frac * step;
+        if up {
+            v >= threshold
+        } else {
+            v <= threshold
+        }
+    };
+    let first = |frac: f64| rows.iter().find(|r| reached(r.v_mps, frac)).map(|r| r.t_s);
+    m.rise_time_s = first(0.1).zip(first(0.9)).map(|(a, b)| b - a);
+    let beyond = if up {
+        rows.iter().map(|r| r.v_mps).fold(f64::NEG_INFINITY, f64::max) - target
+    } else {
+        target - rows.iter().map(|r| r.v_mps).fold(f64::INFINITY, f64::min)
+    };
+    m.overshoot_pct = Some((beyond / step.abs() * 100.0).max(0.0));
+    let band = SETTLING_BAND * step.abs();
+    let outside = rows.iter().rposition(|r| (r.v_mps - target).abs() > band);
+    m.settling_time_s = match outside {
+        None => Some(rows[0].t_s),
+        Some(i) if i + 1 < rows.len() => Some(rows[i + 1].t_s),
+        Some(_) => None,
+    };
 }
 
 #[cfg(test)]
@@ -218,5 +249,122 @@ mod tests {
             assert_eq!(json[name.name()].as_f64(), m.get(name), "{name}");
         }
         assert_eq!(MetricName::from_name("rms"), None);
+    }
+}
+
+#[cfg(test)]
+mod set_point_tests {
+    use super::*;
+    use crate::plan::{Scenario, Segment, SegmentShape};
+
+    /// A set-point scenario: from `initial` m/s, a step to `target` held for 20 s.
+    fn step(initial: f64, target: f64) -> Scenario {
+        Scenario {
+            description: String::new(),
+            planner_rate_hz: 10.0,
+            lookahead_s: 2.0,
+            min_horizon_s: 0.2,
+            initial_speed_mps: initial,
+            segments: vec![Segment {
+                until_s: 20.0,
+                target_mps: target,
+                shape: SegmentShape::Step,
+            }],
+            name: "step".into(),
+        }
+    }
+
+    /// 10 ms rows of a second-order response from `initial` to `target`: it passes the
+    /// target by 10 % of the step and settles on it.
+    fn response(initial: f64, target: f64) -> Vec<MetricSample> {
+        (0..2000)
+            .map(|k| {
+                let t = 0.01 * k as f64;
+                // Damping 0.59 (10 % overshoot) at 1 rad/s.
+                let (zeta, wn) = (0.591_155_033_798_609_8_f64, 1.0);
+                let wd = wn * (1.0 - zeta * zeta).sqrt();
+                let phi = (zeta / (1.0 - zeta * zeta).sqrt()).atan();
+                let y = 1.0 - (-zeta * wn * t).exp() * (wd * t - phi).cos() / phi.cos();
+                MetricSample {
+                    t_s: t,
+                    v_mps: initial + (target - initial) * y,
+                    v_ref_mps: target,
+                    a_mps2: 0.0,
+                    motor_power_w: 0.0,
+                    mode: Mode::Coast,
+                }
+            })
+            .collect()
+    }
+
+    /// A step down (10 -> 4 m/s) and a step to a stop (5 -> 0 m/s) get the same rise
+    /// time, overshoot and settling time as the same-shaped step up from rest: measured
+    /// from the initial speed, in the step's direction, relative to the step's size.
+    #[test]
+    fn steps_down_and_to_zero_mirror_a_step_up() {
+        let up = compute(&step(0.0, 6.0), &response(0.0, 6.0), &[]);
+        let (rise, over, settle) = (
+            up.rise_time_s.unwrap(),
+            up.overshoot_pct.unwrap(),
+            up.settling_time_s.unwrap(),
+        );
+        assert!((over - 10.0).abs() < 0.05, "the response overshoots by 10 %: {over}");
+        assert!(
+            rise > 1.0 && rise < 3.0 && settle > rise,
+            "rise {rise} s, settling {settle} s"
+        );
+        for (initial, target) in [(10.0, 4.0), (5.0, 0.0), (0.0, 6.0), (2.0, 8.0)] {
+            let m = compute(&step(initial, target), &response(initial, target), &[]);
+            let label = format!("{initial} -> {target} m/s");
+            assert!(
+                (m.rise_time_s.unwrap() - rise).abs() < 0.011,
+                "{label}: rise {:?}",
+                m.rise_time_s
+            );
+            assert!(
+                (m.overshoot_pct.unwrap() - over).abs() < 1e-6,
+                "{label}: overshoot {:?}",
+                m.overshoot_pct
+            );
+            assert!(
+                (m.settling_time_s.unwrap() - settle).abs() < 0.011,
+                "{label}: settling {:?}",
+                m.settling_time_s
+            );
+        }
+    }
+
+    /// A step smaller than `MIN_STEP_MPS` (none, or to 1e-308 m/s from rest) has no rise
+    /// time, overshoot or settling time (they are `None`, not 0, 100 % or inf).
+    #[test]
+    fn zero_size_steps_have_no_set_point_metrics() {
+        for (initial, target) in [(4.0, 4.0), (0.0, 1e-308), (0.0, 0.0), (3.0, 3.005)] {
+            let m = compute(&step(initial, target), &response(initial, target), &[]);
+            assert_eq!(
+                (m.rise_time_s, m.overshoot_pct, m.settling_time_s),
+                (None, None, None),
+                "{initial} -> {target} m/s"
+            );
+            assert!(m.rms_error_kmh.is_some(), "the other metrics still apply");
+        }
+    }
+
+    /// A step up from rest keeps the set-point metrics' original definitions bit for
+    /// bit: thresholds at 10 % and 90 % of the set-point, overshoot and band relative to
+    /// it.
+    #[test]
+    fn step_up_from_rest_is_unchanged() {
+        let target = 4.0;
+        let rows = response(0.0, target);
+        let m = compute(&step(0.0, target), &rows, &[]);
+        let first = |frac: f64| rows.iter().find(|r| r.v_mps >= frac * target).map(|r| r.t_s);
+        let peak = rows.iter().map(|r| r.v_mps).fold(f64::NEG_INFINITY, f64::max);
+        let outside = rows
+            .iter()
+            .rposition(|r| (r.v_mps - target).abs() > SETTLING_BAND * target)
+            .unwrap();
+        assert_eq!(m.rise_time_s, first(0.1).zip(first(0.9)).map(|(a, b)| b - a));
+        assert_eq!(m.overshoot_pct, Some(((peak - target) / target * 100.0).max(0.0)));
+        assert_eq!(m.settling_time_s, Some(rows[outside + 1].t_s));
     }
 }

@@ -129,7 +129,9 @@ pub trait SpeedReference: Send + Sync {
     /// m/s): the metrics' steady state.
     fn holds(&self) -> Vec<(f64, f64, f64)>;
     /// The set-point, m/s, when the reference starts with a step to it (rise time,
-    /// overshoot and settling time then apply).
+    /// overshoot and settling time then apply, measured on the step from
+    /// [`SpeedReference::initial_speed_mps`] to it, up or down; not for a step under
+    /// the metrics' `MIN_STEP_MPS`).
     fn set_point_mps(&self) -> Option<f64>;
 }
 
