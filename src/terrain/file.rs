@@ -40,10 +40,13 @@ struct SurfaceFile {
     friction_scale: f64,
 }
 
+/// The `[profile]` table, tagged by `kind`. Every variant is a struct variant: serde's
+/// `deny_unknown_fields` rejects unknown keys in struct variants of an internally tagged
+/// enum, but a unit variant (`Flat` as it was) would accept any keys and ignore them.
 #[derive(Debug, Deserialize)]
 #[serde(tag = "kind", rename_all = "kebab-case", deny_unknown_fields)]
 enum ProfileFile {
-    Flat,
+    Flat {},
     ConstantGrade {
         grade_pct: f64,
     },
@@ -97,7 +100,7 @@ impl Terrain {
         let start_station_m = c.range("start_station_m", file.start_station_m.unwrap_or(0.0), -1e6, 1e6, "m")?;
         let friction_scale = c.range_open_low("surface.friction_scale", file.surface.friction_scale, 0.0, 2.0, "")?;
         let profile = match file.profile {
-            ProfileFile::Flat => Profile::Flat,
+            ProfileFile::Flat {} => Profile::Flat,
             ProfileFile::ConstantGrade { grade_pct } => Profile::ConstantSlope {
                 slope: c.range(
                     "profile.grade_pct",

@@ -1,0 +1,83 @@
+//! Road profiles that load but would drive wrong: unknown keys in a `[profile]` table,
+//! a CSV spline steeper than its points, a CSV profile too short for the run-up or the
+//! run. Each is refused when the terrain loads (or before the run starts), naming the
+//! file, the key or station, and what was needed.
+
+mod common;
+
+use std::fs;
+use std::path::{Path, PathBuf};
+
+use gradbed::terrain::Terrain;
+use tempfile::TempDir;
+
+/// The error `Terrain::load` gives for `path`, or a panic if it loads.
+fn load_error(path: &Path) -> String {
+    match Terrain::load(path) {
+        Ok(_) => panic!("{} loaded, expected an error", path.display()),
+        Err(e) => e.to_string(),
+    }
+}
+
+/// Asserts that `message` names `path` and contains every fragment of `expect`.
+fn assert_names(label: &str, message: &str, path: &Path, expect: &[&str]) {
+    eprintln!("{label}: {message}");
+    assert!(
+        message.contains(&path.display().to_string()),
+        "{label}: `{message}` does not name {}",
+        path.display()
+    );
+    for e in expect {
+        assert!(message.contains(e), "{label}: `{message}` lacks `{e}`");
+    }
+}
+
+/// A terrain file in `dir` named `name` with a `[profile]` table of `profile` lines.
+fn terrain_with_profile(dir: &Path, name: &str, profile: &str) -> PathBuf {
+    let path = dir.join(format!("{name}.toml"));
+    let text =
+        format!("description = \"x\"\n\n[surface]\nname = \"dry\"\nfriction_scale = 1.0\n\n[profile]\n{profile}\n");
+    fs::write(&path, text).unwrap();
+    path
+}
+
+/// Every profile kind refuses a key it does not have (the flat profile used to accept
+/// and ignore `grade_pct`), naming the file and the key; without the extra key each
+/// loads.
+#[test]
+fn every_profile_kind_rejects_unknown_keys() {
+    let dir = TempDir::new().unwrap();
+    fs::write(dir.path().join("p.csv"), "distance_m,elevation_m\n0,0\n100,1\n200,0\n").unwrap();
+    let kinds = [
+        ("flat", "kind = \"flat\"", "grade_pct = 5.0"),
+        ("constant-grade", "kind = \"constant-grade\"\ngrade_pct = 5.0", "wavelength_m = 3.0"),
+        (
+            "sines",
+            "kind = \"sines\"\ncomponents = [ { amplitude_m = 0.5, wavelength_m = 100.0 } ]",
+            "seed = 3",
+        ),
+        (
+            "fractal-noise",
+            "kind = \"fractal-noise\"\nseed = 1\noctaves = 2\nbase_wavelength_m = 100.0\nbase_amplitude_m = 0.5\npersistence = 0.4\nlacunarity = 2.0",
+            "path = \"p.csv\"",
+        ),
+        ("csv", "kind = \"csv\"\npath = \"p.csv\"", "grade_pct = 1.0"),
+    ];
+    for (kind, good, extra) in kinds {
+        let ok = terrain_with_profile(dir.path(), &format!("{kind}-good"), good);
+        let ok = if kind == "csv" {
+            // The start must leave the run-up on the profile.
+            let text = fs::read_to_string(&ok)
+                .unwrap()
+                .replace("description", "start_station_m = 50.0\ndescription");
+            fs::write(&ok, text).unwrap();
+            ok
+        } else {
+            ok
+        };
+        Terrain::load(&ok).unwrap_or_else(|e| panic!("{kind}: the profile without the extra key should load: {e}"));
+        let bad = terrain_with_profile(dir.path(), &format!("{kind}-extra"), &format!("{good}\n{extra}"));
+        let key = extra.split(' ').next().unwrap();
+        assert_names(kind, &load_error(&bad), &bad, &[key, "unknown field"]);
+    }
+}
