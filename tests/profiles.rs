@@ -81,3 +81,47 @@ fn every_profile_kind_rejects_unknown_keys() {
         assert_names(kind, &load_error(&bad), &bad, &[key, "unknown field"]);
     }
 }
+
+/// A CSV terrain in `dir` whose profile holds `rows` (below the header), starting at
+/// `start_station_m`; returns (terrain file, CSV file).
+fn csv_terrain(dir: &Path, name: &str, rows: &str, start_station_m: f64) -> (PathBuf, PathBuf) {
+    let csv = dir.join(format!("{name}.csv"));
+    fs::write(&csv, format!("distance_m,elevation_m\n{rows}")).unwrap();
+    let toml = terrain_with_profile(dir, name, &format!("kind = \"csv\"\npath = \"{name}.csv\""));
+    let text = fs::read_to_string(&toml).unwrap();
+    fs::write(&toml, format!("start_station_m = {start_station_m:?}\n{text}")).unwrap();
+    (toml, csv)
+}
+
+/// A CSV profile whose points each pass the 100 % slope check but whose cubic spline
+/// reaches 146 % between two of them is refused, naming the CSV file, the stations and
+/// the slope found and allowed; a gentler profile through the same kind of step loads.
+#[test]
+fn csv_spline_steeper_than_its_points_is_refused() {
+    let dir = TempDir::new().unwrap();
+    // 0.99 m up over 1 m (a 99 % chord) between flat stretches: with the
+    // finite-difference tangents 0.019 and 0.09 at its ends, the spline's slope peaks at
+    // 1.458 just past mid-interval.
+    let steep = "0,0\n50,0\n100,0\n101,0.99\n111,0.99\n160,0.99\n200,0.99\n";
+    let (toml, csv) = csv_terrain(dir.path(), "steep-spline", steep, 30.0);
+    assert_names(
+        "steep-spline",
+        &load_error(&toml),
+        &csv,
+        &[
+            "line 5",
+            "stations 100 and 101 m",
+            "145.8 % grade",
+            "station 100.51 m",
+            "+-100 %",
+        ],
+    );
+    // The same rise over 4 m keeps the spline under 100 %.
+    let gentle = "0,0\n50,0\n100,0\n104,0.99\n114,0.99\n160,0.99\n200,0.99\n";
+    let (toml, _) = csv_terrain(dir.path(), "gentle-spline", gentle, 30.0);
+    let terrain = Terrain::load(&toml).unwrap_or_else(|e| panic!("the gentle profile should load: {e}"));
+    let steepest = (0..=200_000)
+        .map(|k| terrain.profile.slope(k as f64 * 1e-3).abs())
+        .fold(0.0, f64::max);
+    assert!(steepest <= 1.0, "the accepted profile's spline reaches {steepest}");
+}

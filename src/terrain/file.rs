@@ -177,7 +177,9 @@ impl Terrain {
                         ),
                     ));
                 }
-                Profile::table(x, h)
+                let table = Profile::table(x, h);
+                check_spline_slope(&c, &csv_path, &table)?;
+                table
             }
         };
         Ok(Terrain {
@@ -211,6 +213,38 @@ fn check_sine_slope(c: &Checker, sines: &[Sine]) -> Result<(), ConfigError> {
         ));
     }
     Ok(())
+}
+
+/// The CSV profile's interpolant, not only its points, must keep within
+/// [`MAX_ABS_SLOPE`]: a cubic spline between two points that each pass the check can
+/// still overshoot it (e.g. 144 % where the points' chord is 99 %).
+fn check_spline_slope(c: &Checker, csv_path: &Path, table: &Profile) -> Result<(), ConfigError> {
+    let Some((i, x, slope)) = table.steepest_table_point() else {
+        return Ok(());
+    };
+    if slope.abs() <= MAX_ABS_SLOPE {
+        return Ok(());
+    }
+    let Profile::Table { x_m, .. } = table else {
+        return Ok(());
+    };
+    // Data rows start on line 2: the interval [x_i, x_{i+1}] ends on line i + 3.
+    let error = ConfigError::Csv {
+        path: csv_path.to_owned(),
+        line: i + 3,
+        message: format!(
+            "the spline between stations {} and {} m reaches a {:.1} % grade at station {x:.2} m, beyond the allowed +-{} %: add points or smooth the profile there",
+            x_m[i],
+            x_m[i + 1],
+            slope * 100.0,
+            100.0 * MAX_ABS_SLOPE
+        ),
+    };
+    Err(c.error(
+        "profile.path",
+        csv_path.display(),
+        format!("the elevation profile is unusable: {error}"),
+    ))
 }
 
 /// Components of a seeded fractal road: octave k has wavelength

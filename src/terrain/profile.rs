@@ -70,6 +70,41 @@ impl Profile {
         }
     }
 
+    /// For a tabulated profile, the steepest point of its interpolant: (index i of the
+    /// interval [x_i, x_{i+1}] holding it, station, slope dh/dx). Exact, not sampled:
+    /// on each interval the Hermite cubic's slope is a quadratic in the interval's
+    /// parameter, so its largest magnitude is at an end or at the quadratic's vertex.
+    /// `None` for the other (analytic) profiles.
+    pub fn steepest_table_point(&self) -> Option<(usize, f64, f64)> {
+        let Self::Table { x_m, h_m, slope } = self else {
+            return None;
+        };
+        let mut steepest: Option<(usize, f64, f64)> = None;
+        for i in 0..x_m.len() - 1 {
+            let dx = x_m[i + 1] - x_m[i];
+            let (h0, h1, m0, m1) = (h_m[i], h_m[i + 1], slope[i] * dx, slope[i + 1] * dx);
+            // dh/dt = a t^2 + b t + m0.
+            let a = 6.0 * (h0 - h1) + 3.0 * (m0 + m1);
+            let b = 6.0 * (h1 - h0) - 4.0 * m0 - 2.0 * m1;
+            let mut candidates = vec![0.0, 1.0];
+            if a != 0.0 {
+                let t = -b / (2.0 * a);
+                if t > 0.0 && t < 1.0 {
+                    candidates.push(t);
+                }
+            }
+            for t in candidates {
+                let x = if t == 1.0 { x_m[i + 1] } else { x_m[i] + t * dx };
+                // The interpolant's own slope there (an interval's end belongs to both).
+                let s = (a * t * t + b * t + m0) / dx;
+                if steepest.is_none_or(|(_, _, worst)| s.abs() > worst.abs()) {
+                    steepest = Some((i, x, s));
+                }
+            }
+        }
+        steepest
+    }
+
     /// Elevation at station `x_m`, m.
     pub fn height_m(&self, x_m: f64) -> f64 {
         self.eval(x_m).0
@@ -152,6 +187,28 @@ mod tests {
                 assert!((fd - p.slope(x)).abs() < 1e-6, "{p:?} at {x}: {fd} vs {}", p.slope(x));
             }
         }
+    }
+
+    /// The analytic steepest point of a table's spline is the steepest of a dense
+    /// sampling of its slope (and at least as steep).
+    #[test]
+    fn steepest_table_point_bounds_the_sampled_slope() {
+        let p = Profile::table(
+            vec![0.0, 10.0, 20.0, 21.0, 31.0, 45.0],
+            vec![0.0, 0.0, 0.0, 0.99, 0.99, -2.0],
+        );
+        let (i, x, s) = p.steepest_table_point().unwrap();
+        let sampled = (0..=45_000)
+            .map(|k| p.slope(k as f64 * 1e-3))
+            .fold(0.0_f64, |m, v| m.max(v.abs()));
+        assert_eq!(i, 2);
+        assert!((p.slope(x) - s).abs() < 1e-12, "{x}: {} vs {s}", p.slope(x));
+        assert!(
+            s.abs() >= sampled && s.abs() - sampled < 1e-6,
+            "{s} vs sampled {sampled}"
+        );
+        assert!((s - 1.44).abs() < 1e-9, "peak slope {s}");
+        assert_eq!(Profile::Flat.steepest_table_point(), None);
     }
 
     #[test]
