@@ -125,3 +125,27 @@ fn csv_spline_steeper_than_its_points_is_refused() {
         .fold(0.0, f64::max);
     assert!(steepest <= 1.0, "the accepted profile's spline reaches {steepest}");
 }
+
+/// A CSV profile too short to hold the run-up behind the start and as much road ahead
+/// (40 m) is refused naming the CSV file, its length and the length needed, not with
+/// an empty range for `start_station_m` ("must lie in [20, 10) m"); 41 m loads.
+#[test]
+fn csv_profile_too_short_for_the_run_up_names_the_length_needed() {
+    let dir = TempDir::new().unwrap();
+    for (name, rows, start) in [
+        ("thirty", "0,0\n10,0.1\n30,0.2\n", 20.0),
+        ("forty", "0,0\n40,0.1\n", 20.0),
+    ] {
+        let (toml, csv) = csv_terrain(dir.path(), name, rows, start);
+        let message = load_error(&toml);
+        assert_names(
+            name,
+            &message,
+            &csv,
+            &["too short", "must be longer than 40 m", "run-up"],
+        );
+        assert!(!message.contains("must lie in"), "{name}: {message}");
+    }
+    let (toml, _) = csv_terrain(dir.path(), "forty-one", "0,0\n41,0.1\n", 20.0);
+    Terrain::load(&toml).unwrap_or_else(|e| panic!("a 41 m profile holds the run-up: {e}"));
+}

@@ -166,6 +166,20 @@ impl Terrain {
                     )
                 })?;
                 let (x0, x1) = (x[0], x[x.len() - 1]);
+                // The car needs the run-up behind its start and as much again ahead of it
+                // (the start must lie in [x0 + run-up, x1 - run-up)).
+                let needed_m = 2.0 * super::RUN_UP_M;
+                if !(x1 - x0 > needed_m) {
+                    return Err(c.error(
+                        "profile.path",
+                        csv_path.display(),
+                        format!(
+                            "the elevation profile covers {x0} to {x1} m ({} m), too short: it must be longer than {needed_m} m, the {} m run-up behind the start and as much road ahead of it",
+                            x1 - x0,
+                            super::RUN_UP_M
+                        ),
+                    ));
+                }
                 let min_start = x0 + super::RUN_UP_M;
                 if start_station_m < min_start || start_station_m >= x1 - super::RUN_UP_M {
                     return Err(c.error(
