@@ -193,7 +193,7 @@ pub fn compute(reference: &dyn SpeedReference, rows: &[MetricSample], step_ns: &
 /// and band relative to `target`.)
 fn set_point_metrics(m: &mut Metrics, rows: &[MetricSample], initial: f64, target: f64) {
     let step = target - initial;
-    if !(step.abs() >= MIN_STEP_MPS) {
+    if step.is_nan() || step.abs() < MIN_STEP_MPS {
         return;
     }
     let up = step > 0.0;

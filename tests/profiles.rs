@@ -149,3 +149,35 @@ fn csv_profile_too_short_for_the_run_up_names_the_length_needed() {
     let (toml, _) = csv_terrain(dir.path(), "forty-one", "0,0\n41,0.1\n", 20.0);
     Terrain::load(&toml).unwrap_or_else(|e| panic!("a 41 m profile holds the run-up: {e}"));
 }
+
+/// A sine component or fractal octave shorter than 8 heightfield cells is refused (a
+/// 1 m wave on the default 0.5 m cells used to sample to a flat road while the metrics
+/// reported its 12.6 % grade), naming the key, the wavelength and the cell size; at 8
+/// cells it loads.
+#[test]
+fn wavelengths_under_8_cells_are_refused() {
+    let dir = TempDir::new().unwrap();
+    let sines = |w: f64| format!("kind = \"sines\"\ncomponents = [ {{ amplitude_m = 0.02, wavelength_m = {w:?} }} ]");
+    let path = terrain_with_profile(dir.path(), "aliased-sine", &sines(1.0));
+    assert_names(
+        "aliased-sine",
+        &load_error(&path),
+        &path,
+        &[
+            "profile.components[0].wavelength_m",
+            "1.000 m",
+            "8 heightfield cells of 0.5 m (4 m)",
+        ],
+    );
+    let path = terrain_with_profile(dir.path(), "sine-8-cells", &sines(4.0));
+    Terrain::load(&path).unwrap_or_else(|e| panic!("a 4 m wave on 0.5 m cells should load: {e}"));
+    // Octaves 2 and 3 of a 10 m base at lacunarity 2 are about 2.5 m and 1.25 m.
+    let fractal = "kind = \"fractal-noise\"\nseed = 1\noctaves = 4\nbase_wavelength_m = 10.0\nbase_amplitude_m = 0.01\npersistence = 0.4\nlacunarity = 2.0";
+    let path = terrain_with_profile(dir.path(), "aliased-fractal", fractal);
+    assert_names(
+        "aliased-fractal",
+        &load_error(&path),
+        &path,
+        &["profile.octaves", "octave", "8 heightfield cells of 0.5 m (4 m)"],
+    );
+}

@@ -75,6 +75,11 @@ struct SineFile {
     phase_rad: f64,
 }
 
+/// Shortest wavelength a profile's component may have, in heightfield cells: a shorter
+/// wave aliases on the grid (a 1 m wave on 0.5 m cells samples to a flat road), so the
+/// surface the car drives on is not the profile the metrics' grade is computed from.
+pub const MIN_WAVELENGTH_CELLS: f64 = 8.0;
+
 /// Largest |slope| (rise over run) a profile may have anywhere: 100 % (45 degrees).
 pub const MAX_ABS_SLOPE: f64 = 1.0;
 
@@ -131,6 +136,15 @@ impl Terrain {
                         },
                     });
                 }
+                for (i, s) in out.iter().enumerate() {
+                    check_wavelength(
+                        &c,
+                        &format!("profile.components[{i}].wavelength_m"),
+                        s.wavelength_m,
+                        cell_size_m,
+                        "lengthen it or make cell_size_m smaller",
+                    )?;
+                }
                 check_sine_slope(&c, &out)?;
                 Profile::sines(out)
             }
@@ -153,6 +167,15 @@ impl Terrain {
                     c.range("profile.persistence", persistence, 0.0, 1.0, "")?,
                     c.range("profile.lacunarity", lacunarity, 1.1, 4.0, "")?,
                 );
+                for (k, s) in sines.iter().enumerate() {
+                    check_wavelength(
+                        &c,
+                        "profile.octaves",
+                        s.wavelength_m,
+                        cell_size_m,
+                        &format!("octave {k}'s wavelength (base_wavelength_m / lacunarity^{k}, jittered) is too short: use fewer octaves, a smaller lacunarity, a longer base_wavelength_m or a smaller cell_size_m"),
+                    )?;
+                }
                 check_sine_slope(&c, &sines)?;
                 Profile::sines(sines)
             }
@@ -169,7 +192,7 @@ impl Terrain {
                 // The car needs the run-up behind its start and as much again ahead of it
                 // (the start must lie in [x0 + run-up, x1 - run-up)).
                 let needed_m = 2.0 * super::RUN_UP_M;
-                if !(x1 - x0 > needed_m) {
+                if x1 - x0 <= needed_m {
                     return Err(c.error(
                         "profile.path",
                         csv_path.display(),
@@ -213,6 +236,28 @@ impl Terrain {
             start_station_m,
         })
     }
+}
+
+/// A component's `wavelength_m` must span at least [`MIN_WAVELENGTH_CELLS`] cells of
+/// `cell_size_m`, or the heightfield aliases it.
+fn check_wavelength(
+    c: &Checker,
+    key: &str,
+    wavelength_m: f64,
+    cell_size_m: f64,
+    hint: &str,
+) -> Result<(), ConfigError> {
+    let min_m = MIN_WAVELENGTH_CELLS * cell_size_m;
+    if wavelength_m < min_m {
+        return Err(c.error(
+            key,
+            format!("wavelength {wavelength_m:.3} m"),
+            format!(
+                "a wavelength must span at least {MIN_WAVELENGTH_CELLS} heightfield cells of {cell_size_m} m ({min_m} m), or the heightfield aliases it; {hint}"
+            ),
+        ));
+    }
+    Ok(())
 }
 
 /// The worst-case slope of a sum of sines (all peaks aligned) must stay below

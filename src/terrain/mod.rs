@@ -16,6 +16,7 @@ pub mod profile;
 
 pub use file::{
     fractal_components, read_profile_csv, CELL_SIZE_RANGE_M, DEFAULT_CELL_SIZE_M, DEFAULT_ROAD_WIDTH_M, MAX_ABS_SLOPE,
+    MIN_WAVELENGTH_CELLS,
 };
 pub use heightfield::{build_heightfield, TerrainExtent};
 
