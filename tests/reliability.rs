@@ -194,3 +194,41 @@ fn failed_csv_and_json_writes_name_the_file() {
         assert!(stderr.contains("/dev/full"), "{flag}: {stderr}");
     }
 }
+
+/// A closed-loop run on a CSV road that ends before the distance its scenario drives
+/// (cruise-60s drives 352.5 m from station 30; this road ends at 200 m) is refused before it starts
+/// (exit 2, naming the terrain, its end and the length needed) instead of failing
+/// midway with the car off the road.
+#[test]
+fn a_road_shorter_than_the_run_is_refused_up_front() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut rows = String::from("distance_m,elevation_m\n");
+    for i in 0..=20 {
+        rows.push_str(&format!("{},0.0\n", 10.0 * i as f64));
+    }
+    std::fs::write(dir.path().join("short.csv"), rows).unwrap();
+    let terrain = dir.path().join("short.toml");
+    std::fs::write(
+        &terrain,
+        "description = \"short\"\nstart_station_m = 30.0\n[surface]\nname = \"dry\"\nfriction_scale = 1.0\n[profile]\nkind = \"csv\"\npath = \"short.csv\"\n",
+    )
+    .unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_gradbed"))
+        .args(["run", "--no-record", "--scenario", "cruise-60s", "--terrain"])
+        .arg(&terrain)
+        .output()
+        .expect("runs");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    assert!(
+        stderr.contains("terrain `short` ends at station 200.0 m") && stderr.contains("needs road to"),
+        "{stderr}"
+    );
+    // The same road is long enough for the 20 s set-point (about 76 m at 4 m/s).
+    let out = Command::new(env!("CARGO_BIN_EXE_gradbed"))
+        .args(["run", "--no-record", "--scenario", "set-point", "--terrain"])
+        .arg(&terrain)
+        .output()
+        .expect("runs");
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+}

@@ -228,6 +228,32 @@ impl ExperimentBuilder {
                 ),
             });
         }
+        if let (Some(r), Some((_, end_m))) = (&reference, terrain.domain_m()) {
+            // The distance the reference drives, by the trapezoid rule on the trace's
+            // period: a road that ends before it fails the run up front, not midway.
+            let duration_s = self.duration_s.unwrap_or_else(|| r.duration_s());
+            let steps = (duration_s / TRACE_PERIOD_S).ceil() as usize;
+            let distance_m: f64 = (0..steps)
+                .map(|k| {
+                    let (t0, t1) = (
+                        k as f64 * TRACE_PERIOD_S,
+                        ((k + 1) as f64 * TRACE_PERIOD_S).min(duration_s),
+                    );
+                    0.5 * (r.reference_mps(t0) + r.reference_mps(t1)) * (t1 - t0)
+                })
+                .sum();
+            let start_m = terrain.start_station_m();
+            let needed_m = start_m + distance_m + super::ROAD_END_MARGIN_M;
+            if needed_m > end_m {
+                return Err(ExperimentError::RoadTooShort {
+                    terrain: terrain.name().to_owned(),
+                    start_m,
+                    end_m,
+                    distance_m,
+                    needed_m,
+                });
+            }
+        }
         if reference.is_none() && self.duration_s.is_none() {
             return Err(ExperimentError::Setting {
                 key: "duration_s",

@@ -80,10 +80,32 @@ pub enum ExperimentError {
         /// What is allowed.
         allowed: String,
     },
+    /// The terrain ends before the distance the speed reference drives.
+    #[error(
+        "terrain `{terrain}` ends at station {end_m:.1} m, but the run needs road to {needed_m:.1} m \
+         (start {start_m:.1} m + {distance_m:.1} m that the reference drives + {ROAD_END_MARGIN_M} m margin): \
+         lengthen the profile or shorten the scenario"
+    )]
+    RoadTooShort {
+        /// The terrain's name.
+        terrain: String,
+        /// Its start station, m.
+        start_m: f64,
+        /// Its last station, m.
+        end_m: f64,
+        /// The distance the reference drives, m.
+        distance_m: f64,
+        /// The last station the run needs, m.
+        needed_m: f64,
+    },
     /// An output could not be written.
     #[error(transparent)]
     Sink(#[from] SinkError),
 }
+
+/// Road a run needs beyond the distance its speed reference drives, m: the car's body
+/// and its tracking error ahead of the reference.
+pub const ROAD_END_MARGIN_M: f64 = 20.0;
 
 /// A run's summary (the CLI's `--json` document; `compare --json` lists these).
 #[derive(Debug, Clone, Serialize)]
