@@ -298,3 +298,35 @@ fn a_recording_cut_short_by_a_full_disk_fails_the_run() {
         "{stderr}"
     );
 }
+
+/// GNU `timeout` delivers its signal to the run and to its process group, so the run
+/// can get the same SIGINT twice at once: that is still one request to stop, and the
+/// run stops cleanly ("interrupted", a recording the decoder reads to its end) every
+/// time, instead of exiting at once on the copy.
+#[cfg(target_os = "linux")]
+#[test]
+fn a_signal_delivered_twice_at_once_is_one_stop() {
+    let dir = tempfile::tempdir().unwrap();
+    for attempt in 0..4 {
+        let rrd = dir.path().join(format!("timeout-{attempt}.rrd"));
+        let out = Command::new("timeout")
+            .args([
+                "-s",
+                "INT",
+                "1.5",
+                env!("CARGO_BIN_EXE_gradbed"),
+                "drive",
+                "--duration",
+                "1200",
+                "--record",
+            ])
+            .arg(&rrd)
+            .stdout(Stdio::null())
+            .output()
+            .expect("timeout runs");
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(stderr.contains("interrupted"), "attempt {attempt}: {stderr}");
+        let (paths, _) = read_rrd(&rrd);
+        assert!(paths.contains("/signals/v_mps"), "attempt {attempt}: {paths:?}");
+    }
+}

@@ -130,6 +130,9 @@ impl Context {
     }
 }
 
+/// A stop signal this long after the first one exits at once.
+const SECOND_SIGNAL_AFTER: std::time::Duration = std::time::Duration::from_secs(1);
+
 /// The process-wide Ctrl-C flag (a handler can be installed once per process).
 fn ctrl_c_flag() -> Arc<AtomicBool> {
     static FLAG: OnceLock<Arc<AtomicBool>> = OnceLock::new();
@@ -137,10 +140,16 @@ fn ctrl_c_flag() -> Arc<AtomicBool> {
         let flag = Arc::new(AtomicBool::new(false));
         let handler = flag.clone();
         // The first SIGINT, SIGTERM or SIGHUP stops the run at its next control step, so
-        // recordings are finished and sweeps keep their lines; a second one (the run did
-        // not stop: e.g. an output hangs) exits at once.
+        // recordings are finished and sweeps keep their lines. A later one, once
+        // SECOND_SIGNAL_AFTER has passed (the run did not stop: e.g. an output hangs),
+        // exits at once; copies of the first that arrive together (GNU `timeout`
+        // signals the child and its process group) are not a second request.
+        let first = OnceLock::new();
         let _ = ctrlc::set_handler(move || {
-            if handler.swap(true, Ordering::Relaxed) {
+            let now = std::time::Instant::now();
+            let first = *first.get_or_init(|| now);
+            handler.store(true, Ordering::Relaxed);
+            if now.duration_since(first) >= SECOND_SIGNAL_AFTER {
                 std::process::exit(i32::from(EXIT_RUN_FAILED));
             }
         });

@@ -228,10 +228,9 @@ impl ExperimentBuilder {
                 ),
             });
         }
-        if let (Some(r), Some((_, end_m))) = (&reference, terrain.domain_m()) {
+        if let (Some(r), Some(duration_s), Some((_, end_m))) = (&reference, duration_s, terrain.domain_m()) {
             // The distance the reference drives, by the trapezoid rule on the trace's
             // period: a road that ends before it fails the run up front, not midway.
-            let duration_s = self.duration_s.unwrap_or_else(|| r.duration_s());
             let steps = (duration_s / TRACE_PERIOD_S).ceil() as usize;
             let distance_m: f64 = (0..steps)
                 .map(|k| {
