@@ -8,7 +8,6 @@ use anyhow::Context as _;
 use clap::Args;
 use serde::Serialize;
 
-use super::run::bad;
 use super::{CliError, Context};
 use crate::experiment::RunSummary;
 use crate::metrics::Metrics;
@@ -94,9 +93,9 @@ pub fn compare_runs(
                 .scenario(scenario)
                 .seed(seed)
                 .build()
-                .map_err(bad)?;
+                .map_err(CliError::bad_input)?;
             for kind in ctx.registry.names() {
-                let mut controller = exp.controller(&ctx.registry, kind).map_err(bad)?;
+                let mut controller = exp.controller(&ctx.registry, kind).map_err(CliError::bad_input)?;
                 let mut sinks = Tee::new();
                 if let Some(dir) = record_dir {
                     let args = super::record::RecordArgs {
@@ -109,7 +108,9 @@ pub fn compare_runs(
                         sinks.push_boxed(recorder);
                     }
                 }
-                let outcome = exp.run_with(controller.as_mut(), &mut sinks).map_err(bad)?;
+                let outcome = exp
+                    .run_with(controller.as_mut(), &mut sinks)
+                    .map_err(CliError::bad_input)?;
                 rows.push(outcome.summary);
             }
         }

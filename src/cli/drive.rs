@@ -6,7 +6,6 @@ use std::time::Instant;
 use anyhow::Context as _;
 use clap::Args;
 
-use super::run::bad;
 use super::{f64_in, CliError, Context};
 use crate::experiment::FixedPedals;
 use crate::record::{RecordRow, Sink, SinkError, Tee};
@@ -115,7 +114,7 @@ pub(super) fn drive(args: DriveArgs, ctx: &Context) -> Result<(), CliError> {
         .physics_rate_hz(args.physics_rate_hz)
         .seed(args.seed)
         .build()
-        .map_err(bad)?;
+        .map_err(CliError::bad_input)?;
     let recording = super::record::file_path(&args.record, None);
     let mut outputs: Vec<(&str, &std::path::Path)> = Vec::new();
     outputs.extend(args.csv.as_deref().map(|p| ("--csv", p)));
@@ -136,7 +135,7 @@ pub(super) fn drive(args: DriveArgs, ctx: &Context) -> Result<(), CliError> {
     }
     sinks.push(&mut summary);
     let mut pedals = FixedPedals::new(args.pedal, args.brake);
-    let outcome = exp.run_with(&mut pedals, &mut sinks).map_err(bad)?;
+    let outcome = exp.run_with(&mut pedals, &mut sinks).map_err(CliError::bad_input)?;
     drop(sinks);
     let last = summary.last.expect("the run loop samples t = 0");
     outln!(
@@ -179,7 +178,7 @@ pub(super) fn bench(args: BenchArgs, ctx: &Context) -> Result<(), CliError> {
         .vehicle(&args.vehicle)
         .terrain(&args.terrain)
         .build()
-        .map_err(bad)?;
+        .map_err(CliError::bad_input)?;
     let (vehicle, terrain) = (exp.platform().vehicle.clone(), exp.shared_terrain());
     let command = PedalCommand { pedal: 0.7, brake: 0.0 };
     let mut factors = Vec::new();

@@ -73,11 +73,7 @@ fn open_sink(args: &RecordArgs, path: Option<&Path>, name: &str) -> Result<Optio
         (None, Some(url)) => Target::Connect(url),
         (None, None) => Target::Spawn,
     };
-    let target = match (path, &args.connect) {
-        (Some(p), _) => format!("the recording {}", p.display()),
-        (None, Some(url)) => format!("the rerun viewer at {url}"),
-        (None, None) => "a spawned rerun viewer".to_owned(),
-    };
+    let target = sink.describe();
     if let (None, Some(url)) = (path, &args.connect) {
         check_viewer_reachable(url)?;
     }

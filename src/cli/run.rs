@@ -12,7 +12,7 @@ use crate::closed_loop::{CONTROL_RATE_RANGE_HZ, DEFAULT_CONTROL_RATE_HZ};
 use crate::control::pid::gains_path;
 use crate::control::pid::tune::TUNING_MAX_RMS_JERK_MPS3;
 use crate::control::Controller;
-use crate::experiment::{tune_pid, Experiment, ExperimentError, RunSummary};
+use crate::experiment::{tune_pid, Experiment, RunSummary};
 use crate::record::Tee;
 use crate::stress::PreparedSweep;
 use crate::trace::CsvTrace;
@@ -130,11 +130,6 @@ pub fn print_summary(s: &RunSummary) {
     }
 }
 
-/// An experiment's failure to build or run, as a CLI error: bad input (exit 2).
-pub(super) fn bad(e: ExperimentError) -> CliError {
-    CliError::bad_input(e)
-}
-
 pub(super) fn run(args: RunArgs, ctx: &Context) -> Result<(), CliError> {
     let (exp, mut controller): (Experiment, Box<dyn Controller>) = match (&args.sweep, args.case) {
         (Some(path), Some(index)) => {
@@ -166,8 +161,10 @@ pub(super) fn run(args: RunArgs, ctx: &Context) -> Result<(), CliError> {
                 .seed(args.seed)
                 .control_rate_hz(args.control_rate_hz)
                 .build()
-                .map_err(bad)?;
-            let controller = exp.controller(&ctx.registry, &args.controller).map_err(bad)?;
+                .map_err(CliError::bad_input)?;
+            let controller = exp
+                .controller(&ctx.registry, &args.controller)
+                .map_err(CliError::bad_input)?;
             (exp, controller)
         }
     };
@@ -205,7 +202,9 @@ pub(super) fn run(args: RunArgs, ctx: &Context) -> Result<(), CliError> {
     if let Some(recorder) = super::record::open(&args.record, Some(default_recording.clone()), &name)? {
         sinks.push_boxed(recorder);
     }
-    let outcome = exp.run_with(controller.as_mut(), &mut sinks).map_err(bad)?;
+    let outcome = exp
+        .run_with(controller.as_mut(), &mut sinks)
+        .map_err(CliError::bad_input)?;
     drop(sinks);
     let summary = &outcome.summary;
     print_summary(summary);
@@ -252,7 +251,7 @@ pub(super) fn tune(args: TuneArgs, ctx: &Context) -> Result<(), CliError> {
         .terrain("flat")
         .scenario("set-point")
         .build()
-        .map_err(bad)?;
+        .map_err(CliError::bad_input)?;
     let (gains, cost) = tune_pid(&exp);
     let vehicle_name = exp.vehicle_name();
     let out = args.out.unwrap_or_else(|| gains_path(exp.data_dir(), vehicle_name));

@@ -56,21 +56,6 @@ pub trait Sink {
     fn finish(&mut self) -> Result<(), SinkError>;
 }
 
-impl<S: Sink + ?Sized> Sink for Box<S> {
-    fn scene(&mut self, terrain: &dyn Road, extent: TerrainExtent, vehicle: &VehicleParams) {
-        (**self).scene(terrain, extent, vehicle)
-    }
-    fn row(&mut self, row: &RecordRow) -> Result<(), SinkError> {
-        (**self).row(row)
-    }
-    fn log(&mut self, t_s: f64, level: LogLevel, text: &str) {
-        (**self).log(t_s, level, text)
-    }
-    fn finish(&mut self) -> Result<(), SinkError> {
-        (**self).finish()
-    }
-}
-
 impl<S: Sink + ?Sized> Sink for &mut S {
     fn scene(&mut self, terrain: &dyn Road, extent: TerrainExtent, vehicle: &VehicleParams) {
         (**self).scene(terrain, extent, vehicle)

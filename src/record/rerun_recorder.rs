@@ -85,14 +85,21 @@ fn units(name: &str) -> &'static str {
     "1"
 }
 
-impl RerunRecorder {
-    /// A recording named after the run, sent to `sink`.
-    pub fn new(sink: Target, recording_name: &str, pose_rate_hz: f64) -> anyhow::Result<Self> {
-        let target = match &sink {
+impl Target<'_> {
+    /// What the target is, for messages: `the recording PATH`, `the rerun viewer at URL`.
+    pub fn describe(&self) -> String {
+        match self {
             Target::File(path) => format!("the recording {}", path.display()),
             Target::Spawn => "the spawned rerun viewer".to_owned(),
             Target::Connect(url) => format!("the rerun viewer at {url}"),
-        };
+        }
+    }
+}
+
+impl RerunRecorder {
+    /// A recording named after the run, sent to `sink`.
+    pub fn new(sink: Target, recording_name: &str, pose_rate_hz: f64) -> anyhow::Result<Self> {
+        let target = sink.describe();
         let is_file = matches!(sink, Target::File(_));
         let builder = RecordingStreamBuilder::new("gradbed").recording_name(recording_name);
         let rec = match sink {
