@@ -4,8 +4,26 @@
 
 mod common;
 
-use gradbed::control::ControllerRegistry;
+use gradbed::control::mpc::{Mpc, MpcParams};
+use gradbed::control::{ControllerRegistry, PreparedController};
 use gradbed::experiment::Experiment;
+
+/// The built-ins, and the MPC as it was before its own input-rate penalty and coast
+/// band were raised (issue 14, item 4): `mpc-issue-13`.
+fn registry() -> ControllerRegistry {
+    let mut r = ControllerRegistry::builtin();
+    r.register("mpc-issue-13", "the MPC with issue 13's weights", |ctx| {
+        let path = ctx.data_dir.join("controllers/mpc.toml");
+        let mut params = MpcParams::load(&path)?;
+        params.smoothness_weight = 1.0;
+        params.coast_band_n = 5.0;
+        params.terminal_weight = 0.0;
+        Ok(PreparedController::new(vec![path], move |model| {
+            Box::new(Mpc::new(params.clone(), model))
+        }))
+    });
+    r
+}
 
 fn run(controller: &str) -> (f64, f64) {
     let exp = Experiment::builder()
@@ -14,20 +32,19 @@ fn run(controller: &str) -> (f64, f64) {
         .scenario("cruise-60s")
         .build()
         .unwrap();
-    let registry = ControllerRegistry::builtin();
-    let mut c = exp.controller(&registry, controller).unwrap();
-    assert_eq!(c.name(), controller);
+    let mut c = exp.controller(&registry(), controller).unwrap();
     let s = exp.run(&mut *c).unwrap().summary;
     assert!(s.error.is_none(), "{:?}", s.error);
     let q = s.drive_quality.unwrap();
     (s.metrics.rms_error_kmh.unwrap(), q.reversals_per_min.unwrap())
 }
 
-/// Each built-in controller, smoothed, reverses at most a tenth as often as it does
-/// alone, and its RMS error grows by at most 10 %.
+/// Each of the controllers issue 14 measured, smoothed, reverses at most a tenth as
+/// often as it does alone, and its RMS error grows by at most 10 %. (The MPC has since
+/// smoothed itself: see the next test.)
 #[test]
 fn smoothing_cuts_reversals_tenfold_for_little_error() {
-    for name in ["ga-sdc", "pid", "pid-ff", "mpc"] {
+    for name in ["ga-sdc", "pid", "pid-ff", "mpc-issue-13"] {
         let (rms, reversals) = run(name);
         let (smooth_rms, smooth_reversals) = run(&format!("smooth:{name}"));
         println!("{name}: {reversals:.1} -> {smooth_reversals:.1} reversals/min, RMS {rms:.3} -> {smooth_rms:.3} km/h");
@@ -37,6 +54,27 @@ fn smoothing_cuts_reversals_tenfold_for_little_error() {
         );
         assert!(smooth_rms <= 1.1 * rms, "{name}: {rms} -> {smooth_rms} km/h");
     }
+}
+
+/// The MPC with its own input-rate penalty and terminal cost reverses no more often
+/// than the adaptive GA-SDC (issue 14's goal) and less than with issue 13's weights,
+/// for at most 1 % more RMS error; smoothing it further still reverses less, for at
+/// most 10 % more RMS error.
+#[test]
+fn the_mpcs_input_rate_penalty_smooths_it() {
+    let (before_rms, before) = run("mpc-issue-13");
+    let (rms, reversals) = run("mpc");
+    let (_, adaptive) = run("ga-sdc-adaptive");
+    assert!(
+        reversals <= adaptive,
+        "mpc {reversals} against ga-sdc-adaptive {adaptive}"
+    );
+    let (smooth_rms, smooth_reversals) = run("smooth:mpc");
+    println!("ga-sdc-adaptive {adaptive:.1}; mpc: {before:.1} -> {reversals:.1} -> {smooth_reversals:.1} reversals/min, RMS {before_rms:.3} -> {rms:.3} -> {smooth_rms:.3} km/h");
+    assert!(reversals < before, "{before} -> {reversals}");
+    assert!(rms <= 1.01 * before_rms, "{before_rms} -> {rms} km/h");
+    assert!(smooth_reversals < reversals, "{reversals} -> {smooth_reversals}");
+    assert!(smooth_rms <= 1.1 * rms, "{rms} -> {smooth_rms} km/h");
 }
 
 /// `smooth:` wraps any name the registry resolves, and refuses an unknown one.

@@ -7,7 +7,7 @@
 //! |---|---|
 //! | [`ga_sdc`] | the paper's gradient-aware shrinking-domain controller |
 //! | [`pid`] | the flat-tuned PID baseline, and the PID with slope feedforward |
-//! | [`mpc`] | a linear MPC solved as a QP (Clarabel) every step |
+//! | [`mpc`] | a linear MPC solved as a QP every step (active set; Clarabel as reference) |
 //! | [`model`] | the controllers' shared model of the car: force <-> pedals |
 //! | [`registry`] | controller names -> constructors, open to a user's controllers |
 //! | [`external`] | a controller in another process (`exec:CMD ARGS`), newline-delimited JSON over its stdin/stdout |
