@@ -11,16 +11,19 @@ use gradbed::experiment::{Experiment, Outcome};
 use gradbed::plan::cycle::DriveCycle;
 use gradbed::plan::SpeedReference;
 
-/// The controller the Leaf's FASTSim check drives with: the best on UDDS in
-/// docs/cycles.md (RMSSE 0.05 km/h).
-const CYCLE_CONTROLLER: &str = "mpc";
+/// The controller the Leaf's FASTSim check drives with: the closest trace follower,
+/// the MPC with issue 13's weights (RMSSE 0.05 km/h on UDDS; FASTSim follows the
+/// trace exactly). The shipped MPC, smoothed since, draws 1.1 % less positive tractive
+/// energy on the same cycle.
+const CYCLE_CONTROLLER: &str = "mpc-issue-13";
 /// FASTSim's default air density (its figure for 22 C at 180 m), kg/m^3.
 const FASTSIM_AIR_DENSITY_KGPM3: f64 = 1.17285;
 
 fn run(builder: gradbed::experiment::ExperimentBuilder, controller: &str) -> Outcome {
     let exp = builder.data_dir(common::root()).build().expect("the experiment builds");
-    let registry = ControllerRegistry::builtin();
-    let mut c = exp.controller(&registry, controller).expect("the controller builds");
+    let mut c = exp
+        .controller(&common::registry(), controller)
+        .expect("the controller builds");
     let outcome = exp.run(&mut *c).expect("the run completes");
     assert!(outcome.failure.is_none(), "{:?}", outcome.failure);
     outcome

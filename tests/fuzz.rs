@@ -112,6 +112,12 @@ enum Kind {
     Cycle,
     /// The adaptive GA-SDC's estimator settings.
     Adaptive,
+    /// `autoware-pid`'s parameters.
+    Autoware,
+    /// An accelerator map CSV (controllers/autoware-pid/VEHICLE.accel_map.csv).
+    AccelMap,
+    /// A brake map CSV.
+    BrakeMap,
 }
 
 impl Kind {
@@ -128,11 +134,14 @@ impl Kind {
             Kind::Smooth => "smooth",
             Kind::Cycle => "cycle",
             Kind::Adaptive => "ga-sdc-adaptive",
+            Kind::Autoware => "autoware-pid",
+            Kind::AccelMap => "accel-map",
+            Kind::BrakeMap => "brake-map",
         }
     }
 
     fn ext(self) -> &'static str {
-        if let Kind::Profile | Kind::Cycle = self {
+        if let Kind::Profile | Kind::Cycle | Kind::AccelMap | Kind::BrakeMap = self {
             "csv"
         } else {
             "toml"
@@ -154,6 +163,9 @@ impl Kind {
             Kind::Smooth,
             Kind::Cycle,
             Kind::Adaptive,
+            Kind::Autoware,
+            Kind::AccelMap,
+            Kind::BrakeMap,
         ]
         .into_iter()
         .find(|k| k.name() == prefix)
@@ -212,8 +224,20 @@ fn seeds() -> Vec<Seed> {
             "mpc.toml" => Kind::Mpc,
             "smooth.toml" => Kind::Smooth,
             "ga-sdc-adaptive.toml" => Kind::Adaptive,
+            "autoware-pid.toml" => Kind::Autoware,
             n if n.starts_with("pid-") => Kind::Pid,
             n => panic!("controllers/{n}: which loader reads it? (add it to tests/fuzz.rs)"),
+        };
+        add(kind, &path);
+    }
+    for path in files(&root.join("controllers/autoware-pid"), "csv") {
+        let name = path.file_name().unwrap().to_string_lossy();
+        let kind = if name.ends_with(".accel_map.csv") {
+            Kind::AccelMap
+        } else if name.ends_with(".brake_map.csv") {
+            Kind::BrakeMap
+        } else {
+            panic!("controllers/autoware-pid/{name}: which loader reads it? (add it to tests/fuzz.rs)")
         };
         add(kind, &path);
     }
@@ -494,6 +518,9 @@ fn load(kind: Kind, path: &Path) -> Option<String> {
         Kind::Smooth => message(gradbed::control::smooth::SmoothParams::load(path)),
         Kind::Cycle => message(gradbed::plan::cycle::DriveCycle::load(path)),
         Kind::Adaptive => message(gradbed::control::adaptive::MassEstimatorParams::load(path)),
+        Kind::Autoware => message(gradbed::control::autoware::AutowarePidParams::load(path)),
+        Kind::AccelMap => message(gradbed::control::autoware::map::PedalMap::load(path, true)),
+        Kind::BrakeMap => message(gradbed::control::autoware::map::PedalMap::load(path, false)),
     }
 }
 
@@ -749,10 +776,21 @@ fn cli_args(kind: Kind, path: &Path) -> Vec<String> {
         Kind::Scenario | Kind::Cycle => run(&["--scenario", &path]),
         Kind::Smooth => run(&["--controller", "smooth:ga-sdc"]),
         Kind::Adaptive => run(&["--controller", "ga-sdc-adaptive"]),
+        Kind::Autoware | Kind::AccelMap | Kind::BrakeMap => run(&["--controller", "autoware-pid"]),
         Kind::GaSdc => run(&["--controller", "ga-sdc"]),
         Kind::Mpc => run(&["--controller", "mpc"]),
         Kind::Pid => run(&["--controller", "pid", "--vehicle", &vehicle]),
         Kind::Sweep => vec!["stress".into(), path, "--list".into()],
+    }
+}
+
+/// The e2o's accelerator or brake map under the data directory `data`.
+fn shipped_map_path(kind: Kind, data: &Path) -> PathBuf {
+    let (accel, brake) = gradbed::control::autoware::map_paths(data, "e2o");
+    if let Kind::AccelMap = kind {
+        accel
+    } else {
+        brake
     }
 }
 
@@ -790,9 +828,15 @@ fn mutated_data_files_through_the_binary_exit_0_1_or_2() {
         let seed = &seeds[which];
         let (path, file) = match seed.kind {
             // Controller settings are found by name in the data directory.
-            Kind::GaSdc | Kind::Mpc | Kind::Pid | Kind::Smooth | Kind::Adaptive => {
+            Kind::GaSdc | Kind::Mpc | Kind::Pid | Kind::Smooth | Kind::Adaptive | Kind::Autoware => {
                 let name = Path::new(&seed.name).file_name().unwrap();
                 let path = data.join("controllers").join(name);
+                fs::write(&path, &bytes).unwrap();
+                (path.clone(), path)
+            }
+            // The maps are found by the vehicle's name: the run's vehicle is the e2o.
+            Kind::AccelMap | Kind::BrakeMap => {
+                let path = shipped_map_path(seed.kind, &data);
                 fs::write(&path, &bytes).unwrap();
                 (path.clone(), path)
             }
@@ -826,8 +870,11 @@ fn mutated_data_files_through_the_binary_exit_0_1_or_2() {
             code => Some(format!("exit {code:?} (a signal or a panic): {stderr}")),
         };
         // The data directory holds the shipped settings again.
-        if let Kind::GaSdc | Kind::Mpc | Kind::Pid | Kind::Smooth | Kind::Adaptive = seed.kind {
+        if let Kind::GaSdc | Kind::Mpc | Kind::Pid | Kind::Smooth | Kind::Adaptive | Kind::Autoware = seed.kind {
             fs::write(&path, &seed.bytes).unwrap();
+        }
+        if let Kind::AccelMap | Kind::BrakeMap = seed.kind {
+            fs::copy(shipped_map_path(seed.kind, &root()), &path).unwrap();
         }
         if let Some(what) = problem {
             failures.push(keep_failure(&dir, index, seed, &bytes, &log, &what));

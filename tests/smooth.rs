@@ -4,26 +4,8 @@
 
 mod common;
 
-use gradbed::control::mpc::{Mpc, MpcParams};
-use gradbed::control::{ControllerRegistry, PreparedController};
+use gradbed::control::ControllerRegistry;
 use gradbed::experiment::Experiment;
-
-/// The built-ins, and the MPC as it was before its own input-rate penalty and coast
-/// band were raised (issue 14, item 4): `mpc-issue-13`.
-fn registry() -> ControllerRegistry {
-    let mut r = ControllerRegistry::builtin();
-    r.register("mpc-issue-13", "the MPC with issue 13's weights", |ctx| {
-        let path = ctx.data_dir.join("controllers/mpc.toml");
-        let mut params = MpcParams::load(&path)?;
-        params.smoothness_weight = 1.0;
-        params.coast_band_n = 5.0;
-        params.terminal_weight = 0.0;
-        Ok(PreparedController::new(vec![path], move |model| {
-            Box::new(Mpc::new(params.clone(), model))
-        }))
-    });
-    r
-}
 
 fn run(controller: &str) -> (f64, f64) {
     let exp = Experiment::builder()
@@ -32,7 +14,7 @@ fn run(controller: &str) -> (f64, f64) {
         .scenario("cruise-60s")
         .build()
         .unwrap();
-    let mut c = exp.controller(&registry(), controller).unwrap();
+    let mut c = exp.controller(&common::registry(), controller).unwrap();
     let s = exp.run(&mut *c).unwrap().summary;
     assert!(s.error.is_none(), "{:?}", s.error);
     let q = s.drive_quality.unwrap();

@@ -64,6 +64,9 @@ pub enum Command {
     Compare(compare::CompareArgs),
     /// Tunes the PID baseline on the flat set-point scenario; writes controllers/pid-VEHICLE.toml.
     Tune(run::TuneArgs),
+    /// Measures a vehicle's accel/brake map (pedal x speed -> acceleration) from
+    /// constant-pedal runs on flat ground; writes controllers/autoware-pid/VEHICLE.*_map.csv.
+    Calibrate(drive::CalibrateArgs),
     /// Measures the simulator's real-time factor on an open-loop drive.
     Bench(BenchArgs),
     /// A sweep of closed-loop runs (stress/*.toml): parallel, resumable, shardable;
@@ -195,6 +198,7 @@ pub fn run_with_interrupt(cli: Cli, registry: ControllerRegistry, interrupt: Arc
         Command::Compare(args) => compare::compare(args, &ctx),
         Command::Drive(args) => drive::drive(args, &ctx),
         Command::Bench(args) => drive::bench(args, &ctx),
+        Command::Calibrate(args) => drive::calibrate(args, &ctx),
         Command::Stress(args) => stress::stress(args, &ctx),
         Command::Merge(args) => stress::merge(args),
     }

@@ -41,8 +41,8 @@ pub struct RunArgs {
     /// Air density, kg/m^3 [default: the terrain's `[ambient]`, ISA sea level 1.225].
     #[arg(long = "air-density", value_name = "KG_PER_M3", value_parser = super::f64_in(AIR_DENSITY_RANGE_KGPM3.0, AIR_DENSITY_RANGE_KGPM3.1))]
     pub air_density_kgpm3: Option<f64>,
-    /// Controller: a registered name (`ga-sdc`, `pid`, `pid-ff`, `mpc`, and any a
-    /// custom binary adds), or `exec:CMD ARGS...`: a process speaking
+    /// Controller: a registered name (`ga-sdc`, `pid`, `pid-ff`, `mpc`, `ga-sdc-adaptive`,
+    /// `autoware-pid`, and any a custom binary adds), `smooth:NAME`, or `exec:CMD ARGS...`: a process speaking
     /// docs/controller-protocol.md on its stdin/stdout.
     #[arg(long, default_value = DEFAULT_CONTROLLER)]
     pub controller: String,

@@ -13,6 +13,7 @@
 //! | [`external`] | a controller in another process (`exec:CMD ARGS`), newline-delimited JSON over its stdin/stdout |
 
 pub mod adaptive;
+pub mod autoware;
 pub mod external;
 pub mod ga_sdc;
 pub mod model;

@@ -192,13 +192,15 @@ impl ControllerRegistry {
         }
     }
 
-    /// The controllers gradbed ships: `ga-sdc`, `pid`, `pid-ff`, `mpc`, `ga-sdc-adaptive`.
+    /// The controllers gradbed ships: `ga-sdc`, `pid`, `pid-ff`, `mpc`, `ga-sdc-adaptive`,
+    /// `autoware-pid`.
     pub fn builtin() -> Self {
         let mut r = Self::empty();
         super::ga_sdc::register(&mut r);
         super::pid::register(&mut r);
         super::mpc::register(&mut r);
         super::adaptive::register(&mut r);
+        super::autoware::register(&mut r);
         r
     }
 
@@ -327,7 +329,10 @@ mod tests {
     #[test]
     fn builtins_in_order_and_unknown_names_listed() {
         let r = ControllerRegistry::builtin();
-        assert_eq!(r.names(), ["ga-sdc", "pid", "pid-ff", "mpc", "ga-sdc-adaptive"]);
+        assert_eq!(
+            r.names(),
+            ["ga-sdc", "pid", "pid-ff", "mpc", "ga-sdc-adaptive", "autoware-pid"]
+        );
         let ctx = SettingsContext {
             data_dir: Path::new(env!("CARGO_MANIFEST_DIR")),
             vehicle_name: "e2o",
@@ -369,7 +374,10 @@ mod tests {
     fn registering_a_name_again_replaces_it_in_place() {
         let mut r = ControllerRegistry::builtin();
         r.register_fn("pid", "another", |model| Box::new(Coast(model.mass_kg)));
-        assert_eq!(r.names(), ["ga-sdc", "pid", "pid-ff", "mpc", "ga-sdc-adaptive"]);
+        assert_eq!(
+            r.names(),
+            ["ga-sdc", "pid", "pid-ff", "mpc", "ga-sdc-adaptive", "autoware-pid"]
+        );
         assert_eq!(r.description("pid"), Some("another"));
         let ctx = SettingsContext {
             data_dir: Path::new("/nonexistent"),

@@ -24,6 +24,7 @@
 //! directory if it has `vehicles/`, else the crate's source directory).
 
 mod builder;
+pub mod calibrate;
 mod fixed;
 
 pub use builder::{

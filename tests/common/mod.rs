@@ -121,3 +121,24 @@ pub fn kerb_terrain(dir: &std::path::Path, height_m: f64) -> PathBuf {
     .unwrap();
     terrain
 }
+
+/// The built-in controllers and `mpc-issue-13`: the MPC with the weights it had before
+/// issue 14 raised its input-rate penalty and coast band (smoothness 1, coast band
+/// 5 N, no terminal cost), the closest trace follower gradbed has (the FASTSim check
+/// drives with it) and the baseline of the smoothing tests.
+pub fn registry() -> gradbed::control::ControllerRegistry {
+    use gradbed::control::mpc::{Mpc, MpcParams};
+    use gradbed::control::{ControllerRegistry, PreparedController};
+    let mut r = ControllerRegistry::builtin();
+    r.register("mpc-issue-13", "the MPC with issue 13's weights", |ctx| {
+        let path = ctx.data_dir.join("controllers/mpc.toml");
+        let mut params = MpcParams::load(&path)?;
+        params.smoothness_weight = 1.0;
+        params.coast_band_n = 5.0;
+        params.terminal_weight = 0.0;
+        Ok(PreparedController::new(vec![path], move |model| {
+            Box::new(Mpc::new(params.clone(), model))
+        }))
+    });
+    r
+}
