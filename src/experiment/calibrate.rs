@@ -100,7 +100,7 @@ fn at(speeds: &[f64], t_s: f64) -> (f64, f64) {
 /// The acceleration at `pedal`/`brake` as the car passes `speed_mps`.
 fn cell(base: &ExperimentBuilder, pedal: f64, brake: f64, speed_mps: f64) -> Result<f64, ExperimentError> {
     if speed_mps == 0.0 {
-        return Ok(at(&speeds(base, pedal, brake, 0.0)?, MEASURE_AT_S).1);
+        return Ok(at(&speeds(base, pedal, brake, 0.0)?, EARLIEST_S).1);
     }
     let mut start = speed_mps;
     for _ in 0..MAX_ATTEMPTS {

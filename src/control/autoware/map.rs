@@ -209,11 +209,24 @@ impl AccelBrakeMap {
                 ),
             });
         }
+        if accel.accel_mps2[0] != brake.accel_mps2[0] {
+            return Err(ConfigError::Value {
+                path: brake_path.to_owned(),
+                key: "pedal 0 row".into(),
+                value: format!("{:?}", brake.accel_mps2[0]),
+                allowed: format!(
+                    "must be the coasting row of the accelerator map {}, {:?}",
+                    accel_path.display(),
+                    accel.accel_mps2[0]
+                ),
+            });
+        }
         Ok(Self { accel, brake })
     }
 
     /// The pedals for acceleration `accel_mps2` at `speed_mps`, as Autoware's converter
-    /// finds them: never both.
+    /// finds them: never both; each within [0, 1] (the converter's `max_throttle` 0.4
+    /// and `max_brake` 0.8 are its Lexus's).
     pub fn pedals_for(&self, accel_mps2: f64, speed_mps: f64) -> Pedals {
         let v = speed_mps.abs();
         let curve = self.accel.curve_at(v);

@@ -9,19 +9,24 @@
 //! from the distance to the stop point and whether the car stands; the state's raw
 //! acceleration (DRIVE: the plan's acceleration, scaled by current over target speed,
 //! plus a PID on the low-passed speed error with per-term limits; STOPPING: the smooth
-//! stop; EMERGENCY: a jerk-limited ramp to `emergency_acc`; STOPPED: `stopped_acc`) is
-//! clamped and jerk-limited, gets the acceleration feedback and the slope compensation
-//! `g sin(pitch)` (the pitch low-passed, clamped to +-0.1 rad), and is rate-limited.
+//! stop; both clamped and jerk-limited; EMERGENCY: a ramp to `emergency_acc` at
+//! `emergency_jerk`) gets the acceleration feedback and the slope compensation
+//! `g sin(pitch)` (the pitch low-passed, clamped to +-0.1 rad); STOPPED holds
+//! `stopped_acc` with none of these. Every state's output is rate-limited.
 //! The acceleration becomes pedals through the vehicle's accel/brake map
 //! ([`map`], calibrated by `gradbed calibrate` from constant-pedal runs on flat ground,
 //! as Autoware's maps are).
 //!
 //! What gradbed's plans change (docs/controllers.md): the trajectory is the plan's
-//! speed profile over time, the car at its start; the stop point is where it reaches
-//! zero (no stop point ahead: no stop distance, so DRIVE), and once the reference is at
-//! rest the distance the car travels is its overshoot; there is no steering, so the
-//! steer has always converged; filter gains, which upstream are per 30 ms cycle
-//! (`ctrl_period`), keep their time constants at gradbed's control period.
+//! speed profile over time, and the nearest point is the plan's present (upstream's
+//! later "temporal" reference mode), the target point the travel over the delay further
+//! along it; the stop point is where it reaches zero (no stop point ahead: no stop
+//! distance, so DRIVE), and once the reference is at rest the distance the car travels
+//! is its overshoot; there is no steering, so the steer has always converged; filter
+//! gains, which upstream are per 30 ms cycle (`ctrl_period`), keep their time constants
+//! at gradbed's control period; the step is the control period (upstream clamps its
+//! measured cycle time to 0.5-2 `ctrl_period`); the time under autonomous control is
+//! the run's.
 //!
 //! Settings: `controllers/autoware-pid.toml` (the package's parameter file, with its
 //! names); the maps: `controllers/autoware-pid/<vehicle>.accel_map.csv` and
@@ -47,7 +52,8 @@ use crate::plan::{Plan, PlanClock};
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum SlopeSource {
-    /// The vehicle's pitch (gradbed: the IMU's AHRS pitch), low-passed.
+    /// The vehicle's pitch (gradbed: the estimator's, the AHRS pitch when the IMU has
+    /// one, else its complementary filter), low-passed.
     RawPitch,
 }
 
@@ -247,7 +253,12 @@ impl Pid {
     fn calculate(&mut self, p: &AutowarePidParams, error: f64, dt_s: f64, integrate: bool) -> f64 {
         let term_p = (p.kp * error).clamp(p.min_p_effort, p.max_p_effort);
         if integrate {
-            self.integral = (self.integral + error * dt_s).clamp(p.min_i_effort / p.ki, p.max_i_effort / p.ki);
+            self.integral += error * dt_s;
+            // Upstream bounds the state by the term's limits over ki (none with ki = 0,
+            // when the term is zero anyway).
+            if p.ki > 0.0 {
+                self.integral = self.integral.clamp(p.min_i_effort / p.ki, p.max_i_effort / p.ki);
+            }
         }
         let term_i = p.ki * self.integral;
         let term_d = if self.first {
@@ -391,7 +402,8 @@ impl AutowarePid {
             let d = (end - stamp).min(delay);
             dist += (pred_v.abs() * d + 0.5 * acc * d * d).abs();
             pred_v += if pred_v >= 0.0 { acc * d } else { -acc * d };
-            if v != 0.0 && pred_v / v < 0.0 {
+            // As upstream: a sign flip (or, from rest, any negative prediction) stops it.
+            if pred_v / v < 0.0 {
                 pred_v = 0.0;
                 break;
             }
