@@ -16,6 +16,11 @@
 //! otherwise it holds. GA-SDC then computes its force with the estimated mass. The
 //! estimate is published as the signal `mass_est_kg` (trace column `ctrl_mass_est_kg`).
 //!
+//! The grade is estimated from the same balance given the mass ([`GradeEstimator`],
+//! the second parameter of Vahidi et al.'s multiple forgetting), published as
+//! `grade_est_rad`; GA-SDC uses it only with `use_grade_estimate` (the estimator's IMU
+//! grade is twenty times closer to the truth on the undulating road: docs/controllers.md).
+//!
 //! Settings: `controllers/ga-sdc-adaptive.toml` (GA-SDC's own are
 //! `controllers/ga-sdc.toml`).
 
@@ -48,6 +53,12 @@ pub struct MassEstimatorParams {
     pub min_speed_mps: f64,
     /// The estimate stays within this factor of the nominal mass, both ways.
     pub max_ratio: f64,
+    /// Forgetting factor per update of the grade estimate (Vahidi et al.'s multiple
+    /// forgetting: the grade changes along the road, the mass does not).
+    pub grade_forgetting: f64,
+    /// GA-SDC uses the force balance's grade estimate instead of the estimator's
+    /// (IMU) grade.
+    pub use_grade_estimate: bool,
 }
 
 impl MassEstimatorParams {
@@ -61,6 +72,7 @@ impl MassEstimatorParams {
         check!(c, range, p.min_excitation_mps2, 0.0, 10.0, "m/s^2")?;
         check!(c, range, p.min_speed_mps, 0.0, 30.0, "m/s")?;
         check!(c, range, p.max_ratio, 1.0, 5.0, "")?;
+        check!(c, range_open_low, p.grade_forgetting, 0.5, 1.0, "")?;
         Ok(p)
     }
 }
@@ -124,13 +136,65 @@ impl MassEstimator {
     }
 }
 
+/// The road's grade from the force balance, given the mass estimate: the second
+/// parameter of Vahidi et al.'s multiple-forgetting least squares. With the mass
+/// known, `F / m - a = g (sin(theta) + mu_r cos(theta))` has the regressor `g`, so the
+/// recursive estimate of `s = sin(theta) + mu_r cos(theta)` is an exponentially
+/// forgetting mean of `(F / m - a) / g` over the informative samples (the same low-pass
+/// as the mass's on `F` and `a`); held otherwise.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GradeEstimator {
+    forgetting: f64,
+    rolling_resistance: f64,
+    /// Weighted sums of the samples and of the weights; `None` before the first.
+    sums: Option<(f64, f64)>,
+}
+
+impl GradeEstimator {
+    /// No estimate yet; `forgetting` per update, `rolling_resistance` mu_r.
+    pub fn new(forgetting: f64, rolling_resistance: f64) -> Self {
+        Self {
+            forgetting,
+            rolling_resistance,
+            sums: None,
+        }
+    }
+
+    /// One sample: drive force `force_n` (N, low-passed), acceleration `accel_mps2`
+    /// (low-passed), the mass estimate; only `informative` ones count.
+    pub fn update(&mut self, force_n: f64, accel_mps2: f64, mass_kg: f64, informative: bool) {
+        if !(informative && force_n.is_finite() && accel_mps2.is_finite() && mass_kg > 0.0) {
+            return;
+        }
+        let sample = (force_n / mass_kg - accel_mps2) / STANDARD_GRAVITY_MPS2;
+        let (num, den) = self.sums.unwrap_or((0.0, 0.0));
+        self.sums = Some((self.forgetting * num + sample, self.forgetting * den + 1.0));
+    }
+
+    /// The grade estimate, rad (uphill positive), if there is one: `theta` with
+    /// `sin(theta) + mu_r cos(theta) = s`.
+    pub fn grade_rad(&self) -> Option<f64> {
+        let (num, den) = self.sums?;
+        let s = num / den;
+        let norm = (1.0 + self.rolling_resistance * self.rolling_resistance).sqrt();
+        Some((s / norm).clamp(-1.0, 1.0).asin() - self.rolling_resistance.atan())
+    }
+}
+
 /// GA-SDC with the mass it estimates.
 pub struct AdaptiveGaSdc {
     inner: GaSdc,
     model: LongitudinalModel,
     estimator: MassEstimator,
+    grade: GradeEstimator,
+    use_grade_estimate: bool,
+    /// Low-passed drive force (N) and acceleration (m/s^2) for the grade estimate.
+    filtered: Option<(f64, f64)>,
+    filter_time_constant_s: f64,
     /// The drive force and mode of the last step's command.
     last: Option<(f64, Mode, bool)>,
+    /// The grade estimate of the last step, rad.
+    last_grade_rad: f64,
 }
 
 impl AdaptiveGaSdc {
@@ -140,14 +204,24 @@ impl AdaptiveGaSdc {
         Self {
             inner: GaSdc::new(params, model.clone()),
             estimator: MassEstimator::new(estimator, model.mass_kg),
+            grade: GradeEstimator::new(estimator.grade_forgetting, model.rolling_resistance),
+            use_grade_estimate: estimator.use_grade_estimate,
+            filtered: None,
+            filter_time_constant_s: estimator.filter_time_constant_s,
             model,
             last: None,
+            last_grade_rad: 0.0,
         }
     }
 
     /// The mass estimate, kg.
     pub fn mass_est_kg(&self) -> f64 {
         self.estimator.mass_kg()
+    }
+
+    /// The force balance's grade estimate, rad (the estimator's grade until there is one).
+    pub fn grade_est_rad(&self, m: &Measurements) -> f64 {
+        self.grade.grade_rad().unwrap_or(m.grade_rad)
     }
 }
 
@@ -159,7 +233,10 @@ impl Controller for AdaptiveGaSdc {
         self.inner.reset();
         self.estimator.reset();
         self.inner.set_mass_kg(self.estimator.mass_kg());
+        self.grade = GradeEstimator::new(self.grade.forgetting, self.grade.rolling_resistance);
+        self.filtered = None;
         self.last = None;
+        self.last_grade_rad = 0.0;
     }
     fn on_plan(&mut self, plan: &Plan, m: &Measurements) {
         self.inner.on_plan(plan, m)
@@ -177,8 +254,27 @@ impl Controller for AdaptiveGaSdc {
             {
                 self.inner.set_mass_kg(self.estimator.mass_kg());
             }
+            let alpha = dt_s / (self.filter_time_constant_s + dt_s);
+            let (f, a) = match self.filtered {
+                None => (force_n, m.accel_mps2),
+                Some((f, a)) => (f + alpha * (force_n - f), a + alpha * (m.accel_mps2 - a)),
+            };
+            self.filtered = Some((f, a));
+            // The grade may also learn while coasting (no force) and braking (the force
+            // asked of the brakes), unsaturated; the mass only while driving.
+            let known = !saturated && m.speed_mps >= self.estimator.p.min_speed_mps;
+            self.grade.update(f, a, self.estimator.mass_kg(), known);
         }
-        let out = self.inner.step(m, dt_s);
+        self.last_grade_rad = self.grade_est_rad(m);
+        let out = if self.use_grade_estimate {
+            let with_grade = Measurements {
+                grade_rad: self.last_grade_rad,
+                ..*m
+            };
+            self.inner.step(&with_grade, dt_s)
+        } else {
+            self.inner.step(m, dt_s)
+        };
         let force_n = match out.mode {
             Mode::Drive => {
                 let omega = self.model.wheel_speed_radps(m.speed_mps) * self.model.driveline.gear_ratio;
@@ -187,19 +283,25 @@ impl Controller for AdaptiveGaSdc {
                     .axle_torque_nm(self.model.motor.torque_nm(out.command.pedal, omega))
                     / self.model.wheel_radius_m
             }
-            _ => 0.0,
+            // Braking: the (negative) force GA-SDC asked the brakes for, which the model's
+            // inversion gave them unless they saturated.
+            Mode::Brake => self.inner.last_step().force_n.min(0.0),
+            Mode::Coast => 0.0,
         };
-        self.last = Some((force_n, out.mode, out.command.pedal >= 1.0));
+        let saturated = out.command.pedal >= 1.0 || out.command.brake >= 1.0;
+        self.last = Some((force_n, out.mode, saturated));
         out
     }
     fn signal_names(&self) -> Vec<String> {
         let mut names = self.inner.signal_names();
         names.push("mass_est_kg".into());
+        names.push("grade_est_rad".into());
         names
     }
     fn signals(&self, out: &mut Vec<f64>) {
         self.inner.signals(out);
         out.push(self.estimator.mass_kg());
+        out.push(self.last_grade_rad);
     }
 }
 
@@ -232,6 +334,8 @@ mod tests {
         min_excitation_mps2: 0.2,
         min_speed_mps: 1.0,
         max_ratio: 2.0,
+        grade_forgetting: 0.99,
+        use_grade_estimate: false,
     };
 
     /// On a synthetic drive with known mass (1500 kg) and grade, starting 20 % low, the
@@ -250,6 +354,42 @@ mod tests {
             e.update(truth * phi, phi, 10.0, true, dt);
         }
         assert!((e.mass_kg() - truth).abs() < 0.005 * truth, "{}", e.mass_kg());
+    }
+
+    /// On a synthetic drive of known mass and a grade `0.05 sin(0.2 t)` rad, the force
+    /// balance's grade follows the truth as a first-order lag of time constant
+    /// `dt / (1 - forgetting)` = 1 s does: its error amplitude is at most
+    /// `A w tau / sqrt(1 + (w tau)^2)` = 0.0098 rad (+5 % for the start-up); without
+    /// informative samples it holds.
+    #[test]
+    fn grade_follows_the_truth_and_holds() {
+        let g = STANDARD_GRAVITY_MPS2;
+        let (truth_kg, mu) = (1500.0, 0.015);
+        let mut mass = MassEstimator::new(P, 1200.0);
+        let mut grade = GradeEstimator::new(P.grade_forgetting, mu);
+        let dt = 0.01;
+        let mut worst = 0.0_f64;
+        for k in 0..6000 {
+            let t = k as f64 * dt;
+            let accel = 0.5 + 0.4 * (0.7 * t).sin();
+            let theta = 0.05 * (0.2 * t).sin();
+            let phi = accel + g * theta.sin() + g * mu * theta.cos();
+            let force = truth_kg * phi;
+            mass.update(force, phi, 10.0, true, dt);
+            grade.update(force, accel, mass.mass_kg(), true);
+            if t > 30.0 {
+                worst = worst.max((grade.grade_rad().unwrap() - theta).abs());
+            }
+        }
+        let (amplitude, w, tau) = (0.05, 0.2, dt / (1.0 - P.grade_forgetting));
+        let lag = amplitude * w * tau / (1.0 + (w * tau).powi(2)).sqrt();
+        assert!(worst <= 1.05 * lag, "{worst} against the lag's {lag}");
+        let held = grade.grade_rad();
+        for _ in 0..1000 {
+            grade.update(1e5, 5.0, 1500.0, false);
+        }
+        assert_eq!(grade.grade_rad(), held);
+        assert_eq!(GradeEstimator::new(0.99, mu).grade_rad(), None);
     }
 
     /// Without excitation (a regressor under the gate, or braking) the estimate holds,
