@@ -11,6 +11,7 @@ pub mod config;
 pub mod control;
 pub mod estimation;
 pub mod experiment;
+pub mod junit;
 pub mod metrics;
 pub mod plan;
 pub mod platform;

@@ -42,6 +42,9 @@ pub struct CompareArgs {
     /// Seconds an `exec:` controller has to answer each step.
     #[arg(long = "controller-timeout", value_name = "SECONDS", default_value_t = crate::control::external::DEFAULT_STEP_TIMEOUT_S, value_parser = super::f64_in(0.001, 3600.0))]
     pub controller_timeout_s: f64,
+    #[command(flatten)]
+    #[allow(missing_docs)]
+    pub verdicts: super::JunitArgs,
 }
 
 /// The scenarios and terrains the paper reports, in its order.
@@ -266,6 +269,18 @@ pub(super) fn compare(args: CompareArgs, ctx: &Context) -> Result<(), CliError> 
             .with_context(|| format!("cannot write {}", path.display()))
             .map_err(CliError::bad_input)?;
     }
+    let limits = args.verdicts.limits();
+    let cases = rows
+        .iter()
+        .map(|r| {
+            let replay = format!(
+                "gradbed run --vehicle {} --controller '{}' --scenario {} --terrain {} --seed {}",
+                r.vehicle, r.controller, r.scenario, r.terrain, r.seed
+            );
+            crate::junit::run_case(r, &limits, &replay)
+        })
+        .collect();
+    args.verdicts.finish("gradbed compare", cases)?;
     match rows.iter().find_map(|r| r.error.as_ref().map(|e| (r, e))) {
         Some((r, e)) => Err(CliError::run_failed(anyhow::anyhow!(
             "{} / {} / {}: {e}",

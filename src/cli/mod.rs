@@ -279,3 +279,73 @@ pub(crate) fn f64_in(lo: f64, hi: f64) -> impl Fn(&str) -> Result<f64, String> +
         }
     }
 }
+
+/// `--junit` and the limits a run is held to (`run`, `compare`).
+#[derive(Debug, Clone, Default, clap::Args)]
+pub struct JunitArgs {
+    /// Write the verdicts as JUnit XML here (one test case per run).
+    #[arg(long, value_name = "PATH")]
+    pub junit: Option<PathBuf>,
+    /// Fail a run (exit 1; a failed test case in --junit) whose whole-run RMS error
+    /// exceeds this, km/h.
+    #[arg(long = "max-rms-kmh", value_name = "KMH", value_parser = f64_in(0.0, 1000.0))]
+    pub max_rms_kmh: Option<f64>,
+    /// Fail a run whose steady-state error exceeds this, km/h.
+    #[arg(long = "max-steady-state-kmh", value_name = "KMH", value_parser = f64_in(0.0, 1000.0))]
+    pub max_steady_state_kmh: Option<f64>,
+}
+
+impl JunitArgs {
+    /// The limits.
+    pub fn limits(&self) -> crate::junit::RunLimits {
+        crate::junit::RunLimits {
+            max_rms_error_kmh: self.max_rms_kmh,
+            max_steady_state_error_kmh: self.max_steady_state_kmh,
+        }
+    }
+
+    /// Writes `cases` to `--junit` (if given) as suite `suite`; then an error (exit 1)
+    /// naming the first failed case, if any failed.
+    pub fn finish(&self, suite: &str, cases: Vec<quick_junit::TestCase>) -> Result<(), CliError> {
+        let failed: Vec<String> = cases
+            .iter()
+            .filter(|c| !matches!(c.status, quick_junit::TestCaseStatus::Success { .. }))
+            .map(|c| {
+                let message = match &c.status {
+                    quick_junit::TestCaseStatus::NonSuccess { message, .. } => {
+                        message.as_ref().map_or("", |m| m.as_str()).to_owned()
+                    }
+                    _ => String::new(),
+                };
+                format!("{}: {message}", c.name.as_str())
+            })
+            .collect();
+        if let Some(path) = &self.junit {
+            anyhow::Context::with_context(
+                crate::junit::write(&crate::junit::runs_report(suite, cases), path),
+                || format!("cannot write the JUnit file {}", path.display()),
+            )
+            .map_err(CliError::bad_input)?;
+        }
+        match failed.first() {
+            Some(first) if self.max_rms_kmh.is_some() || self.max_steady_state_kmh.is_some() => Err(
+                CliError::run_failed(anyhow::anyhow!("{} of the runs broke a limit: {first}", failed.len())),
+            ),
+            _ => Ok(()),
+        }
+    }
+}
+
+/// The command line, quoted for a POSIX shell where needed: a run's replay.
+pub fn command_line() -> String {
+    std::env::args()
+        .map(|a| {
+            if !a.is_empty() && a.chars().all(|c| c.is_ascii_alphanumeric() || "-_./=:+,".contains(c)) {
+                a
+            } else {
+                format!("'{}'", a.replace('\'', "'\\''"))
+            }
+        })
+        .collect::<Vec<_>>()
+        .join(" ")
+}

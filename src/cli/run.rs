@@ -70,6 +70,9 @@ pub struct RunArgs {
     /// Recording.
     #[command(flatten)]
     pub record: super::record::RecordArgs,
+    #[command(flatten)]
+    #[allow(missing_docs)]
+    pub verdicts: super::JunitArgs,
 }
 
 impl Default for RunArgs {
@@ -91,6 +94,7 @@ impl Default for RunArgs {
                 pose_rate_hz: 50.0,
                 ..Default::default()
             },
+            verdicts: super::JunitArgs::default(),
         }
     }
 }
@@ -239,6 +243,7 @@ pub(super) fn run(args: RunArgs, ctx: &Context) -> Result<(), CliError> {
     outputs.extend(args.json.as_deref().map(|p| ("--json", p)));
     outputs.extend(args.csv.as_deref().map(|p| ("--csv", p)));
     outputs.extend(recording.as_deref().map(|p| ("--record", p)));
+    outputs.extend(args.verdicts.junit.as_deref().map(|p| ("--junit", p)));
     super::check_outputs(&outputs, exp.input_files())?;
     let json_out = args
         .json
@@ -281,6 +286,8 @@ pub(super) fn run(args: RunArgs, ctx: &Context) -> Result<(), CliError> {
             })
             .map_err(CliError::bad_input)?;
     }
+    let case = crate::junit::run_case(summary, &args.verdicts.limits(), &super::command_line());
+    args.verdicts.finish("gradbed run", vec![case])?;
     match &summary.error {
         Some(e) => Err(CliError::run_failed(anyhow::anyhow!("{e}"))),
         None => Ok(()),

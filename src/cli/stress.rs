@@ -43,6 +43,10 @@ pub struct StressArgs {
     /// Write no plots.
     #[arg(long = "no-plots")]
     pub no_plots: bool,
+    /// Write the verdicts as JUnit XML here: one test case per threshold, and one for
+    /// the runs that failed.
+    #[arg(long, value_name = "PATH", conflicts_with = "list")]
+    pub junit: Option<PathBuf>,
     /// Seconds an `exec:` controller has to answer each step (not part of the sweep's
     /// fingerprint: a machine's matter, like its speed).
     #[arg(long = "controller-timeout", value_name = "SECONDS", default_value_t = crate::control::external::DEFAULT_STEP_TIMEOUT_S, value_parser = super::f64_in(0.001, 3600.0))]
@@ -145,6 +149,15 @@ pub(super) fn stress(args: StressArgs, ctx: &Context) -> Result<(), CliError> {
         .with_context(|| format!("cannot write {}", summary_path.display()))
         .map_err(CliError::bad_input)?;
     outln!("\n  summary  {}", summary_path.display());
+    if let Some(path) = &args.junit {
+        crate::junit::write(
+            &crate::junit::sweep_report(&report, &sweep_path.display().to_string()),
+            path,
+        )
+        .with_context(|| format!("cannot write the JUnit file {}", path.display()))
+        .map_err(CliError::bad_input)?;
+        outln!("  junit    {}", path.display());
+    }
     if !args.no_plots {
         match crate::stress::plot::write(sweep, records, &out) {
             Ok(paths) => {

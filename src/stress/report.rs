@@ -211,6 +211,8 @@ pub struct CellVerdict {
     pub value: f64,
     /// Whether `value <= max`.
     pub pass: bool,
+    /// The run with the cell's largest value of the metric (the one to replay).
+    pub worst_index: Option<u64>,
 }
 
 /// A threshold's verdict.
@@ -374,12 +376,18 @@ fn verdict(sweep: &Sweep, t: &Threshold, all: &[&RunRecord], controllers: &[Stri
             }
             let n = values.len();
             let value = Stats::of(values).map_or(f64::INFINITY, |s| s.get(t.statistic));
+            let worst_index = runs
+                .iter()
+                .filter_map(|r| threshold_value(r, t.metric).map(|v| (v, r.index)))
+                .max_by(|a, b| a.0.total_cmp(&b.0))
+                .map(|(_, i)| i);
             cells.push(CellVerdict {
                 controller: c.clone(),
                 cell,
                 n,
                 value,
                 pass: value <= t.max,
+                worst_index,
             });
         }
     }
