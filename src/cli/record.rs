@@ -10,9 +10,16 @@ use crate::record::Sink;
 /// Recording flags.
 #[derive(Debug, Args, Clone, Default)]
 pub struct RecordArgs {
-    /// Write the rerun recording here (`run` records to recordings/ by default).
+    /// Write the rerun recording here (`run` records into the recordings folder by
+    /// default, except under `CI`: see `--record-dir`).
     #[arg(long)]
     pub record: Option<PathBuf>,
+    /// The recordings folder of `run`'s default recording [default: $GRADBED_RECORD_DIR,
+    /// else recordings/ in the data directory]. Under a CI system (the `CI` environment
+    /// variable set, not `false` or `0`) `run` records by default only when this or
+    /// GRADBED_RECORD_DIR is given.
+    #[arg(long = "record-dir", value_name = "DIR", conflicts_with_all = ["record", "no_record"])]
+    pub record_dir: Option<PathBuf>,
     /// Write no recording.
     #[arg(long = "no-record", conflicts_with_all = ["record", "spawn", "connect"])]
     pub no_record: bool,
@@ -26,6 +33,24 @@ pub struct RecordArgs {
     /// Rate of the car's 3D transforms in the recording, Hz of sim time.
     #[arg(long = "record-rate", default_value_t = 50.0, value_parser = super::f64_in(1.0, 100.0))]
     pub pose_rate_hz: f64,
+}
+
+/// Whether a CI system runs us: `CI` set and neither empty, `false` nor `0` (the
+/// convention of GitHub Actions, GitLab CI, Jenkins' plugins and most others).
+pub fn under_ci() -> bool {
+    std::env::var("CI").is_ok_and(|v| !v.is_empty() && v != "false" && v != "0")
+}
+
+/// The folder `run`'s default recording goes to, if it records by default: `--record-dir`,
+/// else `GRADBED_RECORD_DIR`, else (not under CI) `recordings/` in the data directory.
+pub fn default_dir(args: &RecordArgs, data_dir: &Path) -> Option<PathBuf> {
+    if let Some(dir) = &args.record_dir {
+        return Some(dir.clone());
+    }
+    if let Some(dir) = std::env::var_os("GRADBED_RECORD_DIR").filter(|d| !d.is_empty()) {
+        return Some(PathBuf::from(dir));
+    }
+    (!under_ci()).then(|| data_dir.join("recordings"))
 }
 
 /// `name` as a piece of a file name: characters other than ASCII letters, digits, `-`,

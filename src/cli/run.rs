@@ -227,18 +227,28 @@ pub(super) fn run(args: RunArgs, ctx: &Context) -> Result<(), CliError> {
     };
     let scenario = exp.reference().map_or("", |r| r.name()).to_owned();
     let controller_name = controller.name().to_owned();
-    let default_recording = exp.data_dir().join("recordings").join(format!(
-        "{scenario}-{}-{}-seed{}.rrd",
-        exp.terrain().name(),
-        super::record::file_safe(&controller_name),
-        exp.seed()
-    ));
+    let default_recording = super::record::default_dir(&args.record, exp.data_dir()).map(|dir| {
+        dir.join(format!(
+            "{scenario}-{}-{}-seed{}.rrd",
+            exp.terrain().name(),
+            super::record::file_safe(&controller_name),
+            exp.seed()
+        ))
+    });
+    if let Some(dir) = default_recording.as_deref().and_then(std::path::Path::parent) {
+        if args.record.record.is_none() && !args.record.no_record && !args.record.spawn && args.record.connect.is_none()
+        {
+            std::fs::create_dir_all(dir)
+                .with_context(|| format!("cannot create the recordings folder {}", dir.display()))
+                .map_err(CliError::bad_input)?;
+        }
+    }
     let name = format!(
         "{scenario} {} {controller_name} seed {}",
         exp.terrain().name(),
         exp.seed()
     );
-    let recording = super::record::file_path(&args.record, Some(&default_recording));
+    let recording = super::record::file_path(&args.record, default_recording.as_deref());
     let mut outputs: Vec<(&str, &std::path::Path)> = Vec::new();
     outputs.extend(args.json.as_deref().map(|p| ("--json", p)));
     outputs.extend(args.csv.as_deref().map(|p| ("--csv", p)));
@@ -258,7 +268,7 @@ pub(super) fn run(args: RunArgs, ctx: &Context) -> Result<(), CliError> {
             .map_err(CliError::bad_input)?;
         sinks.push(csv);
     }
-    if let Some(recorder) = super::record::open(&args.record, Some(default_recording.clone()), &name)? {
+    if let Some(recorder) = super::record::open(&args.record, default_recording.clone(), &name)? {
         sinks.push_boxed(recorder);
     }
     let outcome = exp
@@ -267,11 +277,7 @@ pub(super) fn run(args: RunArgs, ctx: &Context) -> Result<(), CliError> {
     drop(sinks);
     let summary = &outcome.summary;
     print_summary(summary);
-    if let Some(path) = args.record.record.as_ref().or((!args.record.no_record
-        && !args.record.spawn
-        && args.record.connect.is_none())
-    .then_some(&default_recording))
-    {
+    if let Some(path) = &recording {
         outln!("  recording               {}", path.display());
     }
     if let Some(mut f) = json_out {
