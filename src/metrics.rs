@@ -44,6 +44,11 @@ pub struct Metrics {
     pub rise_time_s: Option<f64>,
     /// RMS of `v - v_ref` over the whole run, km/h.
     pub rms_error_kmh: Option<f64>,
+    /// RMS of `v - v_ref` from the end of the rise (the first 90 % crossing) to the end
+    /// of the run (as rise time): the tracking a set-point's saturated rise hides in
+    /// the whole-run RMS, km/h.
+    #[serde(default)]
+    pub rms_error_after_rise_kmh: Option<f64>,
     /// Mean |v - v_ref| over the reference's holds, each after its first 3 s, km/h.
     pub steady_state_error_kmh: Option<f64>,
     /// Peak beyond the set-point in the step's direction, % of the step's size (as
@@ -72,6 +77,8 @@ pub struct Metrics {
 pub enum MetricName {
     /// [`Metrics::rms_error_kmh`].
     RmsErrorKmh,
+    /// [`Metrics::rms_error_after_rise_kmh`].
+    RmsErrorAfterRiseKmh,
     /// [`Metrics::steady_state_error_kmh`].
     SteadyStateErrorKmh,
     /// [`Metrics::max_abs_error_kmh`].
@@ -88,8 +95,9 @@ pub enum MetricName {
 
 impl MetricName {
     /// Every one, in the order messages list them.
-    pub const ALL: [MetricName; 7] = [
+    pub const ALL: [MetricName; 8] = [
         MetricName::RmsErrorKmh,
+        MetricName::RmsErrorAfterRiseKmh,
         MetricName::SteadyStateErrorKmh,
         MetricName::MaxAbsErrorKmh,
         MetricName::OvershootPct,
@@ -102,6 +110,7 @@ impl MetricName {
     pub fn name(self) -> &'static str {
         match self {
             Self::RmsErrorKmh => "rms_error_kmh",
+            Self::RmsErrorAfterRiseKmh => "rms_error_after_rise_kmh",
             Self::SteadyStateErrorKmh => "steady_state_error_kmh",
             Self::MaxAbsErrorKmh => "max_abs_error_kmh",
             Self::OvershootPct => "overshoot_pct",
@@ -128,6 +137,7 @@ impl Metrics {
     pub fn get(&self, name: MetricName) -> Option<f64> {
         match name {
             MetricName::RmsErrorKmh => self.rms_error_kmh,
+            MetricName::RmsErrorAfterRiseKmh => self.rms_error_after_rise_kmh,
             MetricName::SteadyStateErrorKmh => self.steady_state_error_kmh,
             MetricName::MaxAbsErrorKmh => self.max_abs_error_kmh,
             MetricName::OvershootPct => self.overshoot_pct,
@@ -419,6 +429,14 @@ fn set_point_metrics(m: &mut Metrics, rows: &[MetricSample], initial: f64, targe
     };
     let first = |frac: f64| rows.iter().find(|r| reached(r.v_mps, frac)).map(|r| r.t_s);
     m.rise_time_s = first(0.1).zip(first(0.9)).map(|(a, b)| b - a);
+    m.rms_error_after_rise_kmh = first(0.9).and_then(|t90| {
+        let after: Vec<f64> = rows
+            .iter()
+            .filter(|r| r.t_s >= t90)
+            .map(|r| (r.v_mps - r.v_ref_mps) * KMH_PER_MPS)
+            .collect();
+        (!after.is_empty()).then(|| (after.iter().map(|e| e * e).sum::<f64>() / after.len() as f64).sqrt())
+    });
     let beyond = if up {
         rows.iter().map(|r| r.v_mps).fold(f64::NEG_INFINITY, f64::max) - target
     } else {
@@ -444,6 +462,7 @@ mod tests {
     fn metric_names_are_the_fields() {
         let m = Metrics {
             rms_error_kmh: Some(1.0),
+            rms_error_after_rise_kmh: Some(1.5),
             steady_state_error_kmh: Some(2.0),
             max_abs_error_kmh: Some(3.0),
             overshoot_pct: Some(4.0),
@@ -506,6 +525,32 @@ mod set_point_tests {
                 }
             })
             .collect()
+    }
+
+    /// After the rise, the RMS error counts from the first 90 % crossing: a car that
+    /// ramps at 1 m/s^2 to a 10 m/s set-point and then holds it exactly has, over
+    /// [9, 20] s, RMS sqrt((1/3) / 11) m/s = 0.6267 km/h (the ramp's last second is all
+    /// the error).
+    #[test]
+    fn rms_after_the_rise_is_the_ramps_last_second() {
+        let rows: Vec<MetricSample> = (0..2000)
+            .map(|k| {
+                let t = 0.01 * k as f64;
+                MetricSample {
+                    t_s: t,
+                    v_mps: t.min(10.0),
+                    v_ref_mps: 10.0,
+                    a_mps2: 0.0,
+                    motor_power_w: 0.0,
+                    mode: Mode::Coast,
+                }
+            })
+            .collect();
+        let m = compute(&step(0.0, 10.0), &rows, &[]);
+        let want = ((1.0_f64 / 3.0) / 11.0).sqrt() * 3.6;
+        let got = m.rms_error_after_rise_kmh.unwrap();
+        assert!((got - want).abs() < 0.01 * want, "{got} against {want}");
+        assert!(m.rms_error_kmh.unwrap() > 3.0 * got);
     }
 
     /// A step down (10 -> 4 m/s) and a step to a stop (5 -> 0 m/s) get the same rise

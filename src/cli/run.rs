@@ -15,6 +15,7 @@ use crate::control::pid::tune::TUNING_MAX_RMS_JERK_MPS3;
 use crate::control::Controller;
 use crate::experiment::{tune_pid, Experiment, RunSummary, AIR_DENSITY_RANGE_KGPM3};
 use crate::record::Tee;
+use crate::sim::DEFAULT_PHYSICS_RATE_HZ;
 use crate::sim::IMPACT_WARNING_MPS2;
 use crate::stress::PreparedSweep;
 use crate::trace::CsvTrace;
@@ -55,6 +56,9 @@ pub struct RunArgs {
     /// Control rate, Hz.
     #[arg(long = "control-rate", default_value_t = DEFAULT_CONTROL_RATE_HZ, value_parser = super::f64_in(CONTROL_RATE_RANGE_HZ.0, CONTROL_RATE_RANGE_HZ.1))]
     pub control_rate_hz: f64,
+    /// Physics rate, Hz (as `drive --physics-rate`).
+    #[arg(long = "physics-rate", default_value_t = DEFAULT_PHYSICS_RATE_HZ, value_parser = super::f64_in(crate::experiment::PHYSICS_RATE_RANGE_HZ.0, crate::experiment::PHYSICS_RATE_RANGE_HZ.1))]
+    pub physics_rate_hz: f64,
     /// Replay run `--case` of this sweep file (instead of the flags above).
     #[arg(long, requires = "case", conflicts_with_all = ["vehicle", "terrain", "scenario", "controller", "seed", "control_rate_hz", "air_density_kgpm3"])]
     pub sweep: Option<PathBuf>,
@@ -86,6 +90,7 @@ impl Default for RunArgs {
             controller_timeout_s: DEFAULT_STEP_TIMEOUT_S,
             seed: 0,
             control_rate_hz: DEFAULT_CONTROL_RATE_HZ,
+            physics_rate_hz: DEFAULT_PHYSICS_RATE_HZ,
             sweep: None,
             case: None,
             json: None,
@@ -128,6 +133,14 @@ pub fn print_summary(s: &RunSummary) {
         s.controller,
         s.seed
     );
+    // A set-point's saturated rise dominates the whole-run RMS: its tracking after the
+    // rise comes first.
+    if m.rms_error_after_rise_kmh.is_some() {
+        outln!(
+            "  RMS error after the rise {:>10} km/h",
+            fmt_opt(m.rms_error_after_rise_kmh, 4)
+        );
+    }
     outln!("  rise time 10-90 %        {:>10} s", fmt_opt(m.rise_time_s, 2));
     outln!("  RMS error (whole run)    {:>10} km/h", fmt_opt(m.rms_error_kmh, 4));
     outln!(
@@ -199,9 +212,9 @@ pub(super) fn run(args: RunArgs, ctx: &Context) -> Result<(), CliError> {
             }
             let case = prepared.sweep.case(index);
             outln!(
-                "gradbed run: replaying run {index} of {}: {:?}",
+                "gradbed run: replaying run {index} of {}: {}",
                 path.display(),
-                case.params
+                serde_json::to_string(&case.params).unwrap_or_default()
             );
             prepared.build(&case).map_err(CliError::bad_input)?
         }
@@ -211,7 +224,8 @@ pub(super) fn run(args: RunArgs, ctx: &Context) -> Result<(), CliError> {
                 .vehicle(&args.vehicle)
                 .scenario(&args.scenario)
                 .seed(args.seed)
-                .control_rate_hz(args.control_rate_hz);
+                .control_rate_hz(args.control_rate_hz)
+                .physics_rate_hz(args.physics_rate_hz);
             if let Some(terrain) = &args.terrain {
                 builder = builder.terrain(terrain);
             }
