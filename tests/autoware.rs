@@ -8,7 +8,7 @@ use gradbed::control::autoware::map::AccelBrakeMap;
 use gradbed::control::autoware::map_paths;
 use gradbed::control::{ControlOutput, Controller, ControllerRegistry};
 use gradbed::estimation::Measurements;
-use gradbed::experiment::calibrate::{calibrate_map, CalibrationGrid};
+use gradbed::experiment::calibrate::{calibrate_map, CalibrationGrid, TrueSpeeds};
 use gradbed::experiment::Experiment;
 use gradbed::plan::Plan;
 use gradbed::record::{RecordRow, Sink, SinkError};
@@ -69,19 +69,6 @@ impl Controller for MapDriver {
     }
 }
 
-#[derive(Default)]
-struct Speeds(Vec<f64>);
-
-impl Sink for Speeds {
-    fn row(&mut self, row: &RecordRow) -> Result<(), SinkError> {
-        self.0.push(row.state.v_mps);
-        Ok(())
-    }
-    fn finish(&mut self) -> Result<(), SinkError> {
-        Ok(())
-    }
-}
-
 /// A car whose pedals come from its map for a wished acceleration accelerates (or
 /// brakes) at that acceleration on flat ground: within 0.05 m/s^2 over seconds 1 to
 /// 3, for +0.5, -0.5 and -3 m/s^2 from 10 m/s.
@@ -102,7 +89,7 @@ fn the_map_gives_the_acceleration_asked_for() {
                 map: shipped_map(vehicle),
                 accel_mps2: wish,
             };
-            let mut speeds = Speeds::default();
+            let mut speeds = TrueSpeeds::default();
             exp.run_with(&mut driver, &mut speeds).unwrap();
             let got = (speeds.0[300] - speeds.0[100]) / 2.0;
             println!("{vehicle}: asked {wish} m/s^2, got {got:.4}");

@@ -55,11 +55,11 @@ impl CalibrationGrid {
     }
 }
 
-/// Keeps the true speed of every trace row.
-#[derive(Default)]
-struct Speeds(Vec<f64>);
+/// A sink that keeps the true speed (m/s) of every trace row.
+#[derive(Debug, Default)]
+pub struct TrueSpeeds(pub Vec<f64>);
 
-impl Sink for Speeds {
+impl Sink for TrueSpeeds {
     fn row(&mut self, row: &RecordRow) -> Result<(), SinkError> {
         self.0.push(row.state.v_mps);
         Ok(())
@@ -78,7 +78,7 @@ fn speeds(base: &ExperimentBuilder, pedal: f64, brake: f64, start_mps: f64) -> R
         .duration_s(MEASURE_AT_S + WINDOW_S)
         .initial_speed_mps(start_mps)
         .build()?;
-    let mut speeds = Speeds::default();
+    let mut speeds = TrueSpeeds::default();
     let outcome = exp.run_with(&mut FixedPedals::new(pedal, brake), &mut speeds)?;
     if let Some(e) = outcome.failure {
         return Err(ExperimentError::Setting {
