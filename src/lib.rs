@@ -15,6 +15,7 @@ pub mod junit;
 pub mod metrics;
 pub mod plan;
 pub mod platform;
+pub mod provenance;
 pub mod record;
 pub mod run_loop;
 pub mod sensors;

@@ -74,6 +74,7 @@ pub const PAPER: [Published; 12] = [
 #[derive(Serialize)]
 struct Rows<'a> {
     rows: &'a [RunSummary],
+    provenance: crate::provenance::Provenance,
 }
 
 fn metric(m: &Metrics, table: &str) -> Option<f64> {
@@ -99,6 +100,37 @@ pub fn compare_runs(
 ) -> Result<(Vec<RunSummary>, String), CliError> {
     let names: Vec<String> = ctx.registry.names().into_iter().map(String::from).collect();
     compare_controllers(ctx, &names, vehicle, seed, record_dir)
+}
+
+/// The files the paper comparison of `controllers` (every registered one if empty)
+/// reads: the vehicle, terrains and scenarios, and the controllers' settings.
+fn compare_inputs(ctx: &Context, controllers: &[String], vehicle: &str) -> Vec<std::path::PathBuf> {
+    let names: Vec<String> = if controllers.is_empty() {
+        ctx.registry.names().into_iter().map(String::from).collect()
+    } else {
+        controllers.to_vec()
+    };
+    let mut inputs = Vec::new();
+    for (terrain, _) in TERRAINS {
+        for scenario in SCENARIOS {
+            let Ok(exp) = ctx
+                .experiment()
+                .vehicle(vehicle)
+                .terrain(terrain)
+                .scenario(scenario)
+                .build()
+            else {
+                continue;
+            };
+            inputs.extend(exp.input_files().iter().cloned());
+            for name in &names {
+                if let Ok(p) = ctx.registry.prepare(name, &exp.settings_context()) {
+                    inputs.extend(p.settings_files().iter().cloned());
+                }
+            }
+        }
+    }
+    inputs
 }
 
 /// [`compare_runs`] of `controllers` (registered names or `exec:CMD ARGS...`).
@@ -258,8 +290,20 @@ pub(super) fn compare(args: CompareArgs, ctx: &Context) -> Result<(), CliError> 
     };
     out!("{md}");
     if let Some(path) = &args.json {
-        let text = serde_json::to_string_pretty(&Rows { rows: &rows })
-            .map_err(|e| CliError::bad_input(anyhow::Error::new(e)))?;
+        let mut inputs = Vec::new();
+        if !args.cycles {
+            inputs = compare_inputs(ctx, &args.controllers, &args.vehicle);
+        }
+        let mut outputs: Vec<&std::path::Path> = vec![path.as_path()];
+        outputs.extend(args.markdown.as_deref());
+        outputs.extend(args.verdicts.junit.as_deref());
+        let provenance =
+            crate::provenance::Provenance::new(&inputs, crate::provenance::Provenance::command_line(), outputs);
+        let text = serde_json::to_string_pretty(&Rows {
+            rows: &rows,
+            provenance,
+        })
+        .map_err(|e| CliError::bad_input(anyhow::Error::new(e)))?;
         std::fs::write(path, text + "\n")
             .with_context(|| format!("cannot write {}", path.display()))
             .map_err(CliError::bad_input)?;

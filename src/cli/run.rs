@@ -289,7 +289,20 @@ pub(super) fn run(args: RunArgs, ctx: &Context) -> Result<(), CliError> {
         .run_with(controller.as_mut(), &mut sinks)
         .map_err(CliError::bad_input)?;
     drop(sinks);
-    let summary = &outcome.summary;
+    let mut summary = outcome.summary;
+    let mut inputs = exp.input_files().to_vec();
+    if let Ok(prepared) = ctx.registry.prepare(&controller_name, &exp.settings_context()) {
+        inputs.extend(prepared.settings_files().iter().cloned());
+    }
+    if let Some(sweep) = &args.sweep {
+        inputs.insert(0, sweep.clone());
+    }
+    summary.provenance = Some(crate::provenance::Provenance::new(
+        &inputs,
+        crate::provenance::Provenance::command_line(),
+        outputs.iter().map(|(_, p)| *p),
+    ));
+    let summary = &summary;
     print_summary(summary);
     if let Some(path) = &recording {
         outln!("  recording               {}", path.display());

@@ -127,7 +127,7 @@ pub(super) fn stress(args: StressArgs, ctx: &Context) -> Result<(), CliError> {
         )));
     }
     let records = &summary.records;
-    let report = report::build(sweep, &fingerprint, records, summary.shard_runs);
+    let mut report = report::build(sweep, &fingerprint, records, summary.shard_runs);
     out!(
         "{}",
         report::render(&report, &sweep_path.display().to_string(), MAX_FAILURES_PRINTED)
@@ -139,6 +139,13 @@ pub(super) fn stress(args: StressArgs, ctx: &Context) -> Result<(), CliError> {
         );
     }
     let summary_path = results::beside(&out, ".summary.json");
+    let mut outputs = vec![out.as_path(), summary_path.as_path()];
+    outputs.extend(args.junit.as_deref());
+    report.provenance = Some(crate::provenance::Provenance::new(
+        std::iter::once(&sweep_path),
+        crate::provenance::Provenance::command_line(),
+        outputs,
+    ));
     std::fs::File::create(&summary_path)
         .map_err(anyhow::Error::from)
         .and_then(|mut f| {

@@ -152,6 +152,9 @@ pub struct RunSummary {
     /// Whether the run was stopped by an interrupt (Ctrl-C) rather than finishing.
     #[serde(skip)]
     pub interrupted: bool,
+    /// Where the result came from (set by whoever writes it: `run --json`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub provenance: Option<crate::provenance::Provenance>,
 }
 
 /// What a run produced.
@@ -393,6 +396,7 @@ impl Experiment {
                 .error
                 .as_ref()
                 .is_some_and(|e| e.kind == SimErrorKind::Interrupted),
+            provenance: None,
             error: result.error.as_ref().map(|e| e.to_string()),
         };
         Ok(Outcome {

@@ -247,6 +247,9 @@ pub struct Report {
     pub failures: Vec<Failure>,
     /// Threshold verdicts.
     pub thresholds: Vec<ThresholdVerdict>,
+    /// Where it came from (set by whoever writes it: `gradbed stress`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub provenance: Option<crate::provenance::Provenance>,
 }
 
 impl Report {
@@ -325,6 +328,7 @@ pub fn build(sweep: &Sweep, fingerprint: &str, records: &BTreeMap<u64, RunRecord
         tables,
         failures,
         thresholds,
+        provenance: None,
     }
 }
 
