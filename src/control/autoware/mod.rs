@@ -276,6 +276,14 @@ impl Pid {
 const AUTOWARE_GRAVITY_MPS2: f64 = 9.81;
 /// A speed below this is zero on the plan (Autoware's zero-velocity search), m/s.
 const ZERO_SPEED_MPS: f64 = 1e-3;
+/// The feedforward's scale (current over target speed) is clamped to this range, as
+/// upstream 0.43.0 hard-codes it (later versions: `ff_scale_min`, `ff_scale_max`).
+const FF_SCALE_RANGE: (f64, f64) = (0.5, 2.0);
+/// The target speed below which the feedforward's scale divides by this instead, m/s.
+const FF_SCALE_MIN_TARGET_MPS: f64 = 0.1;
+/// A predicted travel over the delay shorter than this leaves the target point at the
+/// nearest point, m (upstream's threshold).
+const MIN_DELAY_TRAVEL_M: f64 = 0.01;
 /// Largest stop distance the `stop_dist_m` signal shows (none ahead), m.
 const NO_STOP_SIGNAL_M: f64 = 1000.0;
 
@@ -506,7 +514,8 @@ impl AutowarePid {
         let stuck = !moving && self.now_s > p.time_threshold_before_pid_integration;
         let integrate = moving || (p.enable_integration_at_low_speed && stuck);
         let pid = self.pid.calculate(p, error, dt_s, integrate);
-        let ff_scale = (v.abs() / v_target.abs().max(0.1)).clamp(0.5, 2.0);
+        let ff_scale =
+            (v.abs() / v_target.abs().max(FF_SCALE_MIN_TARGET_MPS)).clamp(FF_SCALE_RANGE.0, FF_SCALE_RANGE.1);
         let mut acc = a_target * ff_scale + pid;
         if p.enable_brake_keeping_before_stop && plan.target_mps < ZERO_SPEED_MPS && elapsed_s < plan.horizon_s {
             // The plan's deceleration before its stop is its ramp's.
@@ -597,7 +606,7 @@ impl Controller for AutowarePid {
             0.0,
         ));
         let (pred_v, travel_m) = self.predict_after_delay(v, a);
-        let target = if travel_m > 0.01 {
+        let target = if travel_m > MIN_DELAY_TRAVEL_M {
             point_at_distance(&plan, elapsed_s, travel_m)
         } else {
             (plan.profile_mps(elapsed_s), accel_at(&plan, elapsed_s))

@@ -38,6 +38,9 @@ const STEP_TOLERANCE_KN: f64 = 1e-10;
 const MULTIPLIER_TOLERANCE: f64 = 1e-10;
 /// A bound violated by less than this (kN) is met.
 const FEASIBILITY_TOLERANCE_KN: f64 = 1e-9;
+/// Active-set iterations allowed per force before a solve is given up (each adds or
+/// drops one row).
+const ITERATIONS_PER_FORCE: usize = 10;
 /// A row whose change along the step is smaller than this fraction of the step's
 /// largest component does not block it (it is parallel to the step up to rounding:
 /// held by the working set's rows, and adding it would make them dependent).
@@ -236,7 +239,7 @@ impl CondensedQp {
                 return false;
             }
         }
-        let max_iterations = 10 * n + 10;
+        let max_iterations = ITERATIONS_PER_FORCE * (n + 1);
         for iteration in 1..=max_iterations {
             if !self.optimum_on(x_u, p, &working, &mut x_eq, &mut multipliers) {
                 return false;
