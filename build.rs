@@ -15,27 +15,23 @@ fn main() {
     let commit = git(&["rev-parse", "HEAD"]).filter(|c| !c.is_empty());
     let dirty = commit
         .as_ref()
-        .and_then(|_| git(&["status", "--porcelain", "--untracked-files=no"]))
+        // Without optional locks, `git status` does not rewrite the index it is watched by.
+        .and_then(|_| git(&["--no-optional-locks", "status", "--porcelain", "--untracked-files=no"]))
         .map(|s| if s.is_empty() { "false" } else { "true" });
     println!(
         "cargo:rustc-env=GRADBED_GIT_COMMIT={}",
         commit.as_deref().unwrap_or("unknown")
     );
     println!("cargo:rustc-env=GRADBED_GIT_DIRTY={}", dirty.unwrap_or("unknown"));
-    // A new commit, a staged change, or an edit to the sources or the data files.
-    for path in [
-        ".git/HEAD",
-        ".git/index",
-        ".git/refs",
-        "src",
-        "Cargo.toml",
-        "Cargo.lock",
-        "vehicles",
-        "terrains",
-        "scenarios",
-        "controllers",
-        "stress",
-    ] {
+    // A new commit, a staged change, or an edit to the sources. Git's own files are
+    // watched only where they exist (a missing watched path would rebuild every time,
+    // e.g. in an unpacked crate or a worktree, where `.git` is a file).
+    for kind in ["HEAD", "index", "refs"] {
+        if let Some(path) = git(&["rev-parse", "--git-path", kind]).filter(|p| std::path::Path::new(p).exists()) {
+            println!("cargo:rerun-if-changed={path}");
+        }
+    }
+    for path in ["src", "Cargo.toml", "Cargo.lock"] {
         println!("cargo:rerun-if-changed={path}");
     }
 }

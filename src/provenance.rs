@@ -87,6 +87,6 @@ impl Provenance {
 
     /// This process's command line.
     pub fn command_line() -> Vec<String> {
-        std::env::args().collect()
+        std::env::args_os().map(|a| a.to_string_lossy().into_owned()).collect()
     }
 }

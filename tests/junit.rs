@@ -178,3 +178,31 @@ fn run_limits_as_junit() {
     }
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// `--junit` naming the sweep file (an input) or the result file is refused (exit 2)
+/// before anything runs, and the sweep file is left as it was.
+#[test]
+fn junit_never_overwrites_an_input_or_the_results() {
+    let dir = std::env::temp_dir().join(format!("gradbed-junit-clash-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let sweep = sweep(&dir, 50.0);
+    let before = std::fs::read(&sweep).unwrap();
+    let out = dir.join("runs.jsonl");
+    for junit in [sweep.clone(), out.clone()] {
+        let o = gradbed(
+            &[
+                "stress",
+                sweep.to_str().unwrap(),
+                "--out",
+                out.to_str().unwrap(),
+                "--junit",
+                junit.to_str().unwrap(),
+            ],
+            &dir,
+        );
+        assert_eq!(o.status.code(), Some(2), "{o:?}");
+    }
+    assert_eq!(std::fs::read(&sweep).unwrap(), before);
+    assert!(!out.exists());
+    std::fs::remove_dir_all(&dir).unwrap();
+}

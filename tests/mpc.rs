@@ -163,3 +163,22 @@ fn an_infeasible_horizon_is_reported() {
     assert!(!CondensedQp::new(w).unwrap().solve(&p, &mut out));
     assert!(!SparseQp::new(w, REFERENCE_TOLERANCE).unwrap().solve(&p, &mut out));
 }
+
+/// A non-finite speed (a failed sensor) has no optimum: the active set says so, as
+/// Clarabel does, instead of returning NaN forces.
+#[test]
+fn a_nan_speed_is_no_optimum() {
+    let w = weights(100.0, 10.0);
+    let reference = vec![10.0; 20];
+    let p = HorizonProblem {
+        speed_mps: f64::NAN,
+        loss_per_step_mps: 0.0,
+        reference_mps: &reference,
+        force_min_kn: -9.0,
+        force_max_kn: 3.0,
+        rate_kn: 1.5,
+        last_force_kn: 0.0,
+    };
+    let mut out = Vec::new();
+    assert!(!CondensedQp::new(w).unwrap().solve(&p, &mut out));
+}

@@ -338,7 +338,8 @@ impl JunitArgs {
 
 /// The command line, quoted for a POSIX shell where needed: a run's replay.
 pub fn command_line() -> String {
-    std::env::args()
+    crate::provenance::Provenance::command_line()
+        .into_iter()
         .map(|a| {
             if !a.is_empty() && a.chars().all(|c| c.is_ascii_alphanumeric() || "-_./=:+,".contains(c)) {
                 a

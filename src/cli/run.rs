@@ -60,7 +60,7 @@ pub struct RunArgs {
     #[arg(long = "physics-rate", default_value_t = DEFAULT_PHYSICS_RATE_HZ, value_parser = super::f64_in(crate::experiment::PHYSICS_RATE_RANGE_HZ.0, crate::experiment::PHYSICS_RATE_RANGE_HZ.1))]
     pub physics_rate_hz: f64,
     /// Replay run `--case` of this sweep file (instead of the flags above).
-    #[arg(long, requires = "case", conflicts_with_all = ["vehicle", "terrain", "scenario", "controller", "seed", "control_rate_hz", "air_density_kgpm3"])]
+    #[arg(long, requires = "case", conflicts_with_all = ["vehicle", "terrain", "scenario", "controller", "seed", "control_rate_hz", "physics_rate_hz", "air_density_kgpm3"])]
     pub sweep: Option<PathBuf>,
     /// The run index to replay (see `--sweep`).
     #[arg(long, requires = "sweep")]

@@ -80,6 +80,10 @@ pub(super) fn stress(args: StressArgs, ctx: &Context) -> Result<(), CliError> {
         (Some(out), false) => out.clone(),
         _ => return list(sweep, shard),
     };
+    let summary_file = results::beside(&out, ".summary.json");
+    let mut outputs: Vec<(&str, &std::path::Path)> = vec![("--out", &out), ("its summary", &summary_file)];
+    outputs.extend(args.junit.as_deref().map(|p| ("--junit", p)));
+    super::check_outputs(&outputs, std::slice::from_ref(&sweep_path))?;
     outln!(
         "gradbed stress: {} ({}): {} cells x {} samples = {} runs{}, {jobs} jobs, sweep {fingerprint}",
         sweep_path.display(),

@@ -225,6 +225,11 @@ impl CondensedQp {
         g[0] -= 2.0 * w.smoothness * p.last_force_kn;
         let x_u = -(&self.h_inv * g);
         let x_u = x_u.as_slice();
+        // A non-finite speed, reference or last force has no optimum (and would pass
+        // the step test below, which a NaN does not fail).
+        if !x_u.iter().all(|v| v.is_finite()) {
+            return false;
+        }
 
         let mut working = std::mem::take(&mut self.working);
         let mut x = vec![0.0; n];

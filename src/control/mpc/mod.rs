@@ -289,9 +289,18 @@ impl Controller for Mpc {
             match self.solve(&plan, elapsed_s, m) {
                 Some(f) => f,
                 None => {
+                    // Hold the last good force, within what the motor and brakes can
+                    // do now (a held force outside the range would keep the next
+                    // horizon infeasible).
                     self.failed_solves += 1;
                     self.planned_forces_kn.clear();
-                    self.last_force_n
+                    let lo = -self.model.max_brake_force_n(m.speed_mps);
+                    let hi = self.model.max_drive_force_n(m.speed_mps);
+                    if self.last_force_n.is_finite() && lo <= hi {
+                        self.last_force_n.clamp(lo, hi)
+                    } else {
+                        0.0
+                    }
                 }
             }
         } else {
