@@ -31,7 +31,7 @@ fn the_shipped_map_is_a_fresh_calibration() {
         .duration_s(1.0)
         .build()
         .unwrap();
-    let grid = CalibrationGrid::standard(0.9 * exp.platform().vehicle.top_speed_bound_mps());
+    let grid = CalibrationGrid::for_vehicle(&exp.platform().vehicle);
     let fresh = calibrate_map(&base, &grid).unwrap();
     let shipped = shipped_map("e2o");
     for (what, a, b) in [

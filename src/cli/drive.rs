@@ -242,8 +242,7 @@ pub(super) fn calibrate(args: CalibrateArgs, ctx: &Context) -> Result<(), CliErr
         .build()
         .map_err(CliError::bad_input)?;
     let vehicle_name = exp.vehicle_name().to_owned();
-    // Speeds up to 90 % of the top speed: near it the accelerator rows merge.
-    let grid = CalibrationGrid::standard(0.9 * exp.platform().vehicle.top_speed_bound_mps());
+    let grid = CalibrationGrid::for_vehicle(&exp.platform().vehicle);
     let wall = Instant::now();
     let map = calibrate_map(&base, &grid).map_err(CliError::bad_input)?;
     let (accel_path, brake_path) = map_paths(exp.data_dir(), &vehicle_name);

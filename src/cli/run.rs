@@ -249,20 +249,22 @@ pub(super) fn run(args: RunArgs, ctx: &Context) -> Result<(), CliError> {
             exp.seed()
         ))
     });
-    if let Some(dir) = default_recording.as_deref().and_then(std::path::Path::parent) {
-        if args.record.record.is_none() && !args.record.no_record && !args.record.spawn && args.record.connect.is_none()
-        {
-            std::fs::create_dir_all(dir)
-                .with_context(|| format!("cannot create the recordings folder {}", dir.display()))
-                .map_err(CliError::bad_input)?;
-        }
-    }
     let name = format!(
         "{scenario} {} {controller_name} seed {}",
         exp.terrain().name(),
         exp.seed()
     );
     let recording = super::record::file_path(&args.record, default_recording.as_deref());
+    // The default recording's folder (`--record-dir` may name a new one).
+    if let Some(dir) = recording
+        .as_deref()
+        .filter(|r| Some(*r) == default_recording.as_deref())
+        .and_then(std::path::Path::parent)
+    {
+        std::fs::create_dir_all(dir)
+            .with_context(|| format!("cannot create the recordings folder {}", dir.display()))
+            .map_err(CliError::bad_input)?;
+    }
     let mut outputs: Vec<(&str, &std::path::Path)> = Vec::new();
     outputs.extend(args.json.as_deref().map(|p| ("--json", p)));
     outputs.extend(args.csv.as_deref().map(|p| ("--csv", p)));

@@ -29,6 +29,14 @@ const MAX_ATTEMPTS: usize = 8;
 /// The margin by which each row must exceed the previous one, m/s^2.
 const MONOTONE_MARGIN_MPS2: f64 = 1e-3;
 
+/// The grid's speed spacing: Autoware's maps', 5 km/h, m/s.
+pub const SPEED_STEP_MPS: f64 = 5.0 / 3.6;
+/// Pedal and brake rows per unit travel (tenths, as Autoware's maps).
+pub const ROWS_PER_TRAVEL: usize = 10;
+/// The grid reaches this fraction of the vehicle's top-speed bound (near the bound the
+/// accelerator rows merge).
+pub const TOP_SPEED_FRACTION: f64 = 0.9;
+
 /// The calibration grid.
 #[derive(Debug, Clone, PartialEq)]
 pub struct CalibrationGrid {
@@ -41,12 +49,20 @@ pub struct CalibrationGrid {
 }
 
 impl CalibrationGrid {
+    /// The standard grid for `vehicle`: up to [`TOP_SPEED_FRACTION`] of its top-speed
+    /// bound.
+    pub fn for_vehicle(vehicle: &crate::vehicle::VehicleParams) -> Self {
+        Self::standard(TOP_SPEED_FRACTION * vehicle.top_speed_bound_mps())
+    }
+
     /// Autoware's grid spacing, 5 km/h, up to `max_speed_mps`; pedal and brake in
     /// tenths of their travel.
     pub fn standard(max_speed_mps: f64) -> Self {
-        let step = 5.0 / 3.6;
+        let step = SPEED_STEP_MPS;
         let n = (max_speed_mps / step).floor() as usize;
-        let tenths = (0..=10).map(|i| i as f64 / 10.0).collect::<Vec<_>>();
+        let tenths = (0..=ROWS_PER_TRAVEL)
+            .map(|i| i as f64 / ROWS_PER_TRAVEL as f64)
+            .collect::<Vec<_>>();
         Self {
             speeds_mps: (0..=n).map(|i| i as f64 * step).collect(),
             pedals: tenths.clone(),
