@@ -5,10 +5,11 @@
 //! (after Vahidi, Stefanopoulou & Peng, Vehicle System Dynamics 43(1), 2005) on the
 //! longitudinal balance
 //!
-//! `F = m (a + g sin(theta) + g mu_r cos(theta))`
+//! `F - m_spin a - F_drag = m (a + g sin(theta) + g mu_r cos(theta))`
 //!
 //! with `F` the drive force GA-SDC commanded (through its model of the motor), `a` the
-//! estimator's acceleration and `theta` its grade. Both sides pass the same first-order
+//! estimator's acceleration and `theta` its grade; the spinning parts' mass `m_spin` and
+//! the drag `F_drag` are the vehicle file's (they do not change with the load). Both sides pass the same first-order
 //! low-pass (`filter_time_constant_s`), which keeps the relation and damps the noise
 //! and the actuator's lag. The estimate is updated only while the data are informative
 //! (excitation gating): driving (not braking, not coasting, the pedal short of full),
@@ -22,8 +23,11 @@
 //! grade is twenty times closer to the truth on the undulating road: docs/controllers.md).
 //!
 //! Settings: `controllers/ga-sdc-adaptive.toml` (GA-SDC's own are
-//! `controllers/ga-sdc.toml`).
+//! `controllers/ga-sdc.toml`). With `delay_compensation_s` GA-SDC acts on the speed
+//! predicted over the actuator's dead time ([`DemandPipeline`]; off by default: it cost
+//! tracking, docs/controllers.md).
 
+use std::collections::VecDeque;
 use std::path::Path;
 
 use serde::Deserialize;
@@ -59,6 +63,10 @@ pub struct MassEstimatorParams {
     /// GA-SDC uses the force balance's grade estimate instead of the estimator's
     /// (IMU) grade.
     pub use_grade_estimate: bool,
+    /// Actuator dead time to compensate, s (0: none): GA-SDC acts on the speed predicted
+    /// over it from its own demanded accelerations of the last `delay_compensation_s`,
+    /// as Autoware's longitudinal controller does with its `delay_compensation_time`.
+    pub delay_compensation_s: f64,
 }
 
 impl MassEstimatorParams {
@@ -73,6 +81,7 @@ impl MassEstimatorParams {
         check!(c, range, p.min_speed_mps, 0.0, 30.0, "m/s")?;
         check!(c, range, p.max_ratio, 1.0, 5.0, "")?;
         check!(c, range_open_low, p.grade_forgetting, 0.5, 1.0, "")?;
+        check!(c, range, p.delay_compensation_s, 0.0, 2.0, "s")?;
         Ok(p)
     }
 }
@@ -181,6 +190,56 @@ impl GradeEstimator {
     }
 }
 
+/// The demanded accelerations of the last `window_s` (an actuator's dead time): what
+/// they will add to the speed once they act.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DemandPipeline {
+    window_s: f64,
+    /// Demanded acceleration (m/s^2) and its step length (s), oldest first.
+    demands: VecDeque<(f64, f64)>,
+    held_s: f64,
+}
+
+impl DemandPipeline {
+    /// An empty pipeline `window_s` long (0: compensates nothing).
+    pub fn new(window_s: f64) -> Self {
+        Self {
+            window_s,
+            demands: VecDeque::new(),
+            held_s: 0.0,
+        }
+    }
+
+    /// A step of `dt_s` demanding `accel_mps2`; demands older than the window leave.
+    pub fn push(&mut self, accel_mps2: f64, dt_s: f64) {
+        if self.window_s <= 0.0 || !accel_mps2.is_finite() {
+            return;
+        }
+        self.demands.push_back((accel_mps2, dt_s));
+        self.held_s += dt_s;
+        // A step is kept while any of it lies inside the window (1e-9 s absorbs the
+        // rounding of the step lengths' sum).
+        while let Some(&(_, oldest_s)) = self.demands.front() {
+            if self.held_s - oldest_s < self.window_s - 1e-9 {
+                break;
+            }
+            self.demands.pop_front();
+            self.held_s -= oldest_s;
+        }
+    }
+
+    /// The speed the pipeline's demands add, m/s.
+    pub fn speed_gain_mps(&self) -> f64 {
+        self.demands.iter().map(|(a, dt)| a * dt).sum()
+    }
+
+    /// Empty again.
+    pub fn clear(&mut self) {
+        self.demands.clear();
+        self.held_s = 0.0;
+    }
+}
+
 /// GA-SDC with the mass it estimates.
 pub struct AdaptiveGaSdc {
     inner: GaSdc,
@@ -195,6 +254,8 @@ pub struct AdaptiveGaSdc {
     last: Option<(f64, Mode, bool)>,
     /// The grade estimate of the last step, rad.
     last_grade_rad: f64,
+    /// GA-SDC's demands still in the actuator's pipeline.
+    demanded: DemandPipeline,
 }
 
 impl AdaptiveGaSdc {
@@ -211,6 +272,7 @@ impl AdaptiveGaSdc {
             model,
             last: None,
             last_grade_rad: 0.0,
+            demanded: DemandPipeline::new(estimator.delay_compensation_s),
         }
     }
 
@@ -237,6 +299,7 @@ impl Controller for AdaptiveGaSdc {
         self.filtered = None;
         self.last = None;
         self.last_grade_rad = 0.0;
+        self.demanded.clear();
     }
     fn on_plan(&mut self, plan: &Plan, m: &Measurements) {
         self.inner.on_plan(plan, m)
@@ -248,6 +311,10 @@ impl Controller for AdaptiveGaSdc {
             let regressor =
                 m.accel_mps2 + g * m.grade_rad.sin() + g * self.model.rolling_resistance * m.grade_rad.cos();
             let informative = mode == Mode::Drive && !saturated;
+            // What accelerated the chassis against gravity and rolling: the wheel force
+            // less what spun up the wheels and the rotor and less the air's drag (both
+            // known from the vehicle file, whatever the load).
+            let force_n = force_n - self.model.spin_mass_kg * m.accel_mps2 - self.model.drag_force_n(m.speed_mps);
             if self
                 .estimator
                 .update(force_n, regressor, m.speed_mps, informative, dt_s)
@@ -266,15 +333,17 @@ impl Controller for AdaptiveGaSdc {
             self.grade.update(f, a, self.estimator.mass_kg(), known);
         }
         self.last_grade_rad = self.grade_est_rad(m);
-        let out = if self.use_grade_estimate {
-            let with_grade = Measurements {
-                grade_rad: self.last_grade_rad,
-                ..*m
-            };
-            self.inner.step(&with_grade, dt_s)
-        } else {
-            self.inner.step(m, dt_s)
+        let seen = Measurements {
+            grade_rad: if self.use_grade_estimate {
+                self.last_grade_rad
+            } else {
+                m.grade_rad
+            },
+            speed_mps: m.speed_mps + self.demanded.speed_gain_mps(),
+            ..*m
         };
+        let out = self.inner.step(&seen, dt_s);
+        self.demanded.push(self.inner.last_step().accel_mps2, dt_s);
         let force_n = match out.mode {
             Mode::Drive => {
                 let omega = self.model.wheel_speed_radps(m.speed_mps) * self.model.driveline.gear_ratio;
@@ -336,6 +405,7 @@ mod tests {
         max_ratio: 2.0,
         grade_forgetting: 0.99,
         use_grade_estimate: false,
+        delay_compensation_s: 0.0,
     };
 
     /// On a synthetic drive with known mass (1500 kg) and grade, starting 20 % low, the
@@ -390,6 +460,24 @@ mod tests {
         }
         assert_eq!(grade.grade_rad(), held);
         assert_eq!(GradeEstimator::new(0.99, mu).grade_rad(), None);
+    }
+
+    /// The pipeline of a 0.1 s dead time holds exactly the last 0.1 s of demands: after
+    /// 0.3 s of 1 m/s^2 then 0.05 s of -2 m/s^2 (10 ms steps) the speed still to come is
+    /// 0.05 x 1 - 0.05 x 2 = -0.05 m/s; without a dead time it is zero.
+    #[test]
+    fn demand_pipeline_holds_the_dead_time() {
+        let mut p = DemandPipeline::new(0.1);
+        let mut none = DemandPipeline::new(0.0);
+        for k in 0..35 {
+            let a = if k < 30 { 1.0 } else { -2.0 };
+            p.push(a, 0.01);
+            none.push(a, 0.01);
+        }
+        assert!((p.speed_gain_mps() + 0.05).abs() < 1e-12, "{}", p.speed_gain_mps());
+        assert_eq!(none.speed_gain_mps(), 0.0);
+        p.clear();
+        assert_eq!(p.speed_gain_mps(), 0.0);
     }
 
     /// Without excitation (a regressor under the gate, or braking) the estimate holds,

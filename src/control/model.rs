@@ -6,13 +6,19 @@ use super::ControlOutput;
 use crate::vehicle::brake::BrakeParams;
 use crate::vehicle::powertrain::{DrivelineParams, MotorParams};
 use crate::vehicle::VehicleParams;
-use crate::STANDARD_GRAVITY_MPS2;
+use crate::{AIR_DENSITY_KGPM3, STANDARD_GRAVITY_MPS2};
 
 /// Longitudinal model of the car.
 #[derive(Debug, Clone, PartialEq)]
 pub struct LongitudinalModel {
     /// Mass, kg.
     pub mass_kg: f64,
+    /// The spinning parts (wheels, motor rotor through the gearbox) referred to the road
+    /// as a mass, kg: a force accelerates `mass_kg + spin_mass_kg`. It does not change
+    /// with the load, so an estimator of the mass subtracts it.
+    pub spin_mass_kg: f64,
+    /// Drag area `C_d A`, m^2.
+    pub drag_area_m2: f64,
     /// Wheel radius, m.
     pub wheel_radius_m: f64,
     /// Rolling resistance coefficient.
@@ -41,6 +47,8 @@ impl LongitudinalModel {
     pub fn from_vehicle(v: &VehicleParams) -> Self {
         Self {
             mass_kg: v.chassis.mass_kg,
+            spin_mass_kg: v.effective_mass_kg() - v.chassis.mass_kg,
+            drag_area_m2: v.chassis.drag_coefficient * v.chassis.frontal_area_m2,
             wheel_radius_m: v.wheel.radius_m,
             rolling_resistance: v.wheel.rolling_resistance_coefficient,
             motor: v.motor.clone(),
@@ -57,6 +65,12 @@ impl LongitudinalModel {
     /// Rolling resistance on grade `grade_rad`, N.
     pub fn rolling_force_n(&self, grade_rad: f64) -> f64 {
         self.rolling_resistance * self.mass_kg * STANDARD_GRAVITY_MPS2 * grade_rad.cos()
+    }
+
+    /// Aerodynamic drag at `speed_mps` in still air of the ISA sea-level density, N
+    /// (the controllers do not know the day's air).
+    pub fn drag_force_n(&self, speed_mps: f64) -> f64 {
+        0.5 * AIR_DENSITY_KGPM3 * self.drag_area_m2 * speed_mps * speed_mps.abs()
     }
 
     /// Wheel speed at vehicle speed `speed_mps`, rad/s.
