@@ -14,9 +14,13 @@ use gradbed::control::mpc::{HorizonProblem, HorizonSolver, HorizonWeights};
 const REFERENCE_TOLERANCE: f64 = 1e-13;
 
 fn weights(terminal_weight: f64, smoothness: f64) -> HorizonWeights {
+    weights_over(20, terminal_weight, smoothness)
+}
+
+fn weights_over(horizon_steps: usize, terminal_weight: f64, smoothness: f64) -> HorizonWeights {
     // controllers/mpc.toml's weights on the e2o (1,290 kg with its driver, 0.1 s steps).
     HorizonWeights {
-        horizon_steps: 20,
+        horizon_steps,
         gain_mps_per_kn: 0.1 * 1000.0 / 1290.0,
         speed_weight: 100.0,
         terminal_weight,
@@ -28,11 +32,15 @@ fn weights(terminal_weight: f64, smoothness: f64) -> HorizonWeights {
 /// A deterministic spread of problems: standing starts, cruising, steps up and down,
 /// hills both ways, the last force anywhere in its range.
 fn problems() -> Vec<(f64, f64, Vec<f64>, f64, f64, f64)> {
+    problems_over(20)
+}
+
+fn problems_over(horizon_steps: usize) -> Vec<(f64, f64, Vec<f64>, f64, f64, f64)> {
     let mut out = Vec::new();
     for (i, &speed) in [0.0, 2.0, 8.0, 16.7, 25.0].iter().enumerate() {
         for (j, &grade) in [-0.1_f64, -0.03, 0.0, 0.05, 0.12].iter().enumerate() {
             for shape in 0..4 {
-                let reference: Vec<f64> = (1..=20)
+                let reference: Vec<f64> = (1..=horizon_steps)
                     .map(|k| {
                         let t = 0.1 * k as f64;
                         match shape {
@@ -181,4 +189,37 @@ fn a_nan_speed_is_no_optimum() {
     };
     let mut out = Vec::new();
     assert!(!CondensedQp::new(w).unwrap().solve(&p, &mut out));
+}
+
+/// Long horizons without an input-rate penalty (N = 50 and 80, smoothness 0: the
+/// forces late in the horizon barely matter) still reach Clarabel's optimum: where the
+/// active set cannot, the solver hands the horizon to Clarabel.
+#[test]
+fn long_horizons_without_smoothing_reach_the_optimum() {
+    for n in [50, 80] {
+        let w = weights_over(n, 100.0, 0.0);
+        let mut active_set = CondensedQp::new(w).unwrap();
+        let mut reference = SparseQp::new(w, REFERENCE_TOLERANCE).unwrap();
+        let (mut a, mut b) = (Vec::new(), Vec::new());
+        let mut worst_first = 0.0_f64;
+        for p in &problems_over(n) {
+            let p = problem(p);
+            assert!(active_set.solve(&p, &mut a), "N = {n}: no optimum on {p:?}");
+            assert!(reference.solve(&p, &mut b), "Clarabel failed on {p:?}");
+            let (cost_a, violation_a) = cost_and_violation(&w, &p, &a);
+            let (cost_b, _) = cost_and_violation(&w, &p, &b);
+            assert!(violation_a <= 1e-9, "infeasible by {violation_a} kN on {p:?}");
+            assert!(cost_a <= cost_b * (1.0 + 1e-6), "{cost_a} worse than {cost_b} on {p:?}");
+            worst_first = worst_first.max((a[0] - b[0]).abs());
+        }
+        println!(
+            "N = {n}: first force within {worst_first:.1e} kN; {} of {} solves by the fallback",
+            active_set.fallbacks,
+            problems_over(n).len()
+        );
+        assert!(
+            worst_first <= 1e-6,
+            "N = {n}: the applied force differs by {worst_first} kN"
+        );
+    }
 }

@@ -16,6 +16,7 @@
 
 use nalgebra::{DMatrix, DVector};
 
+use super::sparse::SparseQp;
 use super::{HorizonProblem, HorizonSolver, HorizonWeights};
 
 /// A constraint row: the force bound on `F_i`, or the rate bound on `F_i - F_{i-1}`.
@@ -46,6 +47,10 @@ const ITERATIONS_PER_FORCE: usize = 10;
 /// held by the working set's rows, and adding it would make them dependent).
 const PARALLEL_TOLERANCE: f64 = 1e-9;
 
+/// Gap and feasibility tolerance of the fallback's Clarabel solve: the active set's own
+/// feasibility, so a solve handed over is as good as one that was not.
+const FALLBACK_TOLERANCE: f64 = 1e-10;
+
 /// The condensed QP and its active-set solver.
 #[derive(Debug)]
 pub struct CondensedQp {
@@ -57,6 +62,10 @@ pub struct CondensedQp {
     working: Vec<Active>,
     /// Active-set iterations of the last solve.
     pub last_iterations: usize,
+    /// Clarabel's sparse form, built the first time the active set finds no optimum.
+    fallback: Option<SparseQp>,
+    /// Solves handed to the fallback.
+    pub fallbacks: u64,
 }
 
 impl CondensedQp {
@@ -87,6 +96,8 @@ impl CondensedQp {
             h_inv,
             working: Vec::new(),
             last_iterations: 0,
+            fallback: None,
+            fallbacks: 0,
         })
     }
 
@@ -198,13 +209,26 @@ impl CondensedQp {
 
 impl HorizonSolver for CondensedQp {
     /// Warm started from the last solve's active set; should that fail (rounding can
-    /// make a working set dependent), once more from none.
+    /// make a working set dependent), once more from none; should that fail too (long
+    /// horizons without an input-rate penalty, whose late forces barely change the cost,
+    /// can exhaust the iteration budget: `tests/mpc.rs`), by Clarabel's interior point.
     fn solve(&mut self, p: &HorizonProblem<'_>, forces_kn: &mut Vec<f64>) -> bool {
         if self.solve_from_working_set(p, forces_kn) {
             return true;
         }
         self.working.clear();
-        self.solve_from_working_set(p, forces_kn)
+        if self.solve_from_working_set(p, forces_kn) {
+            return true;
+        }
+        self.working.clear();
+        if self.fallback.is_none() {
+            self.fallback = SparseQp::new(self.weights, FALLBACK_TOLERANCE);
+        }
+        let Some(fallback) = self.fallback.as_mut() else {
+            return false;
+        };
+        self.fallbacks += 1;
+        fallback.solve(p, forces_kn)
     }
 }
 
