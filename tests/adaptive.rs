@@ -23,10 +23,7 @@ fn run(controller: &str, mass_factor: f64) -> (Outcome, f64) {
         .build()
         .unwrap();
     let root = common::root();
-    let ctx = SettingsContext {
-        data_dir: &root,
-        vehicle_name: "e2o",
-    };
+    let ctx = SettingsContext::new(&root, "e2o");
     let mut c = ControllerRegistry::builtin().build(controller, &ctx, nominal).unwrap();
     let mut columns = Vec::new();
     struct Capture<'a>(&'a mut Vec<(f64, f64)>, Option<usize>);

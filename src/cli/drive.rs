@@ -220,7 +220,8 @@ pub(super) fn bench(args: BenchArgs, ctx: &Context) -> Result<(), CliError> {
 /// `gradbed calibrate`'s flags.
 #[derive(Debug, Args)]
 pub struct CalibrateArgs {
-    /// Vehicle: a NAME in vehicles/ (the maps go to controllers/autoware-pid/NAME.*_map.csv).
+    /// Vehicle: a NAME in vehicles/ (the maps go to controllers/autoware-pid/NAME.*_map.csv)
+    /// or a PATH (the maps go beside it, where autoware-pid looks first).
     #[arg(long, default_value = "e2o")]
     pub vehicle: String,
     /// Write the two maps into this directory instead of controllers/autoware-pid/.
@@ -245,7 +246,11 @@ pub(super) fn calibrate(args: CalibrateArgs, ctx: &Context) -> Result<(), CliErr
     let grid = CalibrationGrid::for_vehicle(&exp.platform().vehicle);
     let wall = Instant::now();
     let map = calibrate_map(&base, &grid).map_err(CliError::bad_input)?;
-    let (accel_path, brake_path) = map_paths(exp.data_dir(), &vehicle_name);
+    // Beside a vehicle file of its own, where autoware-pid looks first; else controllers/.
+    let (accel_path, brake_path) = match exp.vehicle_dir() {
+        Some(dir) => crate::control::autoware::map_paths_in(dir, &vehicle_name),
+        None => map_paths(exp.data_dir(), &vehicle_name),
+    };
     let (accel_path, brake_path) = match &args.out_dir {
         Some(dir) => (
             dir.join(accel_path.file_name().expect("a file name")),

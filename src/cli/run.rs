@@ -47,6 +47,10 @@ pub struct RunArgs {
     /// docs/controller-protocol.md on its stdin/stdout.
     #[arg(long, default_value = DEFAULT_CONTROLLER)]
     pub controller: String,
+    /// The controller's settings file, instead of its own in controllers/ (e.g. a copy
+    /// of controllers/mpc.toml with other weights; for pid and pid-ff, a gains file).
+    #[arg(long = "controller-config", value_name = "PATH")]
+    pub controller_config: Option<PathBuf>,
     /// Seconds an `exec:` controller has to answer each step.
     #[arg(long = "controller-timeout", value_name = "SECONDS", default_value_t = DEFAULT_STEP_TIMEOUT_S, value_parser = super::f64_in(0.001, 3600.0))]
     pub controller_timeout_s: f64,
@@ -60,7 +64,7 @@ pub struct RunArgs {
     #[arg(long = "physics-rate", default_value_t = DEFAULT_PHYSICS_RATE_HZ, value_parser = super::f64_in(crate::experiment::PHYSICS_RATE_RANGE_HZ.0, crate::experiment::PHYSICS_RATE_RANGE_HZ.1))]
     pub physics_rate_hz: f64,
     /// Replay run `--case` of this sweep file (instead of the flags above).
-    #[arg(long, requires = "case", conflicts_with_all = ["vehicle", "terrain", "scenario", "controller", "seed", "control_rate_hz", "physics_rate_hz", "air_density_kgpm3"])]
+    #[arg(long, requires = "case", conflicts_with_all = ["vehicle", "terrain", "scenario", "controller", "controller_config", "seed", "control_rate_hz", "physics_rate_hz", "air_density_kgpm3"])]
     pub sweep: Option<PathBuf>,
     /// The run index to replay (see `--sweep`).
     #[arg(long, requires = "sweep")]
@@ -87,6 +91,7 @@ impl Default for RunArgs {
             air_density_kgpm3: None,
             scenario: "set-point".into(),
             controller: DEFAULT_CONTROLLER.into(),
+            controller_config: None,
             controller_timeout_s: DEFAULT_STEP_TIMEOUT_S,
             seed: 0,
             control_rate_hz: DEFAULT_CONTROL_RATE_HZ,
@@ -232,6 +237,9 @@ pub(super) fn run(args: RunArgs, ctx: &Context) -> Result<(), CliError> {
             if let Some(rho) = args.air_density_kgpm3 {
                 builder = builder.air_density_kgpm3(rho);
             }
+            if let Some(path) = &args.controller_config {
+                builder = builder.controller_config(path);
+            }
             let exp = builder.build().map_err(CliError::bad_input)?;
             let controller = exp
                 .controller(&ctx.registry, &args.controller)
@@ -332,10 +340,11 @@ pub(super) fn run(args: RunArgs, ctx: &Context) -> Result<(), CliError> {
 /// Flags of `gradbed tune`.
 #[derive(Debug, Args, Clone)]
 pub struct TuneArgs {
-    /// Vehicle: a NAME in vehicles/ (the gains go to controllers/pid-NAME.toml).
+    /// Vehicle: a NAME in vehicles/ (the gains go to controllers/pid-NAME.toml) or a
+    /// PATH (the gains go beside it, as pid-STEM.toml, where pid and pid-ff look first).
     #[arg(long, default_value = "e2o")]
     pub vehicle: String,
-    /// Write the gains here instead of controllers/pid-NAME.toml.
+    /// Write the gains here instead.
     #[arg(long)]
     pub out: Option<PathBuf>,
 }
@@ -350,12 +359,17 @@ pub(super) fn tune(args: TuneArgs, ctx: &Context) -> Result<(), CliError> {
         .map_err(CliError::bad_input)?;
     let (gains, cost) = tune_pid(&exp);
     let vehicle_name = exp.vehicle_name();
-    let out = args.out.unwrap_or_else(|| gains_path(exp.data_dir(), vehicle_name));
+    // Beside a vehicle file of its own, where the PID looks first; else controllers/.
+    let out = args.out.unwrap_or_else(|| match exp.vehicle_dir() {
+        Some(dir) => dir.join(crate::control::pid::gains_file_name(vehicle_name)),
+        None => gains_path(exp.data_dir(), vehicle_name),
+    });
     let text = format!(
-        "# PID gains for `{vehicle_name}`, written by `gradbed tune --vehicle {vehicle_name}`:\n\
+        "# PID gains for `{vehicle_name}`, written by `gradbed tune --vehicle {}`:\n\
          # the best ITAE on the flat set-point scenario (seed 0) with RMS jerk at most\n\
          # {TUNING_MAX_RMS_JERK_MPS3} m/s^3, over a log grid and two refinements (src/control/pid/tune.rs,\n\
          # tune). ITAE = {cost:.6} m s.\n{}",
+        args.vehicle,
         toml::to_string(&gains).map_err(|e| CliError::bad_input(anyhow::Error::new(e)))?
     );
     std::fs::write(&out, text)

@@ -382,7 +382,7 @@ pub fn register(registry: &mut ControllerRegistry) {
         "GA-SDC estimating the car's mass online (recursive least squares, gated)",
         |ctx| {
             let ga_path = ctx.data_dir.join("controllers/ga-sdc.toml");
-            let est_path = ctx.data_dir.join("controllers/ga-sdc-adaptive.toml");
+            let est_path = ctx.settings_file("ga-sdc-adaptive.toml");
             let params = GaSdcParams::load(&ga_path)?;
             let estimator = MassEstimatorParams::load(&est_path)?;
             Ok(PreparedController::new(vec![ga_path, est_path], move |model| {

@@ -117,7 +117,7 @@ pub fn register(registry: &mut ControllerRegistry) {
         "ga-sdc",
         "the paper's gradient-aware shrinking-domain controller",
         |ctx| {
-            let path = ctx.data_dir.join("controllers/ga-sdc.toml");
+            let path = ctx.settings_file("ga-sdc.toml");
             let params = GaSdcParams::load(&path)?;
             Ok(PreparedController::new(vec![path], move |model| {
                 Box::new(GaSdc::new(params.clone(), model))

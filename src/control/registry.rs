@@ -35,6 +35,61 @@ pub struct SettingsContext<'a> {
     pub data_dir: &'a Path,
     /// The vehicle file's stem, e.g. `e2o`.
     pub vehicle_name: &'a str,
+    /// The folder of the vehicle file, if the vehicle came from one: per-vehicle
+    /// settings (PID gains, accel/brake maps) next to it are used before those in
+    /// `controllers/`.
+    pub vehicle_dir: Option<&'a Path>,
+    /// The user's settings file for the controller (`--controller-config`, a sweep's
+    /// `controller_config`): read instead of the controller's own.
+    pub config: Option<&'a Path>,
+}
+
+impl<'a> SettingsContext<'a> {
+    /// Settings for vehicle `vehicle_name` from `data_dir`, no vehicle folder, no
+    /// user's file.
+    pub fn new(data_dir: &'a Path, vehicle_name: &'a str) -> Self {
+        Self {
+            data_dir,
+            vehicle_name,
+            vehicle_dir: None,
+            config: None,
+        }
+    }
+
+    /// The controller's settings file: the user's if given, else `controllers/FILE`.
+    pub fn settings_file(&self, file_name: &str) -> PathBuf {
+        match self.config {
+            Some(path) => path.to_owned(),
+            None => self.data_dir.join("controllers").join(file_name),
+        }
+    }
+
+    /// How a user names the vehicle to `gradbed tune`/`calibrate --vehicle`: its path
+    /// if it came from a folder of its own, else its name.
+    pub fn vehicle_arg(&self) -> String {
+        match self.vehicle_dir {
+            Some(dir) => dir.join(format!("{}.toml", self.vehicle_name)).display().to_string(),
+            None => self.vehicle_name.to_owned(),
+        }
+    }
+
+    /// Where [`Self::vehicle_file`] looks for `FILE`, for messages: `A or B`.
+    pub fn looked_for(&self, file_name: &str) -> String {
+        let in_data_dir = self.data_dir.join("controllers").join(file_name);
+        match self.vehicle_dir {
+            Some(dir) => format!("{} or {}", dir.join(file_name).display(), in_data_dir.display()),
+            None => in_data_dir.display().to_string(),
+        }
+    }
+
+    /// A per-vehicle data file `FILE` (e.g. `pid-<vehicle>.toml`): next to the vehicle
+    /// file if it is there, else `controllers/FILE`.
+    pub fn vehicle_file(&self, file_name: &str) -> PathBuf {
+        match self.vehicle_dir.map(|d| d.join(file_name)) {
+            Some(beside) if beside.is_file() => beside,
+            _ => self.data_dir.join("controllers").join(file_name),
+        }
+    }
 }
 
 /// Makes a controller from its model of the car.
@@ -333,10 +388,7 @@ mod tests {
             r.names(),
             ["ga-sdc", "pid", "pid-ff", "mpc", "ga-sdc-adaptive", "autoware-pid"]
         );
-        let ctx = SettingsContext {
-            data_dir: Path::new(env!("CARGO_MANIFEST_DIR")),
-            vehicle_name: "e2o",
-        };
+        let ctx = SettingsContext::new(Path::new(env!("CARGO_MANIFEST_DIR")), "e2o");
         let err = r.prepare("nope", &ctx).unwrap_err().to_string();
         assert!(
             err.contains("unknown controller `nope`") && err.contains("ga-sdc, pid, pid-ff, mpc"),
@@ -379,10 +431,7 @@ mod tests {
             ["ga-sdc", "pid", "pid-ff", "mpc", "ga-sdc-adaptive", "autoware-pid"]
         );
         assert_eq!(r.description("pid"), Some("another"));
-        let ctx = SettingsContext {
-            data_dir: Path::new("/nonexistent"),
-            vehicle_name: "e2o",
-        };
+        let ctx = SettingsContext::new(Path::new("/nonexistent"), "e2o");
         let model = LongitudinalModel::from_vehicle(
             &crate::platform::Platform::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("vehicles/e2o.toml"))
                 .unwrap()

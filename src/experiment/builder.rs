@@ -53,6 +53,7 @@ pub struct ExperimentBuilder {
     initial_speed_mps: Option<f64>,
     interrupt: Option<Arc<AtomicBool>>,
     air_density_kgpm3: Option<f64>,
+    controller_config: Option<PathBuf>,
 }
 
 impl Default for ExperimentBuilder {
@@ -70,6 +71,7 @@ impl Default for ExperimentBuilder {
             initial_speed_mps: None,
             interrupt: None,
             air_density_kgpm3: None,
+            controller_config: None,
         }
     }
 }
@@ -193,6 +195,13 @@ impl ExperimentBuilder {
         self
     }
 
+    /// The controller's settings from this file instead of its own in `controllers/`
+    /// (`--controller-config`; [`crate::control::SettingsContext::config`]).
+    pub fn controller_config(mut self, path: &Path) -> Self {
+        self.controller_config = Some(path.to_owned());
+        self
+    }
+
     /// A flag that stops a run at its next control step when set (e.g. by a Ctrl-C
     /// handler); the outputs are finished and the summary says it was interrupted.
     pub fn interrupt(mut self, flag: Arc<AtomicBool>) -> Self {
@@ -209,14 +218,20 @@ impl ExperimentBuilder {
             input_files.push(path.clone());
             Ok::<_, ConfigError>(path)
         };
-        let (platform, file_name, vehicle_source) = match self.vehicle {
+        let (platform, file_name, vehicle_source, vehicle_folder) = match self.vehicle {
             Input::Name(name) => {
                 let path = resolve("vehicle", "vehicles", &name)?;
-                (Platform::load(&path)?, file_stem(&path), path.display().to_string())
+                let folder = vehicle_dir(&data_dir, &path);
+                (
+                    Platform::load(&path)?,
+                    file_stem(&path),
+                    path.display().to_string(),
+                    folder,
+                )
             }
             Input::Value(p) => {
                 let name = p.vehicle.name.clone();
-                (p, name.clone(), name)
+                (p, name.clone(), name, None)
             }
         };
         let mut reference_file = None;
@@ -327,6 +342,9 @@ impl ExperimentBuilder {
                 allowed: "an open-loop experiment needs a duration".into(),
             });
         }
+        if let Some(path) = &self.controller_config {
+            input_files.push(path.clone());
+        }
         Ok(Experiment {
             vehicle_name: self.vehicle_name.unwrap_or(file_name),
             vehicle_source,
@@ -342,6 +360,8 @@ impl ExperimentBuilder {
             initial_speed_mps: self.initial_speed_mps,
             interrupt: self.interrupt,
             air_density_kgpm3,
+            vehicle_dir: vehicle_folder,
+            controller_config: self.controller_config,
         })
     }
 }
@@ -363,4 +383,21 @@ pub fn file_stem(path: &Path) -> String {
     path.file_stem()
         .map(|s| s.to_string_lossy().into_owned())
         .unwrap_or_default()
+}
+
+/// The folder of a vehicle file given by path, where its own controller settings may
+/// sit beside it ([`crate::control::SettingsContext::vehicle_dir`]); `None` for a
+/// vehicle in the data directory's `vehicles/`.
+pub fn vehicle_dir(data_dir: &Path, vehicle_file: &Path) -> Option<PathBuf> {
+    let dir = vehicle_file.parent()?;
+    let dir = if dir.as_os_str().is_empty() {
+        Path::new(".")
+    } else {
+        dir
+    };
+    let same = |a: &Path, b: &Path| match (a.canonicalize(), b.canonicalize()) {
+        (Ok(a), Ok(b)) => a == b,
+        _ => a == b,
+    };
+    (!same(dir, &data_dir.join("vehicles"))).then(|| dir.to_owned())
 }

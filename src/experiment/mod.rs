@@ -28,8 +28,8 @@ pub mod calibrate;
 mod fixed;
 
 pub use builder::{
-    file_stem, ExperimentBuilder, AIR_DENSITY_RANGE_KGPM3, DEFAULT_SCENARIO, DEFAULT_TERRAIN, DEFAULT_VEHICLE,
-    PHYSICS_RATE_RANGE_HZ,
+    file_stem, vehicle_dir, ExperimentBuilder, AIR_DENSITY_RANGE_KGPM3, DEFAULT_SCENARIO, DEFAULT_TERRAIN,
+    DEFAULT_VEHICLE, PHYSICS_RATE_RANGE_HZ,
 };
 pub use fixed::FixedPedals;
 
@@ -186,6 +186,10 @@ pub struct Experiment {
     initial_speed_mps: Option<f64>,
     interrupt: Option<Arc<AtomicBool>>,
     air_density_kgpm3: f64,
+    /// The vehicle file's folder when it is not in `vehicles/`.
+    vehicle_dir: Option<PathBuf>,
+    /// The user's controller settings file.
+    controller_config: Option<PathBuf>,
 }
 
 impl Experiment {
@@ -221,6 +225,12 @@ impl Experiment {
     /// by (e.g. `controllers/pid-<name>.toml`).
     pub fn vehicle_name(&self) -> &str {
         &self.vehicle_name
+    }
+
+    /// The folder of the vehicle file, when it is not the data directory's `vehicles/`:
+    /// where `tune` and `calibrate` write its settings, and controllers look first.
+    pub fn vehicle_dir(&self) -> Option<&Path> {
+        self.vehicle_dir.as_deref()
     }
 
     /// The data files the experiment was loaded from (those given by name or path).
@@ -277,6 +287,8 @@ impl Experiment {
         SettingsContext {
             data_dir: &self.data_dir,
             vehicle_name: &self.vehicle_name,
+            vehicle_dir: self.vehicle_dir.as_deref(),
+            config: self.controller_config.as_deref(),
         }
     }
 

@@ -23,10 +23,12 @@ impl AxisName {
     pub const SCENARIO: Self = Self::named("scenario");
     /// Controller name.
     pub const CONTROLLER: Self = Self::named("controller");
-    /// Generated road.
+    /// The road: a generated one or a terrain file.
     pub const ROAD: Self = Self::named("road");
     /// Peak grade of the generated road, %.
     pub const GRADE_AMPLITUDE_PCT: Self = Self::named("grade_amplitude_pct");
+    /// Wavelength of the generated road, m.
+    pub const WAVELENGTH_M: Self = Self::named("wavelength_m");
 
     /// The axis whose key is `key`; a key without a row fails to compile.
     const fn named(key: &str) -> Self {
@@ -114,6 +116,9 @@ pub enum Names {
     Fixed(&'static [&'static str]),
     /// The controllers the caller knows ([`crate::stress::Sweep::load`]'s list).
     Controllers,
+    /// Roads: a generated road's name ([`RoadKind::NAMES`]) or a terrain file's name or
+    /// path (the caller loads it and reports a bad one).
+    Roads,
 }
 
 /// What an axis takes, its default, and how it reads and writes [`CaseParams`].
@@ -140,6 +145,8 @@ pub enum AxisKind {
         unit: &'static str,
         /// The value an absent axis takes (`None`: no value, the scenario's own).
         default: Option<f64>,
+        /// What a run without a value has instead, for labels (e.g. `scenario's`).
+        absent: &'static str,
         /// The run's value (`None` when it has none: the scenario's own).
         get: fn(&CaseParams) -> Option<f64>,
         /// Sets the run's value.
@@ -189,11 +196,10 @@ pub static AXES: [AxisSpec; 12] = [
     AxisSpec {
         key: "road",
         kind: AxisKind::Text {
-            names: Names::Fixed(&RoadKind::NAMES),
+            names: Names::Roads,
             default: Some(&["sine"]),
-            get: |p| p.road.name(),
-            // The sweep accepts only RoadKind::NAMES here.
-            set: |p, s| p.road = RoadKind::from_name(s).unwrap_or_default(),
+            get: |p| &p.road,
+            set: |p, s| s.clone_into(&mut p.road),
         },
     },
     AxisSpec {
@@ -203,8 +209,9 @@ pub static AXES: [AxisSpec; 12] = [
             hi: 30.0,
             unit: "%",
             default: Some(8.0),
-            get: |p| Some(p.grade_amplitude_pct),
-            set: |p, x| p.grade_amplitude_pct = x,
+            absent: TERRAIN_FILES_OWN,
+            get: |p| p.grade_amplitude_pct,
+            set: |p, x| p.grade_amplitude_pct = Some(x),
         },
     },
     AxisSpec {
@@ -214,8 +221,9 @@ pub static AXES: [AxisSpec; 12] = [
             hi: 5000.0,
             unit: "m",
             default: Some(110.0),
-            get: |p| Some(p.wavelength_m),
-            set: |p, x| p.wavelength_m = x,
+            absent: TERRAIN_FILES_OWN,
+            get: |p| p.wavelength_m,
+            set: |p, x| p.wavelength_m = Some(x),
         },
     },
     AxisSpec {
@@ -225,6 +233,7 @@ pub static AXES: [AxisSpec; 12] = [
             hi: 100.0,
             unit: "%",
             default: Some(0.0),
+            absent: "",
             get: |p| Some(p.mass_error_pct),
             set: |p, x| p.mass_error_pct = x,
         },
@@ -236,6 +245,7 @@ pub static AXES: [AxisSpec; 12] = [
             hi: 300.0,
             unit: "%",
             default: Some(0.0),
+            absent: "",
             get: |p| Some(p.rolling_resistance_error_pct),
             set: |p, x| p.rolling_resistance_error_pct = x,
         },
@@ -247,6 +257,7 @@ pub static AXES: [AxisSpec; 12] = [
             hi: 2.0,
             unit: "",
             default: Some(1.0),
+            absent: "",
             get: |p| Some(p.friction_scale),
             set: |p, x| p.friction_scale = x,
         },
@@ -258,6 +269,7 @@ pub static AXES: [AxisSpec; 12] = [
             hi: 10.0,
             unit: "",
             default: Some(1.0),
+            absent: "",
             get: |p| Some(p.noise_scale),
             set: |p, x| p.noise_scale = x,
         },
@@ -269,6 +281,7 @@ pub static AXES: [AxisSpec; 12] = [
             hi: crate::vehicle::actuator::MAX_DEAD_TIME_S,
             unit: "s",
             default: Some(0.0),
+            absent: "",
             get: |p| Some(p.actuator_delay_s),
             set: |p, x| p.actuator_delay_s = x,
         },
@@ -280,11 +293,15 @@ pub static AXES: [AxisSpec; 12] = [
             hi: 100.0,
             unit: "Hz",
             default: None,
+            absent: "scenario's",
             get: |p| p.planner_rate_hz,
             set: |p, x| p.planner_rate_hz = Some(x),
         },
     },
 ];
+
+/// What a run on a terrain file has for the generated road's numbers.
+const TERRAIN_FILES_OWN: &str = "terrain file's";
 
 /// A generated road.
 #[derive(Clone, Copy, Default, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
@@ -342,12 +359,13 @@ pub struct CaseParams {
     pub scenario: String,
     /// Controller name.
     pub controller: String,
-    /// Generated road.
-    pub road: RoadKind,
-    /// Peak road grade, %.
-    pub grade_amplitude_pct: f64,
-    /// Road wavelength (fractal: longest), m.
-    pub wavelength_m: f64,
+    /// The road: a generated road's name (`sine`, `fractal`: [`RoadKind`]) or a terrain
+    /// file's name or path.
+    pub road: String,
+    /// Peak grade of the generated road, % (`None` on a terrain file).
+    pub grade_amplitude_pct: Option<f64>,
+    /// Wavelength of the generated road (fractal: longest), m (`None` on a terrain file).
+    pub wavelength_m: Option<f64>,
     /// Controller model's mass error, % (+10: the model is 10 % heavy).
     pub mass_error_pct: f64,
     /// Controller model's rolling-resistance coefficient error, %.
@@ -363,6 +381,11 @@ pub struct CaseParams {
 }
 
 impl CaseParams {
+    /// The generated road, if the run's road is one (else it is a terrain file).
+    pub fn generated_road(&self) -> Option<RoadKind> {
+        RoadKind::from_name(&self.road)
+    }
+
     /// The value of a numeric axis (`None` for text axes and an absent value).
     pub fn number(&self, axis: AxisName) -> Option<f64> {
         match axis.kind() {
@@ -384,7 +407,10 @@ impl CaseParams {
         match (self.text(axis), self.number(axis)) {
             (Some(t), _) => t.to_owned(),
             (None, Some(x)) => format!("{x}"),
-            (None, None) => "scenario's".to_owned(),
+            (None, None) => match axis.kind() {
+                AxisKind::Number { absent, .. } => (*absent).to_owned(),
+                AxisKind::Text { .. } => String::new(),
+            },
         }
     }
 

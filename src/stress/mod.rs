@@ -64,8 +64,18 @@ impl Sweep {
         rng.set_stream(if self.common_draws { sample } else { index });
         let seed = rng.next_u64();
         let mut params = CaseParams::default();
-        // Grid: mixed radix, last axis fastest.
+        // Grid: mixed radix, last axis fastest; the road with the generated road's
+        // grade and wavelength is one digit ([`Sweep::road_cells`]).
+        let road_cells = self.road_cells();
         for axis in self.axes.iter().rev() {
+            if axis.name == AxisName::GRADE_AMPLITUDE_PCT || axis.name == AxisName::WAVELENGTH_M {
+                continue;
+            }
+            if axis.name == AxisName::ROAD {
+                self.set_road(&mut params, cell % road_cells);
+                cell /= road_cells;
+                continue;
+            }
             let n = axis.values.grid_len() as u64;
             let k = (cell % n) as usize;
             cell /= n;
@@ -75,10 +85,15 @@ impl Sweep {
                 AxisValues::Distribution(_) | AxisValues::ScenarioDefault => {}
             }
         }
-        // Draws, in canonical order.
+        // Draws, in canonical order (a terrain file's run draws the generated road's
+        // numbers too, unused, so every run of a draw meets the same other values).
+        let on_file = params.generated_road().is_none();
         for axis in &self.axes {
             if let AxisValues::Distribution(d) = axis.values {
-                params.set_number(axis.name, draw(&mut rng, d, axis.name.range()));
+                let x = draw(&mut rng, d, axis.name.range());
+                if !(on_file && Self::is_generated_road_number(axis.name)) {
+                    params.set_number(axis.name, x);
+                }
             }
         }
         Case {
@@ -106,6 +121,50 @@ impl Sweep {
 }
 
 impl Sweep {
+    /// Whether `axis` is a number of the generated road (no value on a terrain file).
+    fn is_generated_road_number(axis: AxisName) -> bool {
+        axis == AxisName::GRADE_AMPLITUDE_PCT || axis == AxisName::WAVELENGTH_M
+    }
+
+    /// The cells the road axis spans with the generated road's grade and wavelength:
+    /// each generated road once per (grade, wavelength) of the grid, each terrain file
+    /// once (its grade and wavelength are its own). With generated roads only, this is
+    /// the product of the three axes' lengths, in the same order, so a sweep's runs
+    /// number as before terrain files could be swept.
+    pub fn road_cells(&self) -> u64 {
+        sweep::road_cells(&self.axes)
+    }
+
+    /// Sets the road, grade and wavelength of road cell `k` (below [`Self::road_cells`]).
+    fn set_road(&self, params: &mut CaseParams, mut k: u64) {
+        let grades = &self.axis(AxisName::GRADE_AMPLITUDE_PCT).values;
+        let wavelengths = &self.axis(AxisName::WAVELENGTH_M).values;
+        let (na, nw) = (grades.grid_len() as u64, wavelengths.grid_len() as u64);
+        for road in self.names(AxisName::ROAD) {
+            let span = if RoadKind::from_name(&road).is_some() {
+                na * nw
+            } else {
+                1
+            };
+            if k >= span {
+                k -= span;
+                continue;
+            }
+            params.set_text(AxisName::ROAD, &road);
+            if RoadKind::from_name(&road).is_some() {
+                for (values, axis, i) in [
+                    (grades, AxisName::GRADE_AMPLITUDE_PCT, k / nw),
+                    (wavelengths, AxisName::WAVELENGTH_M, k % nw),
+                ] {
+                    if let AxisValues::Numbers(v) = values {
+                        params.set_number(axis, v[i as usize]);
+                    }
+                }
+            }
+            return;
+        }
+    }
+
     /// The sweep's part of the fingerprint's input: version, seed, sampling, rates, and
     /// one line per axis, its values in their `Debug` form (which existing result files'
     /// fingerprints were made from: it must not change).
@@ -173,17 +232,17 @@ mod tests {
         let c = s.case(0);
         assert_eq!(
             (c.params.controller.as_str(), c.params.grade_amplitude_pct, c.sample),
-            ("ga-sdc", 0.0, 0)
+            ("ga-sdc", Some(0.0), 0)
         );
         let c = s.case(3);
         assert_eq!(
             (c.params.controller.as_str(), c.params.grade_amplitude_pct, c.sample),
-            ("ga-sdc", 2.0, 1)
+            ("ga-sdc", Some(2.0), 1)
         );
         let c = s.case(7);
         assert_eq!(
             (c.params.controller.as_str(), c.params.grade_amplitude_pct, c.sample),
-            ("pid", 0.0, 1)
+            ("pid", Some(0.0), 1)
         );
         assert_eq!(s.case(1).seed, s.case(7).seed);
         assert_ne!(s.case(0).seed, s.case(1).seed);

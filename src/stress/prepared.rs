@@ -55,6 +55,8 @@ pub enum PrepareError {
 /// A vehicle the sweep names: its file stem, the path and what it holds.
 struct SweepVehicle {
     stem: String,
+    /// The file's folder when it is not `vehicles/` (its own controller settings).
+    dir: Option<PathBuf>,
     platform: Platform,
 }
 
@@ -65,6 +67,8 @@ pub struct PreparedSweep {
     data_dir: PathBuf,
     vehicles: BTreeMap<String, SweepVehicle>,
     scenarios: BTreeMap<String, Arc<dyn SpeedReference>>,
+    /// The terrain files on the road axis, by the name the sweep gives them.
+    terrains: BTreeMap<String, Terrain>,
     /// Controller settings by (controller name, vehicle file stem), loaded once.
     controllers: BTreeMap<(String, String), PreparedController>,
     /// The data files the runs read, for the fingerprint.
@@ -99,8 +103,9 @@ impl PreparedSweep {
             let p = resolve("vehicle", "vehicles", &name).map_err(|e| ctx(e.into()))?;
             let platform = Platform::load(&p).map_err(|e| at("vehicle", i, &name)(e.into()))?;
             let stem = crate::experiment::file_stem(&p);
+            let dir = crate::experiment::vehicle_dir(data_dir, &p);
             data_files.push((format!("vehicle {name}"), read_bytes(&p)?));
-            vehicles.insert(name, SweepVehicle { stem, platform });
+            vehicles.insert(name, SweepVehicle { stem, dir, platform });
         }
         let mut scenarios = BTreeMap::new();
         for (i, name) in sweep.names(AxisName::SCENARIO).into_iter().enumerate() {
@@ -110,6 +115,23 @@ impl PreparedSweep {
             data_files.push((format!("scenario {name}"), read_bytes(&p)?));
             scenarios.insert(name, s);
         }
+        let mut terrains = BTreeMap::new();
+        for (i, name) in sweep.names(AxisName::ROAD).into_iter().enumerate() {
+            if RoadKind::from_name(&name).is_some() {
+                continue;
+            }
+            let ctx = at("road", i, &name);
+            let p = resolve("terrain", "terrains", &name).map_err(|e| ctx(e.into()))?;
+            let terrain = Terrain::load(&p).map_err(|e| at("road", i, &name)(e.into()))?;
+            data_files.push((format!("terrain {name}"), read_bytes(&p)?));
+            // The profile as loaded, so a changed CSV or track the file names changes
+            // the fingerprint too.
+            data_files.push((
+                format!("terrain {name} profile"),
+                format!("{:?}", terrain.profile).into_bytes(),
+            ));
+            terrains.insert(name, terrain);
+        }
         // Every controller's settings for every vehicle, loaded once (PID gains exist,
         // files parse); runs build their controllers from these.
         let mut controllers = BTreeMap::new();
@@ -118,6 +140,8 @@ impl PreparedSweep {
                 let ctx = SettingsContext {
                     data_dir,
                     vehicle_name: &v.stem,
+                    vehicle_dir: v.dir.as_deref(),
+                    config: sweep.controller_config.get(&c).map(PathBuf::as_path),
                 };
                 let prepared = registry
                     .prepare(&c, &ctx)
@@ -139,6 +163,7 @@ impl PreparedSweep {
             data_dir: data_dir.to_owned(),
             vehicles,
             scenarios,
+            terrains,
             controllers,
             data_files,
             interrupt: None,
@@ -172,16 +197,7 @@ impl PreparedSweep {
         let mut model = LongitudinalModel::from_vehicle(&nominal.platform.vehicle);
         model.mass_kg *= 1.0 + p.mass_error_pct / 100.0;
         model.rolling_resistance *= 1.0 + p.rolling_resistance_error_pct / 100.0;
-        let slope = p.grade_amplitude_pct / 100.0;
-        let mut terrain = match p.road {
-            RoadKind::Sine => Terrain::sine_road(slope, p.wavelength_m),
-            RoadKind::Fractal => Terrain::fractal_road(case.seed, slope, p.wavelength_m),
-        };
-        terrain.cell_size_m = self.sweep.cell_size_m;
-        terrain.surface.friction_scale = p.friction_scale;
-        if p.friction_scale != 1.0 {
-            terrain.surface.name = format!("friction {}", p.friction_scale);
-        }
+        let terrain = self.terrain(case)?;
         let scenario = self
             .scenarios
             .get(&p.scenario)
@@ -216,6 +232,47 @@ impl PreparedSweep {
             builder = builder.interrupt(flag.clone());
         }
         Ok((builder.build()?, controller))
+    }
+
+    /// The plant's road of a case: the generated road (the sweep's cell size, the
+    /// case's friction scale) or the terrain file (its own cell size, its friction
+    /// scaled by the case's).
+    fn terrain(&self, case: &Case) -> Result<Terrain, PrepareError> {
+        let p = &case.params;
+        let mut terrain = match p.generated_road() {
+            Some(road) => {
+                let (Some(grade_pct), Some(wavelength_m)) = (p.grade_amplitude_pct, p.wavelength_m) else {
+                    return Err(PrepareError::NotInSweep {
+                        what: "generated road's grade and wavelength",
+                        name: p.road.clone(),
+                    });
+                };
+                let slope = grade_pct / 100.0;
+                let mut t = match road {
+                    RoadKind::Sine => Terrain::sine_road(slope, wavelength_m),
+                    RoadKind::Fractal => Terrain::fractal_road(case.seed, slope, wavelength_m),
+                };
+                t.cell_size_m = self.sweep.cell_size_m;
+                t.surface.friction_scale = p.friction_scale;
+                t
+            }
+            None => {
+                let mut t = self
+                    .terrains
+                    .get(&p.road)
+                    .cloned()
+                    .ok_or_else(|| PrepareError::NotInSweep {
+                        what: "road",
+                        name: p.road.clone(),
+                    })?;
+                t.surface.friction_scale *= p.friction_scale;
+                t
+            }
+        };
+        if p.friction_scale != 1.0 {
+            terrain.surface.name = format!("{} x friction {}", terrain.surface.name, p.friction_scale);
+        }
+        Ok(terrain)
     }
 
     /// Runs a case with no trace or recording.

@@ -428,15 +428,25 @@ pub fn render(report: &Report, sweep_path: &str, max_failures_listed: usize) -> 
             "\nby {}: RMS error and steady-state error, km/h (p50 p95 max)",
             t.axis
         );
+        // Columns as wide as their longest entry (at least 8 and 22 characters).
+        let cw = t.rows.iter().map(|r| r.controller.len()).max().unwrap_or(0).max(8);
+        let vw = t
+            .rows
+            .iter()
+            .map(|r| r.value.len())
+            .chain([t.axis.len()])
+            .max()
+            .unwrap_or(0)
+            .max(22);
         let _ = writeln!(
             s,
-            "  {:<8} {:<22} {:>5} {:>5}  {:^23}  {:^23}",
+            "  {:<cw$} {:<vw$} {:>5} {:>5}  {:^23}  {:^23}",
             "control", t.axis, "runs", "fail", "RMS error", "steady-state error"
         );
         for r in &t.rows {
             let _ = writeln!(
                 s,
-                "  {:<8} {:<22} {:>5} {:>5}  {}  {}",
+                "  {:<cw$} {:<vw$} {:>5} {:>5}  {}  {}",
                 r.controller,
                 r.value,
                 r.n,
@@ -455,13 +465,15 @@ pub fn render(report: &Report, sweep_path: &str, max_failures_listed: usize) -> 
         let p = &f.params;
         let _ = writeln!(
             s,
-            "  run {:>6}: {} {} on {} road, grade {} %, wavelength {} m, mass error {} %, rr error {} %, friction {}, noise {}, delay {} s, planner {}: {}\n    replay: gradbed run --sweep {} --case {}",
+            "  run {:>6}: {} {} on {}, mass error {} %, rr error {} %, friction {}, noise {}, delay {} s, planner {}: {}\n    replay: gradbed run --sweep {} --case {}",
             f.index,
             p.controller,
             p.scenario,
-            p.road,
-            p.grade_amplitude_pct,
-            p.wavelength_m,
+            match (p.generated_road(), p.grade_amplitude_pct, p.wavelength_m) {
+                (Some(road), Some(grade), Some(wavelength)) =>
+                    format!("{road} road, grade {grade} %, wavelength {wavelength} m"),
+                _ => format!("terrain {}", p.road),
+            },
             p.mass_error_pct,
             p.rolling_resistance_error_pct,
             p.friction_scale,

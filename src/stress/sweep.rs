@@ -182,6 +182,9 @@ pub struct Sweep {
     pub thresholds: Vec<Threshold>,
     /// Plots.
     pub plots: PlotSpec,
+    /// A controller's settings file instead of its own in `controllers/`, by controller
+    /// name (the file's `[controller_config]` table; paths as the axes' are).
+    pub controller_config: BTreeMap<String, PathBuf>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -204,6 +207,8 @@ struct SweepFile {
     thresholds: Vec<ThresholdFile>,
     #[serde(default)]
     plots: Option<PlotsFile>,
+    #[serde(default)]
+    controller_config: BTreeMap<String, PathBuf>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -454,7 +459,7 @@ impl Sweep {
         if has_draws && file.samples.is_none() {
             return Err(c.error("samples", "(absent)", "must be given when an axis is a distribution"));
         }
-        let cells: u128 = axes.iter().map(|a| a.values.grid_len() as u128).product();
+        let cells = cells(&axes);
         if cells * samples as u128 > MAX_RUNS as u128 {
             return Err(c.error(
                 "axes",
@@ -472,6 +477,17 @@ impl Sweep {
             check_threshold_names(&c, i, t, &axes)?;
         }
         let plots = parse_plots(&c, file.plots.as_ref(), &axes)?;
+        let swept = match &axes[AxisName::CONTROLLER.index()].values {
+            AxisValues::Text(names) => names.clone(),
+            _ => Vec::new(),
+        };
+        if let Some(name) = file.controller_config.keys().find(|n| !swept.contains(n)) {
+            return Err(c.error(
+                &format!("controller_config.{name}"),
+                format!("\"{}\"", file.controller_config[name].display()),
+                format!("names no controller on the controller axis ({})", swept.join(", ")),
+            ));
+        }
         Ok(Self {
             path: path.to_owned(),
             description: file.description,
@@ -484,6 +500,7 @@ impl Sweep {
             axes,
             thresholds,
             plots,
+            controller_config: file.controller_config,
         })
     }
 
@@ -492,9 +509,10 @@ impl Sweep {
         &self.axes[name.index()]
     }
 
-    /// Grid cells (the product of the grid axes' lengths).
+    /// Grid cells: the product of the grid axes' lengths, the road with the generated
+    /// road's grade and wavelength counting as [`Sweep::road_cells`].
     pub fn cells(&self) -> u64 {
-        self.axes.iter().map(|a| a.values.grid_len() as u64).product()
+        cells(&self.axes) as u64
     }
 
     /// Total runs: cells x samples.
@@ -511,6 +529,35 @@ impl Sweep {
     }
 }
 
+/// [`Sweep::road_cells`] of these axes (in canonical order).
+pub(super) fn road_cells(axes: &[Axis]) -> u64 {
+    let len = |name: AxisName| axes[name.index()].values.grid_len() as u64;
+    let per_generated = len(AxisName::GRADE_AMPLITUDE_PCT) * len(AxisName::WAVELENGTH_M);
+    match &axes[AxisName::ROAD.index()].values {
+        AxisValues::Text(roads) => roads
+            .iter()
+            .map(|r| {
+                if RoadKind::from_name(r).is_some() {
+                    per_generated
+                } else {
+                    1
+                }
+            })
+            .sum(),
+        _ => per_generated,
+    }
+}
+
+/// [`Sweep::cells`] of these axes (in canonical order), unbounded.
+fn cells(axes: &[Axis]) -> u128 {
+    let road_digit = [AxisName::ROAD, AxisName::GRADE_AMPLITUDE_PCT, AxisName::WAVELENGTH_M];
+    axes.iter()
+        .filter(|a| !road_digit.contains(&a.name))
+        .map(|a| a.values.grid_len() as u128)
+        .product::<u128>()
+        * road_cells(axes) as u128
+}
+
 fn axis_keys() -> String {
     AxisName::all().map(AxisName::key).collect::<Vec<_>>().join(", ")
 }
@@ -518,7 +565,7 @@ fn axis_keys() -> String {
 /// The names a text axis accepts (`None`: any, checked by the caller).
 fn allowed_names(names: Names, controllers: &[String]) -> Option<Vec<String>> {
     match names {
-        Names::Files => None,
+        Names::Files | Names::Roads => None,
         Names::Fixed(n) => Some(n.iter().map(|s| s.to_string()).collect()),
         Names::Controllers => Some(controllers.to_vec()),
     }
@@ -614,6 +661,11 @@ fn parse_axis(c: &Checker, name: AxisName, v: &AxisFile, controllers: &[String])
                 other => return Err(c.error(&key, other, "must be a list of names")),
             };
             let external = matches!(names, Names::Controllers);
+            let list = if matches!(names, Names::Files | Names::Roads) {
+                expand_globs(c, &key, list)?
+            } else {
+                list
+            };
             text_values(c, &key, &list, allowed_names(names, controllers), external)
         }
         AxisKind::Number { lo, hi, unit, .. } => {
@@ -686,6 +738,34 @@ fn parse_axis(c: &Checker, name: AxisName, v: &AxisFile, controllers: &[String])
             Ok(AxisValues::Numbers(values))
         }
     }
+}
+
+/// File names with a glob pattern (`*`, `?`, `[`: e.g. `terrains/survey/*.toml`)
+/// replaced by the paths they match, sorted; the others as they are.
+fn expand_globs(c: &Checker, key: &str, list: Vec<String>) -> Result<Vec<String>, ConfigError> {
+    let mut out = Vec::with_capacity(list.len());
+    for (i, name) in list.into_iter().enumerate() {
+        if !name.contains(['*', '?', '[']) {
+            out.push(name);
+            continue;
+        }
+        let k = format!("{key}[{i}]");
+        let paths =
+            glob::glob(&name).map_err(|e| c.error(&k, format!("\"{name}\""), format!("is not a glob pattern: {e}")))?;
+        let mut matched: Vec<String> = Vec::new();
+        for p in paths {
+            let p = p.map_err(|e| c.error(&k, format!("\"{name}\""), format!("cannot be listed: {e}")))?;
+            if p.is_file() {
+                matched.push(p.to_string_lossy().into_owned());
+            }
+        }
+        if matched.is_empty() {
+            return Err(c.error(&k, format!("\"{name}\""), "matches no file"));
+        }
+        matched.sort();
+        out.extend(matched);
+    }
+    Ok(out)
 }
 
 /// A range's ends: each in the axis's range, and not inverted.
@@ -1112,7 +1192,8 @@ mod tests {
             ("road = 3", "axes.road", "must be a list of names"),
             ("road = [\"sine\", 3]", "axes.road[1]", "must be a name"),
             ("road = [\"sine\", true]", "axes.road[1]", "must be a name"),
-            ("road = [\"gravel\"]", "axes.road[0]", "must be one of sine, fractal"),
+            // A road that is neither generated nor a terrain file is refused when the
+            // sweep's files are loaded (`PreparedSweep::load`: tests/user_worlds.rs).
             ("road = []", "axes.road", "at least one name"),
             (
                 "controller = [\"pid-ff\"]",

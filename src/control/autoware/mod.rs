@@ -43,7 +43,7 @@ use serde::Deserialize;
 
 use self::map::AccelBrakeMap;
 use self::smooth_stop::SmoothStop;
-use super::{ControlOutput, Controller, ControllerError, ControllerRegistry, PreparedController};
+use super::{ControlOutput, Controller, ControllerError, ControllerRegistry, PreparedController, SettingsContext};
 use crate::config::{check, read_toml, Checker, ConfigError};
 use crate::estimation::Measurements;
 use crate::plan::{Plan, PlanClock};
@@ -539,11 +539,27 @@ impl AutowarePid {
 
 /// The map files of `vehicle` under `data_dir`: accelerator, brake.
 pub fn map_paths(data_dir: &Path, vehicle: &str) -> (PathBuf, PathBuf) {
-    let dir = data_dir.join("controllers").join("autoware-pid");
+    map_paths_in(&data_dir.join("controllers").join("autoware-pid"), vehicle)
+}
+
+/// The accel and brake maps of `vehicle` in folder `dir`.
+pub fn map_paths_in(dir: &Path, vehicle: &str) -> (PathBuf, PathBuf) {
     (
         dir.join(format!("{vehicle}.accel_map.csv")),
         dir.join(format!("{vehicle}.brake_map.csv")),
     )
+}
+
+/// The maps a controller for `ctx`'s vehicle reads: beside a vehicle file given by path
+/// if both are there, else [`map_paths`].
+pub fn map_paths_for(ctx: &SettingsContext<'_>) -> (PathBuf, PathBuf) {
+    if let Some(dir) = ctx.vehicle_dir {
+        let (accel, brake) = map_paths_in(dir, ctx.vehicle_name);
+        if accel.is_file() && brake.is_file() {
+            return (accel, brake);
+        }
+    }
+    map_paths(ctx.data_dir, ctx.vehicle_name)
 }
 
 /// Registers `autoware-pid`: parameters from `controllers/autoware-pid.toml`, the
@@ -553,17 +569,18 @@ pub fn register(registry: &mut ControllerRegistry) {
         "autoware-pid",
         "Autoware's pid_longitudinal_controller (0.43.0), with the vehicle's accel/brake map",
         |ctx| {
-            let path = ctx.data_dir.join("controllers/autoware-pid.toml");
+            let path = ctx.settings_file("autoware-pid.toml");
             let params = AutowarePidParams::load(&path)?;
-            let (accel, brake) = map_paths(ctx.data_dir, ctx.vehicle_name);
+            let (accel, brake) = map_paths_for(ctx);
             for file in [&accel, &brake] {
                 if !file.is_file() {
                     return Err(ControllerError::Other {
                         name: "autoware-pid".into(),
                         message: format!(
-                            "no accel/brake map for vehicle `{v}` ({} is missing): run `gradbed calibrate --vehicle {v}` first",
+                            "no accel/brake map for vehicle `{}` ({} is missing): run `gradbed calibrate --vehicle {}` first",
+                            ctx.vehicle_name,
                             file.display(),
-                            v = ctx.vehicle_name
+                            ctx.vehicle_arg()
                         ),
                     });
                 }

@@ -253,7 +253,7 @@ pub fn register(registry: &mut ControllerRegistry) {
         "mpc",
         "a linear MPC solved as a QP every step (active set; Clarabel on request)",
         |ctx| {
-            let path = ctx.data_dir.join("controllers/mpc.toml");
+            let path = ctx.settings_file("mpc.toml");
             let params = MpcParams::load(&path)?;
             Ok(PreparedController::new(vec![path], move |model| {
                 Box::new(Mpc::new(params.clone(), model))

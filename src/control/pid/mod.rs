@@ -103,7 +103,13 @@ fn low_pass(prev: Option<f64>, x: f64, tau_s: f64, dt_s: f64) -> f64 {
 
 /// The PID gains file of a vehicle, `controllers/pid-<vehicle>.toml` under `data_dir`.
 pub fn gains_path(data_dir: &Path, vehicle_name: &str) -> PathBuf {
-    data_dir.join("controllers").join(format!("pid-{vehicle_name}.toml"))
+    data_dir.join("controllers").join(gains_file_name(vehicle_name))
+}
+
+/// The PID gains file's name for a vehicle, `pid-<vehicle>.toml` (in `controllers/`, or
+/// beside a vehicle file given by path).
+pub fn gains_file_name(vehicle_name: &str) -> String {
+    format!("pid-{vehicle_name}.toml")
 }
 
 /// Registers `pid` and `pid-ff`, with the gains tuned for the vehicle
@@ -114,14 +120,21 @@ pub fn register(registry: &mut ControllerRegistry) {
         ("pid-ff", "the same PID with slope feedforward", true),
     ] {
         registry.register(name, description, move |ctx| {
-            let path = gains_path(ctx.data_dir, ctx.vehicle_name);
+            let path = match ctx.config {
+                Some(path) => path.to_owned(),
+                None => ctx.vehicle_file(&gains_file_name(ctx.vehicle_name)),
+            };
             if !path.is_file() {
                 return Err(ControllerError::Other {
                     name: name.to_owned(),
                     message: format!(
-                        "no PID gains for vehicle `{v}` ({} is missing): run `gradbed tune --vehicle {v}` first",
-                        path.display(),
-                        v = ctx.vehicle_name
+                        "no PID gains for vehicle `{}` (no {}): run `gradbed tune --vehicle {}` first",
+                        ctx.vehicle_name,
+                        match ctx.config {
+                            Some(_) => path.display().to_string(),
+                            None => ctx.looked_for(&gains_file_name(ctx.vehicle_name)),
+                        },
+                        ctx.vehicle_arg()
                     ),
                 });
             }
