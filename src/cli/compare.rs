@@ -8,6 +8,7 @@ use anyhow::Context as _;
 use clap::Args;
 use serde::Serialize;
 
+use super::record::{RecordingsDir, RunRecordings};
 use super::{CliError, Context};
 use crate::experiment::RunSummary;
 use crate::metrics::Metrics;
@@ -29,8 +30,13 @@ pub struct CompareArgs {
     #[arg(long)]
     pub markdown: Option<PathBuf>,
     /// Record every run into this directory (one .rrd per run).
-    #[arg(long = "record-dir")]
+    #[arg(long = "record-dir", conflicts_with_all = ["record", "cycles"])]
     pub record_dir: Option<PathBuf>,
+    /// Record every run into this one .rrd, each under its own root
+    /// `/runs/<scenario>/<terrain>/<controller>`, with a blueprint that overlays the
+    /// controllers of each scenario and terrain (README.md, "Recordings").
+    #[arg(long, value_name = "PATH", conflicts_with = "cycles")]
+    pub record: Option<PathBuf>,
     /// Compare these controllers only (repeatable): registered names or
     /// `exec:CMD ARGS...`; default: every registered controller.
     #[arg(long = "controller", value_name = "NAME")]
@@ -90,16 +96,16 @@ fn cell(v: Option<f64>, digits: usize) -> String {
 }
 
 /// Runs the comparison (every controller of `ctx`'s registry on the paper's scenarios
-/// and terrains) and renders it as Markdown; records each run into `record_dir` when
-/// given.
+/// and terrains) and renders it as Markdown; records each run into `recordings` when
+/// given (its key: scenario, terrain, controller), finishing them at the end.
 pub fn compare_runs(
     ctx: &Context,
     vehicle: &str,
     seed: u64,
-    record_dir: Option<&std::path::Path>,
+    recordings: Option<&mut dyn RunRecordings>,
 ) -> Result<(Vec<RunSummary>, String), CliError> {
     let names: Vec<String> = ctx.registry.names().into_iter().map(String::from).collect();
-    compare_controllers(ctx, &names, vehicle, seed, record_dir)
+    compare_controllers(ctx, &names, vehicle, seed, recordings)
 }
 
 /// The files the paper comparison of `controllers` (every registered one if empty)
@@ -139,7 +145,7 @@ pub fn compare_controllers(
     controllers: &[String],
     vehicle: &str,
     seed: u64,
-    record_dir: Option<&std::path::Path>,
+    mut recordings: Option<&mut dyn RunRecordings>,
 ) -> Result<(Vec<RunSummary>, String), CliError> {
     let mut rows = Vec::new();
     for (terrain, _) in TERRAINS {
@@ -155,17 +161,9 @@ pub fn compare_controllers(
             for kind in controllers {
                 let mut controller = exp.controller(&ctx.registry, kind).map_err(CliError::bad_input)?;
                 let mut sinks = Tee::new();
-                if let Some(dir) = record_dir {
-                    let file = super::record::file_safe(kind);
-                    let args = super::record::RecordArgs {
-                        record: Some(dir.join(format!("{scenario}-{terrain}-{file}-seed{seed}.rrd"))),
-                        pose_rate_hz: 50.0,
-                        ..Default::default()
-                    };
+                if let Some(recordings) = recordings.as_deref_mut() {
                     let name = format!("{scenario} {terrain} {kind} seed {seed}");
-                    if let Some(recorder) = super::record::open(&args, None, &name)? {
-                        sinks.push_boxed(recorder);
-                    }
+                    sinks.push_boxed(recordings.open_run(&[scenario, terrain, kind], &name)?);
                 }
                 let outcome = exp
                     .run_with(controller.as_mut(), &mut sinks)
@@ -173,6 +171,9 @@ pub fn compare_controllers(
                 rows.push(outcome.summary);
             }
         }
+    }
+    if let Some(recordings) = recordings {
+        recordings.finish()?;
     }
     let find = |c: &str, s: &str, t: &str| {
         rows.iter()
@@ -264,11 +265,34 @@ pub fn compare_controllers(
     Ok((rows, md))
 }
 
+/// The recordings in `boxed`, borrowed (an `Option` does not coerce its content's
+/// lifetime by itself).
+fn reborrow<'a>(boxed: &'a mut Option<Box<dyn RunRecordings>>) -> Option<&'a mut dyn RunRecordings> {
+    match boxed {
+        Some(b) => Some(&mut **b),
+        None => None,
+    }
+}
+
 pub(super) fn compare(args: CompareArgs, ctx: &Context) -> Result<(), CliError> {
+    let mut recordings: Option<Box<dyn RunRecordings>> = None;
     if let Some(dir) = &args.record_dir {
         std::fs::create_dir_all(dir)
             .with_context(|| format!("cannot create {}", dir.display()))
             .map_err(CliError::bad_input)?;
+        recordings = Some(Box::new(RecordingsDir {
+            dir: dir.clone(),
+            seed: args.seed,
+            pose_rate_hz: super::record::RecordArgs::default_pose_rate_hz(),
+        }));
+    }
+    if let Some(path) = &args.record {
+        let name = format!("gradbed compare: {} seed {}", args.vehicle, args.seed);
+        recordings = Some(super::record::open_runs_file(
+            path,
+            &name,
+            super::record::RecordArgs::default_pose_rate_hz(),
+        )?);
     }
     let (rows, md) = if args.cycles {
         let controllers: Vec<String> = if args.controllers.is_empty() {
@@ -278,16 +302,20 @@ pub(super) fn compare(args: CompareArgs, ctx: &Context) -> Result<(), CliError> 
         };
         super::cycles::compare_cycles(ctx, &controllers, args.seed)?
     } else if args.controllers.is_empty() {
-        compare_runs(ctx, &args.vehicle, args.seed, args.record_dir.as_deref())?
+        compare_runs(ctx, &args.vehicle, args.seed, reborrow(&mut recordings))?
     } else {
         compare_controllers(
             ctx,
             &args.controllers,
             &args.vehicle,
             args.seed,
-            args.record_dir.as_deref(),
+            reborrow(&mut recordings),
         )?
     };
+    if let Some(path) = &args.record {
+        // Standard output is the Markdown (`compare > results.md`).
+        eprintln!("gradbed compare: recording {}", path.display());
+    }
     out!("{md}");
     if let Some(path) = &args.json {
         let mut inputs = Vec::new();

@@ -35,6 +35,13 @@ pub struct RecordArgs {
     pub pose_rate_hz: f64,
 }
 
+impl RecordArgs {
+    /// `--record-rate`'s default, Hz of sim time (for recordings without the flag).
+    pub fn default_pose_rate_hz() -> f64 {
+        50.0
+    }
+}
+
 /// Whether a CI system runs us: `CI` set and neither empty, `false` nor `0` (the
 /// convention of GitHub Actions, GitLab CI, Jenkins' plugins and most others).
 pub fn under_ci() -> bool {
@@ -158,5 +165,79 @@ fn check_viewer_reachable(url: &str) -> Result<(), CliError> {
 fn open_sink(_args: &RecordArgs, _path: Option<&Path>, _name: &str) -> Result<Option<Box<dyn Sink>>, CliError> {
     Err(CliError::bad_input(anyhow::anyhow!(
         "this gradbed was built without the `rerun` feature: rebuild with default features to record, or pass --no-record"
+    )))
+}
+
+/// Where each run of a set of runs (`compare`'s) is recorded.
+pub trait RunRecordings {
+    /// The sink that records the run `key` (scenario, terrain, controller), called
+    /// `name` (the recording's name, where each run has its own).
+    fn open_run(&mut self, key: &[&str], name: &str) -> Result<Box<dyn Sink>, CliError>;
+    /// Finishes the recordings once every run has ended (a shared file's blueprint and
+    /// footer).
+    fn finish(&mut self) -> Result<(), CliError> {
+        Ok(())
+    }
+}
+
+/// One .rrd per run in a folder (`compare --record-dir`), named by its key's parts and
+/// the seed: `<scenario>-<terrain>-<controller>-seed<N>.rrd`.
+#[derive(Debug, Clone)]
+pub struct RecordingsDir {
+    /// The folder.
+    pub dir: PathBuf,
+    /// The runs' seed, for the file names.
+    pub seed: u64,
+    /// Rate of the car's 3D transforms, Hz of sim time.
+    pub pose_rate_hz: f64,
+}
+
+impl RunRecordings for RecordingsDir {
+    fn open_run(&mut self, key: &[&str], name: &str) -> Result<Box<dyn Sink>, CliError> {
+        let stem: Vec<String> = key.iter().map(|part| file_safe(part)).collect();
+        let args = RecordArgs {
+            record: Some(self.dir.join(format!("{}-seed{}.rrd", stem.join("-"), self.seed))),
+            pose_rate_hz: self.pose_rate_hz,
+            ..Default::default()
+        };
+        open(&args, None, name)?.ok_or_else(|| CliError::bad_input(anyhow::anyhow!("no recording was opened")))
+    }
+}
+
+/// Opens one .rrd at `path` that records every run of a set under its own root,
+/// `/runs/<key...>`, with one blueprint overlaying them (`compare --record`; see
+/// `record::rerun_recorder::RunsRecording`).
+pub fn open_runs_file(path: &Path, name: &str, pose_rate_hz: f64) -> Result<Box<dyn RunRecordings>, CliError> {
+    check_writable(path)?;
+    open_runs_sink(path, name, pose_rate_hz)
+}
+
+#[cfg(feature = "rerun")]
+fn open_runs_sink(path: &Path, name: &str, pose_rate_hz: f64) -> Result<Box<dyn RunRecordings>, CliError> {
+    use crate::record::rerun_recorder::{RunsRecording, Target};
+
+    /// [`RunsRecording`] as [`RunRecordings`].
+    struct OneFile(RunsRecording);
+
+    impl RunRecordings for OneFile {
+        fn open_run(&mut self, key: &[&str], _name: &str) -> Result<Box<dyn Sink>, CliError> {
+            Ok(Box::new(self.0.run(key)))
+        }
+        fn finish(&mut self) -> Result<(), CliError> {
+            self.0.finish().map_err(|e| CliError::bad_input(anyhow::Error::new(e)))
+        }
+    }
+
+    let target = Target::File(path);
+    let what = target.describe();
+    let runs = RunsRecording::new(target, name, pose_rate_hz)
+        .map_err(|e| CliError::bad_input(anyhow::anyhow!("cannot write {what}: {}", e.root_cause())))?;
+    Ok(Box::new(OneFile(runs)))
+}
+
+#[cfg(not(feature = "rerun"))]
+fn open_runs_sink(_path: &Path, _name: &str, _pose_rate_hz: f64) -> Result<Box<dyn RunRecordings>, CliError> {
+    Err(CliError::bad_input(anyhow::anyhow!(
+        "this gradbed was built without the `rerun` feature: rebuild with default features to record"
     )))
 }

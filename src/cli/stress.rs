@@ -17,6 +17,10 @@ pub const DEFAULT_SWEEP: &str = "stress/default.toml";
 /// Failed runs the printed report lists (all are in the summary JSON).
 pub const MAX_FAILURES_PRINTED: usize = 20;
 
+/// Failed runs `--record-failures` records unless `--max-recordings` says otherwise
+/// (a recording of a 60 s cruise is about 6.5 MB).
+pub const DEFAULT_MAX_RECORDINGS: usize = 100;
+
 /// Flags of `gradbed stress`.
 #[derive(Debug, Args, Clone)]
 pub struct StressArgs {
@@ -43,6 +47,15 @@ pub struct StressArgs {
     /// Write no plots.
     #[arg(long = "no-plots")]
     pub no_plots: bool,
+    /// Record the sweep's failed runs (a physics failure, or an RMS error above the
+    /// sweep's `failure_rms_error_kmh`) into this folder, one rerun recording per run,
+    /// `run-<INDEX>.rrd`: after the sweep, each is run again with a recorder (a run is
+    /// deterministic: `gradbed run --sweep SWEEP --case INDEX` replays the same run).
+    #[arg(long = "record-failures", value_name = "DIR", conflicts_with = "list")]
+    pub record_failures: Option<PathBuf>,
+    /// Most failed runs `--record-failures` records: those with the lowest indices.
+    #[arg(long = "max-recordings", value_name = "N", default_value_t = DEFAULT_MAX_RECORDINGS, requires = "record_failures")]
+    pub max_recordings: usize,
     /// Write the verdicts as JUnit XML here: one test case per threshold, and one for
     /// the runs that failed.
     #[arg(long, value_name = "PATH", conflicts_with = "list")]
@@ -84,6 +97,11 @@ pub(super) fn stress(args: StressArgs, ctx: &Context) -> Result<(), CliError> {
     let mut outputs: Vec<(&str, &std::path::Path)> = vec![("--out", &out), ("its summary", &summary_file)];
     outputs.extend(args.junit.as_deref().map(|p| ("--junit", p)));
     super::check_outputs(&outputs, std::slice::from_ref(&sweep_path))?;
+    if let Some(dir) = &args.record_failures {
+        std::fs::create_dir_all(dir)
+            .with_context(|| format!("cannot create the recordings folder {}", dir.display()))
+            .map_err(CliError::bad_input)?;
+    }
     outln!(
         "gradbed stress: {} ({}): {} cells x {} samples = {} runs{}, {jobs} jobs, sweep {fingerprint}",
         sweep_path.display(),
@@ -180,6 +198,9 @@ pub(super) fn stress(args: StressArgs, ctx: &Context) -> Result<(), CliError> {
             Err(e) => return Err(CliError::bad_input(e)),
         }
     }
+    if let Some(dir) = &args.record_failures {
+        record_failures(&prepared, &report.failures, dir, args.max_recordings, &sweep_path)?;
+    }
     if shard == Shard::ALL && !report.thresholds_pass() {
         let breached: Vec<&str> = report
             .thresholds
@@ -193,6 +214,59 @@ pub(super) fn stress(args: StressArgs, ctx: &Context) -> Result<(), CliError> {
             report.thresholds.len(),
             breached.join("; ")
         )));
+    }
+    Ok(())
+}
+
+/// `--record-failures`: runs each of the first `max` `failures` again with a
+/// recorder, into `dir/run-<index>.rrd`; warns where a replay's RMS error differs from
+/// the sweep's (the run would not be deterministic).
+fn record_failures(
+    prepared: &PreparedSweep,
+    failures: &[report::Failure],
+    dir: &std::path::Path,
+    max: usize,
+    sweep_path: &std::path::Path,
+) -> Result<(), CliError> {
+    let mut recorded = 0;
+    for failure in failures.iter().take(max) {
+        let case = prepared.sweep.case(failure.index);
+        let (exp, mut controller) = prepared.build(&case).map_err(CliError::bad_input)?;
+        let path = dir.join(format!("run-{}.rrd", failure.index));
+        let args = super::record::RecordArgs {
+            record: Some(path.clone()),
+            pose_rate_hz: super::record::RecordArgs::default_pose_rate_hz(),
+            ..Default::default()
+        };
+        let name = format!("{} run {}", sweep_path.display(), failure.index);
+        let mut sinks = crate::record::Tee::new();
+        if let Some(recorder) = super::record::open(&args, None, &name)? {
+            sinks.push_boxed(recorder);
+        }
+        let outcome = exp
+            .run_with(controller.as_mut(), &mut sinks)
+            .map_err(CliError::bad_input)?;
+        if outcome.summary.interrupted {
+            return Err(CliError::run_failed(anyhow!(
+                "interrupted while recording the failed runs: {recorded} recorded in {}",
+                dir.display()
+            )));
+        }
+        let (was, now) = (failure.rms_error_kmh, outcome.summary.metrics.rms_error_kmh);
+        if was.map(f64::to_bits) != now.map(f64::to_bits) {
+            eprintln!(
+                "gradbed stress: warning: run {}'s replay has RMS error {now:?} km/h, the sweep's {was:?} km/h",
+                failure.index
+            );
+        }
+        recorded += 1;
+    }
+    if recorded > 0 {
+        outln!(
+            "  recorded {recorded} of {} failed runs in {} (run-<INDEX>.rrd)",
+            failures.len(),
+            dir.display()
+        );
     }
     Ok(())
 }

@@ -50,7 +50,7 @@ use crate::metrics::{compute, drive_quality, j2951, DriveQuality, EnergySummary,
 use crate::plan::cycle::DriveCycle;
 use crate::plan::SpeedReference;
 use crate::platform::Platform;
-use crate::record::{EventDetector, LogLevel, RecordRow, Sink, SinkError};
+use crate::record::{EventDetector, EventKind, RecordRow, Sink, SinkError};
 use crate::sim::{SimConfig, SimError, SimErrorKind, Simulation};
 use crate::terrain::{Road, SharedRoad};
 use crate::trace;
@@ -357,15 +357,6 @@ impl Experiment {
             },
         );
         controller.end_run();
-        if let Some(w) = rows {
-            if let Some(e) = &result.error {
-                w.sink.log(e.t_s, LogLevel::Error, &e.to_string());
-            }
-            let finished = w.sink.finish();
-            if let Some(e) = w.error.or(finished.err()) {
-                return Err(e.into());
-            }
-        }
         let metrics = match reference {
             Some(r) => compute(r, &result.samples, &result.step_ns),
             None => Metrics::default(),
@@ -399,6 +390,20 @@ impl Experiment {
             provenance: None,
             error: result.error.as_ref().map(|e| e.to_string()),
         };
+        if let Some(w) = rows {
+            if let Some(e) = &result.error {
+                w.sink.event(e.t_s, EventKind::Failure, &e.to_string());
+            }
+            if w.error.is_none() {
+                if let Ok(document) = serde_json::to_value(&summary) {
+                    w.sink.summary(&document);
+                }
+            }
+            let finished = w.sink.finish();
+            if let Some(e) = w.error.or(finished.err()) {
+                return Err(e.into());
+            }
+        }
         Ok(Outcome {
             summary,
             failure: result.error,
@@ -537,8 +542,8 @@ impl RowWriter<'_> {
             closed.then_some(row.mode),
             row.plan.map(|p| p.target_mps),
         );
-        for (level, text) in events {
-            self.sink.log(row.state.t_s, level, &text);
+        for (kind, text) in events {
+            self.sink.event(row.state.t_s, kind, &text);
         }
     }
 }

@@ -40,12 +40,42 @@ pub struct RecordRow<'a> {
     pub text: &'a [&'a str],
 }
 
+/// What an event is, for sinks that mark events by kind (a recording's markers on its
+/// time series); its text is the log line.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum EventKind {
+    /// The planner published a new target speed.
+    Plan {
+        /// The new target, m/s.
+        target_mps: f64,
+    },
+    /// The controller switched mode (drive, brake, coast).
+    Mode(Mode),
+    /// A warning: wheel lift-off, actuator saturation, an impact, estimator divergence.
+    Warning,
+    /// The failure that ended the run early (physics, controller, interrupt).
+    Failure,
+}
+
+impl EventKind {
+    /// The severity of its log line: plans and mode switches are information.
+    pub fn level(self) -> LogLevel {
+        match self {
+            EventKind::Plan { .. } | EventKind::Mode(_) => LogLevel::Info,
+            EventKind::Warning => LogLevel::Warn,
+            EventKind::Failure => LogLevel::Error,
+        }
+    }
+}
+
 /// Where a run's rows, events and scene go: the trace CSV, a recording, anything.
 ///
 /// A run calls [`scene`](Sink::scene) once, [`row`](Sink::row) at every 10 ms trace
-/// row and [`log`](Sink::log) for each event, then [`finish`](Sink::finish) on every
-/// exit path (the end, a physics failure, an interrupt), also after a write failed. A
-/// run stops writing rows to a sink after its first failure and reports that failure.
+/// row and [`event`](Sink::event) for each event (whose default writes the text-log line
+/// through [`log`](Sink::log)), then [`summary`](Sink::summary) once, then
+/// [`finish`](Sink::finish) on every exit path (the end, a physics failure, an
+/// interrupt), also after a write failed. A run stops writing rows to a sink after its
+/// first failure and reports that failure.
 pub trait Sink {
     /// The static scene: world frame, terrain mesh and centre line, the car's shapes.
     fn scene(&mut self, _terrain: &dyn Road, _extent: TerrainExtent, _vehicle: &VehicleParams) {}
@@ -53,6 +83,15 @@ pub trait Sink {
     fn row(&mut self, row: &RecordRow) -> Result<(), SinkError>;
     /// A text-log line at sim time `t_s`.
     fn log(&mut self, _t_s: f64, _level: LogLevel, _text: &str) {}
+    /// An event at sim time `t_s`, `text` its log line; by default just that line,
+    /// through [`log`](Sink::log) at the kind's [`level`](EventKind::level).
+    fn event(&mut self, t_s: f64, kind: EventKind, text: &str) {
+        self.log(t_s, kind.level(), text);
+    }
+    /// The run's summary once it has ended, before [`finish`](Sink::finish): the JSON
+    /// document `gradbed run --json` writes (without its provenance), for sinks that
+    /// store the metrics (a recording's `metrics` entity).
+    fn summary(&mut self, _summary: &serde_json::Value) {}
     /// Finishes the output (flushes; a recording writes its footer). Idempotent.
     fn finish(&mut self) -> Result<(), SinkError>;
 }
@@ -66,6 +105,12 @@ impl<S: Sink + ?Sized> Sink for &mut S {
     }
     fn log(&mut self, t_s: f64, level: LogLevel, text: &str) {
         (**self).log(t_s, level, text)
+    }
+    fn event(&mut self, t_s: f64, kind: EventKind, text: &str) {
+        (**self).event(t_s, kind, text)
+    }
+    fn summary(&mut self, summary: &serde_json::Value) {
+        (**self).summary(summary)
     }
     fn finish(&mut self) -> Result<(), SinkError> {
         (**self).finish()
@@ -141,6 +186,22 @@ impl Sink for Tee<'_> {
         }
     }
 
+    fn event(&mut self, t_s: f64, kind: EventKind, text: &str) {
+        for (s, live) in &mut self.sinks {
+            if *live {
+                s.event(t_s, kind, text);
+            }
+        }
+    }
+
+    fn summary(&mut self, summary: &serde_json::Value) {
+        for (s, live) in &mut self.sinks {
+            if *live {
+                s.summary(summary);
+            }
+        }
+    }
+
     fn finish(&mut self) -> Result<(), SinkError> {
         for (s, _) in &mut self.sinks {
             if let Err(e) = s.finish() {
@@ -173,24 +234,27 @@ pub const SATURATED_TRAVEL: f64 = 0.999;
 pub const DIVERGENCE_RAD: f64 = 2.0 * std::f64::consts::PI / 180.0;
 
 impl EventDetector {
-    /// Events at this row.
+    /// Events at this row: each one's kind and its log line.
     pub fn events(
         &mut self,
         state: &VehicleState,
         m: Option<&Measurements>,
         mode: Option<Mode>,
         plan_target_mps: Option<f64>,
-    ) -> Vec<(LogLevel, String)> {
+    ) -> Vec<(EventKind, String)> {
         let mut out = Vec::new();
         if let Some(target) = plan_target_mps {
             if self.plan_target_mps.is_none_or(|p| (p - target).abs() > 1e-6) {
-                out.push((LogLevel::Info, format!("plan: target {target:.3} m/s")));
+                out.push((
+                    EventKind::Plan { target_mps: target },
+                    format!("plan: target {target:.3} m/s"),
+                ));
                 self.plan_target_mps = Some(target);
             }
         }
         if let Some(mode) = mode {
             if self.mode != Some(mode) {
-                out.push((LogLevel::Info, format!("mode: {}", mode.as_str())));
+                out.push((EventKind::Mode(mode), format!("mode: {}", mode.as_str())));
                 self.mode = Some(mode);
             }
         }
@@ -199,7 +263,7 @@ impl EventDetector {
             self.touched[i] |= w.in_contact;
             if airborne && !self.airborne[i] && self.touched[i] {
                 out.push((
-                    LogLevel::Warn,
+                    EventKind::Warning,
                     format!("wheel {} lifted off", crate::types::WHEEL_NAMES[i]),
                 ));
             }
@@ -208,7 +272,7 @@ impl EventDetector {
         let saturated = state.pedal >= SATURATED_TRAVEL || state.brake >= SATURATED_TRAVEL;
         if saturated && !self.saturated {
             out.push((
-                LogLevel::Warn,
+                EventKind::Warning,
                 format!(
                     "actuator saturated (pedal {:.2}, brake {:.2})",
                     state.pedal, state.brake
@@ -219,7 +283,7 @@ impl EventDetector {
         let impact = state.window_accel_mps2 > IMPACT_WARNING_MPS2;
         if impact && !self.impact {
             out.push((
-                LogLevel::Warn,
+                EventKind::Warning,
                 format!(
                     "impact: {:.1} g over {:.0} ms at station {:.1} m",
                     state.window_accel_mps2 / STANDARD_GRAVITY_MPS2,
@@ -233,7 +297,7 @@ impl EventDetector {
             let diverged = (m.grade_rad - state.grade_rad).abs() > DIVERGENCE_RAD;
             if diverged && !self.diverged {
                 out.push((
-                    LogLevel::Warn,
+                    EventKind::Warning,
                     format!(
                         "grade estimate off by {:.1} deg (estimate {:.2}, true {:.2} deg)",
                         (m.grade_rad - state.grade_rad).to_degrees(),

@@ -1,6 +1,12 @@
 //! A [`Sink`] that writes a rerun recording: the 3D scene, every trace column as
-//! a scalar series at `signals/<column>` on the `sim_time` timeline, a text log at
-//! `log`, and a blueprint laying them out.
+//! a scalar series at `signals/<column>` on the `sim_time` timeline (and the grades in
+//! percent, `signals/grade_pct` and `signals/grade_est_pct`), a text log at `log`, the
+//! events as markers at `events/<kind>` (`plan`, `mode`, `warning`, `failure`), the
+//! run's summary at `metrics`, and a blueprint laying them out.
+//!
+//! A run's recorder writes these paths at the root, or under a root of its own in a
+//! recording it shares with other runs ([`RunsRecording`]: `/runs/<key>/...`, one
+//! blueprint overlaying them; `gradbed compare --record`).
 //!
 //! Frames: rerun's world is gradbed's (x along the road, y left, z up; declared once
 //! with `ViewCoordinates::RIGHT_HAND_Z_UP`). Scalars are sent in columns of
@@ -11,13 +17,16 @@ use std::path::Path;
 use std::sync::Mutex;
 use std::time::Duration;
 
-use rerun::blueprint::{Blueprint, Horizontal, Spatial3DView, TextLogView, TimeSeriesView, Vertical};
+use rerun::blueprint::{
+    Blueprint, ContainerLike, Horizontal, Spatial3DView, Tabs, TextDocumentView, TextLogView, TimeSeriesView, Vertical,
+};
+use rerun::components::MarkerShape;
 use rerun::{
-    Boxes3D, LineStrips3D, Mesh3D, RecordingStream, RecordingStreamBuilder, Scalars, SeriesLines, TextLog, TimeColumn,
-    Transform3D, ViewCoordinates,
+    AnyValues, Boxes3D, EntityPathPart, LineStrips3D, Mesh3D, RecordingStream, RecordingStreamBuilder, Scalars,
+    SeriesLines, SeriesPoints, TextDocument, TextLog, TimeColumn, Transform3D, ViewCoordinates,
 };
 
-use super::{LogLevel, RecordRow, Sink, SinkError};
+use super::{EventKind, LogLevel, RecordRow, Sink, SinkError};
 use crate::terrain::{Road, TerrainExtent};
 use crate::types::WHEEL_NAMES;
 use crate::vehicle::VehicleParams;
@@ -44,9 +53,24 @@ pub enum Target<'a> {
     Connect(&'a str),
 }
 
-/// The rerun recorder.
+/// The trace columns that are also recorded in percent (`100 tan(angle)`), and the
+/// series they become.
+const PERCENT_GRADES: [(&str, &str); 2] = [("grade_rad", "grade_pct"), ("grade_est_rad", "grade_est_pct")];
+
+/// The rerun recorder of one run.
 pub struct RerunRecorder {
     rec: RecordingStream,
+    /// What every entity path starts with: empty, or the run's root and a `/`.
+    prefix: String,
+    /// Whether the recording is this run's alone: it sends the run's blueprint and its
+    /// `finish` writes the file's footer (a [`RunsRecording`]'s runs do neither).
+    owns_stream: bool,
+    /// The source column of each series in percent, after the trace's columns.
+    percent_sources: Vec<usize>,
+    /// The `v_mps` column, where mode switches and warnings are marked.
+    v_column: Option<usize>,
+    /// The last row's `v_mps`, m/s.
+    last_v_mps: f64,
     pose_every_rows: usize,
     rows_seen: usize,
     times: Vec<f64>,
@@ -120,6 +144,7 @@ pub const VIEWER_FLUSH_TIMEOUT: Duration = Duration::from_secs(10);
 
 fn units(name: &str) -> &'static str {
     let suffixes = [
+        ("_pct", "%"),
         ("_mps2", "m/s^2"),
         ("_mps", "m/s"),
         ("_radps", "rad/s"),
@@ -151,23 +176,11 @@ impl Target<'_> {
 impl RerunRecorder {
     /// A recording named after the run, sent to `sink`.
     pub fn new(sink: Target, recording_name: &str, pose_rate_hz: f64) -> anyhow::Result<Self> {
-        let target = sink.describe();
-        let file = match &sink {
-            Target::File(path) => Some(path.display().to_string()),
-            _ => None,
-        };
-        let builder = RecordingStreamBuilder::new("gradbed").recording_name(recording_name);
-        let rec = match sink {
-            Target::File(path) => builder.save(path)?,
-            Target::Spawn => builder.spawn()?,
-            Target::Connect(url) => builder.connect_grpc_opts(url)?,
-        };
-        let mut recorder = Self::with_stream(rec, pose_rate_hz);
-        if file.is_none() {
-            recorder.flush_timeout = VIEWER_FLUSH_TIMEOUT;
-        }
-        recorder.target = target;
-        recorder.file = file;
+        let opened = Opened::new(sink, recording_name)?;
+        let mut recorder = Self::with_stream(opened.rec, pose_rate_hz);
+        recorder.flush_timeout = opened.flush_timeout;
+        recorder.target = opened.target;
+        recorder.file = opened.file;
         Ok(recorder)
     }
 
@@ -176,6 +189,11 @@ impl RerunRecorder {
         let pose_every_rows = ((1.0 / pose_rate_hz) / crate::types::TRACE_PERIOD_S).round().max(1.0) as usize;
         Self {
             rec,
+            prefix: String::new(),
+            owns_stream: true,
+            percent_sources: Vec::new(),
+            v_column: None,
+            last_v_mps: f64::NAN,
             pose_every_rows,
             rows_seen: 0,
             times: Vec::with_capacity(BATCH_ROWS),
@@ -193,6 +211,11 @@ impl RerunRecorder {
         }
     }
 
+    /// The entity path `rel` under this run's root.
+    fn path(&self, rel: &str) -> String {
+        format!("{}{rel}", self.prefix)
+    }
+
     fn flush_columns(&mut self) {
         if self.times.is_empty() {
             return;
@@ -200,43 +223,150 @@ impl RerunRecorder {
         for (name, values) in self.names.iter().zip(&mut self.columns) {
             let times = TimeColumn::new_duration_secs(TIMELINE, self.times.iter().copied());
             if let Ok(cols) = Scalars::new(values.drain(..)).columns_of_unit_batches() {
-                let _ = self.rec.send_columns(format!("signals/{name}"), [times], cols);
+                let _ = self
+                    .rec
+                    .send_columns(format!("{}signals/{name}", self.prefix), [times], cols);
             }
         }
         self.times.clear();
     }
 
     fn send_blueprint(&self) {
-        let series = |title: &str, paths: &[&str]| {
-            TimeSeriesView::new(title)
-                .with_origin("signals")
-                .with_contents(paths.iter().map(|p| format!("signals/{p}")))
-        };
-        let blueprint = Blueprint::new(Horizontal::new([
-            Vertical::new([
-                Spatial3DView::new("car on the road").with_origin("world").into(),
-                TextLogView::new("log").with_origin("log").into(),
-            ])
-            .with_row_shares([3.0, 1.0])
-            .into(),
-            Vertical::new([
-                series(
-                    "speed (true, measured, reference)",
-                    &["v_mps", "v_meas_mps", "v_ref_mps"],
-                )
-                .into(),
-                series(
-                    "actuators (pedal, brake, motor torque)",
-                    &["pedal", "brake", "motor_torque_nm"],
-                )
-                .into(),
-                series("grade (true, estimated)", &["grade_rad", "grade_est_rad", "pitch_rad"]).into(),
-                series("slip", &["slip_fl", "slip_fr", "slip_rl", "slip_rr"]).into(),
-            ])
-            .into(),
-        ]));
+        let blueprint = Blueprint::new(single_run_layout(&self.prefix));
         let _ = blueprint.send(&self.rec, rerun::blueprint::BlueprintActivation::default());
     }
+
+    /// Its flush's error, naming the target and (for a file) the OS error behind it.
+    fn flush_error(&self, e: impl std::fmt::Display) -> SinkError {
+        // The file writer's own report of what stopped it, if it was captured.
+        let cause = self.file.as_ref().and_then(|path| {
+            let kept = RERUN_ERRORS.lock().unwrap_or_else(|e| e.into_inner());
+            let prefix = format!("Failed to write log stream to {path}: ");
+            kept.iter().find_map(|m| m.strip_prefix(&prefix).map(str::to_owned))
+        });
+        SinkError {
+            sink: self.target.clone(),
+            error: std::io::Error::other(cause.unwrap_or_else(|| e.to_string())),
+        }
+    }
+}
+
+/// Where an event of `kind` is marked, under the run's root.
+fn event_entity(kind: EventKind) -> &'static str {
+    match kind {
+        EventKind::Plan { .. } => "events/plan",
+        EventKind::Mode(_) => "events/mode",
+        EventKind::Warning => "events/warning",
+        EventKind::Failure => "events/failure",
+    }
+}
+
+/// The marker style of each event entity: plans at the new target (on the plan-target
+/// line), the others at the car's speed `v_mps`.
+fn event_styles() -> [(&'static str, SeriesPoints); 4] {
+    let style = |name: &str, marker: MarkerShape, color: [u8; 4], size: f32| {
+        SeriesPoints::new()
+            .with_names([name])
+            .with_markers([marker])
+            .with_colors([color])
+            .with_marker_sizes([size])
+    };
+    [
+        (
+            "events/plan",
+            style(
+                "plan (new target) [m/s]",
+                MarkerShape::Diamond,
+                [80, 160, 255, 255],
+                5.0,
+            ),
+        ),
+        (
+            "events/mode",
+            style(
+                "mode switch (at v) [m/s]",
+                MarkerShape::Circle,
+                [200, 200, 200, 255],
+                4.0,
+            ),
+        ),
+        (
+            "events/warning",
+            style("warning (at v) [m/s]", MarkerShape::Up, [255, 160, 0, 255], 7.0),
+        ),
+        (
+            "events/failure",
+            style("failure (at v) [m/s]", MarkerShape::Cross, [255, 40, 40, 255], 9.0),
+        ),
+    ]
+}
+
+/// The layout of one run's recording whose entity paths start with `prefix`.
+fn single_run_layout(prefix: &str) -> ContainerLike {
+    let root = if prefix.is_empty() {
+        "/".to_owned()
+    } else {
+        format!("/{}", prefix.trim_end_matches('/'))
+    };
+    let abs = |rel: &str| format!("/{prefix}{rel}");
+    let series = |title: &str, paths: &[&str]| {
+        TimeSeriesView::new(title)
+            .with_origin(abs("signals"))
+            .with_contents(paths.iter().map(|p| abs(&format!("signals/{p}"))))
+    };
+    let mut speed = TimeSeriesView::new("speed (true, measured, reference, plan target; events)")
+        .with_origin(root.as_str())
+        .with_contents(
+            ["v_mps", "v_meas_mps", "v_ref_mps", "plan_target_mps"]
+                .iter()
+                .map(|p| abs(&format!("signals/{p}")))
+                .chain(event_styles().iter().map(|(e, _)| abs(e))),
+        );
+    for (entity, style) in event_styles() {
+        speed = speed.with_override(abs(entity), &style);
+    }
+    Horizontal::new([
+        Vertical::new([
+            Tabs::new([
+                // Origin at the car: the view's frame is the chassis's, so the camera
+                // rides with the car; the road around it is drawn through the inverse
+                // of the car's transform.
+                Spatial3DView::new("following the car")
+                    .with_origin(abs("world/vehicle"))
+                    .with_contents([format!("+ {}", abs("world/**"))])
+                    .into(),
+                Spatial3DView::new("the whole road").with_origin(abs("world")).into(),
+            ])
+            .into(),
+            Tabs::new([
+                TextLogView::new("log").with_origin(abs("log")).into(),
+                TextDocumentView::new("metrics").with_origin(abs("metrics")).into(),
+            ])
+            .into(),
+        ])
+        .with_row_shares([3.0, 1.0])
+        .into(),
+        Vertical::new([
+            speed.into(),
+            series(
+                "actuators (pedal, brake, motor torque)",
+                &["pedal", "brake", "motor_torque_nm"],
+            )
+            .into(),
+            Horizontal::new([
+                series(
+                    "grade, rad (true, estimated, pitch)",
+                    &["grade_rad", "grade_est_rad", "pitch_rad"],
+                )
+                .into(),
+                series("grade, % (true, estimated)", &["grade_pct", "grade_est_pct"]).into(),
+            ])
+            .into(),
+            series("slip", &["slip_fl", "slip_fr", "slip_rl", "slip_rr"]).into(),
+        ])
+        .into(),
+    ])
+    .into()
 }
 
 fn level_str(level: LogLevel) -> &'static str {
@@ -253,7 +383,7 @@ const MAX_SCENE_STATIONS: usize = 100_000;
 impl Sink for RerunRecorder {
     fn scene(&mut self, terrain: &dyn Road, extent: TerrainExtent, vehicle: &VehicleParams) {
         let rec = &self.rec;
-        let _ = rec.log_static("world", &ViewCoordinates::RIGHT_HAND_Z_UP());
+        let _ = rec.log_static(self.path("world"), &ViewCoordinates::RIGHT_HAND_Z_UP());
         // Terrain: one strip of quads along the road, a vertex pair per metre of station
         // (at the road's edges, in its frame; coarser on a route longer than
         // MAX_SCENE_STATIONS metres, so the mesh stays bounded), coloured by grade
@@ -288,20 +418,20 @@ impl Sink for RerunRecorder {
             .flat_map(|k| [[2 * k, 2 * k + 2, 2 * k + 1], [2 * k + 1, 2 * k + 2, 2 * k + 3]])
             .collect();
         let _ = rec.log_static(
-            "world/terrain",
+            self.path("world/terrain"),
             &Mesh3D::new(positions)
                 .with_triangle_indices(triangles)
                 .with_vertex_colors(colors),
         );
         let _ = rec.log_static(
-            "world/centre_line",
+            self.path("world/centre_line"),
             &LineStrips3D::new([centre]).with_colors([[255, 255, 255, 255]]),
         );
         // The car: the chassis box and four wheels (boxes, turning with their spin).
         let ch = &vehicle.chassis;
         let body_z = -ch.cg_height_m + ch.ground_clearance_m + 0.5 * ch.body_height_m;
         let _ = rec.log_static(
-            "world/vehicle/chassis",
+            self.path("world/vehicle/chassis"),
             &Boxes3D::from_centers_and_half_sizes(
                 [[0.0, 0.0, body_z as f32]],
                 [[
@@ -315,7 +445,7 @@ impl Sink for RerunRecorder {
         let r = vehicle.wheel.radius_m as f32;
         for name in WHEEL_NAMES {
             let _ = rec.log_static(
-                format!("world/vehicle/wheel_{name}"),
+                self.path(&format!("world/vehicle/wheel_{name}")),
                 &Boxes3D::from_half_sizes([[r, 0.08, r]]).with_colors([[30, 30, 30, 255]]),
             );
         }
@@ -323,21 +453,40 @@ impl Sink for RerunRecorder {
         self.hardpoint_z_m = vehicle.hardpoint_z_m();
         self.free_length_m = vehicle.suspension.free_length_m;
         self.wheel_radius_m = vehicle.wheel.radius_m;
-        self.send_blueprint();
+        if self.owns_stream {
+            self.send_blueprint();
+        }
     }
 
     fn row(&mut self, row: &RecordRow) -> Result<(), SinkError> {
         if self.names.is_empty() {
             self.names = row.names.to_vec();
+            for (source, series) in PERCENT_GRADES {
+                if let Some(i) = row.names.iter().position(|n| n == source) {
+                    self.percent_sources.push(i);
+                    self.names.push(series.to_owned());
+                }
+            }
+            self.v_column = row.names.iter().position(|n| n == "v_mps");
             self.columns = vec![Vec::with_capacity(BATCH_ROWS); self.names.len()];
             for name in &self.names {
                 let style = SeriesLines::new().with_names([format!("{name} [{}]", units(name))]);
-                let _ = self.rec.log_static(format!("signals/{name}"), &style);
+                let _ = self.rec.log_static(self.path(&format!("signals/{name}")), &style);
+            }
+            for (entity, style) in event_styles() {
+                let _ = self.rec.log_static(self.path(entity), &style);
             }
         }
         self.times.push(row.t_s);
+        let n = row.values.len();
         for (col, &v) in self.columns.iter_mut().zip(row.values) {
             col.push(v);
+        }
+        for (col, &source) in self.columns[n..].iter_mut().zip(&self.percent_sources) {
+            col.push(100.0 * row.values[source].tan());
+        }
+        if let Some(i) = self.v_column {
+            self.last_v_mps = row.values[i];
         }
         if self.times.len() >= BATCH_ROWS {
             self.flush_columns();
@@ -348,7 +497,7 @@ impl Sink for RerunRecorder {
             let q = s.world_from_chassis.rotation;
             self.rec.set_duration_secs(TIMELINE, row.t_s);
             let _ = self.rec.log(
-                "world/vehicle",
+                self.path("world/vehicle"),
                 &Transform3D::from_translation([p.x as f32, p.y as f32, p.z as f32]).with_quaternion(
                     rerun::Quaternion::from_xyzw([q.x as f32, q.y as f32, q.z as f32, q.w as f32]),
                 ),
@@ -364,7 +513,7 @@ impl Sink for RerunRecorder {
                 let z = self.hardpoint_z_m[i] - drop;
                 let half = 0.5 * w.angle_rad;
                 let _ = self.rec.log(
-                    format!("world/vehicle/wheel_{name}"),
+                    self.path(&format!("world/vehicle/wheel_{name}")),
                     &Transform3D::from_translation([x as f32, y as f32, z as f32]).with_quaternion(
                         rerun::Quaternion::from_xyzw([0.0, half.sin() as f32, 0.0, half.cos() as f32]),
                     ),
@@ -378,7 +527,7 @@ impl Sink for RerunRecorder {
                 let mut path: Vec<[f32; 3]> = self.trail.iter().step_by(stride).copied().collect();
                 path.push(self.trail[self.trail.len() - 1]);
                 let _ = self.rec.log(
-                    "world/trail",
+                    self.path("world/trail"),
                     &LineStrips3D::new([path]).with_colors([[255, 200, 0, 255]]),
                 );
             }
@@ -389,7 +538,56 @@ impl Sink for RerunRecorder {
 
     fn log(&mut self, t_s: f64, level: LogLevel, text: &str) {
         self.rec.set_duration_secs(TIMELINE, t_s);
-        let _ = self.rec.log("log", &TextLog::new(text).with_level(level_str(level)));
+        let _ = self
+            .rec
+            .log(self.path("log"), &TextLog::new(text).with_level(level_str(level)));
+    }
+
+    fn event(&mut self, t_s: f64, kind: EventKind, text: &str) {
+        self.log(t_s, kind.level(), text);
+        let value = match kind {
+            EventKind::Plan { target_mps } => target_mps,
+            _ => self.last_v_mps,
+        };
+        if value.is_finite() {
+            let _ = self.rec.log(self.path(event_entity(kind)), &Scalars::single(value));
+        }
+    }
+
+    fn summary(&mut self, summary: &serde_json::Value) {
+        let mut fields = Vec::new();
+        flatten("", summary, &mut fields);
+        let mut values = AnyValues::default();
+        let mut table = String::from("| field | value |\n|---|---|\n");
+        for (name, value) in &fields {
+            // Empty names cannot be components (a summary's fields all have one).
+            let Ok(id) = rerun::ComponentIdentifier::try_new(name) else {
+                continue;
+            };
+            match value {
+                serde_json::Value::Number(x) => {
+                    if let Some(x) = x.as_f64() {
+                        values = values.with_component::<rerun::components::Scalar>(id, [x]);
+                    }
+                    table.push_str(&format!("| {name} | {x} |\n"));
+                }
+                serde_json::Value::String(text) => {
+                    values = values.with_component::<rerun::components::Text>(id, [text.as_str()]);
+                    table.push_str(&format!("| {name} | {} |\n", text.replace('|', "\\|")));
+                }
+                serde_json::Value::Bool(b) => {
+                    values = values.with_component::<rerun::components::Text>(id, [b.to_string()]);
+                    table.push_str(&format!("| {name} | {b} |\n"));
+                }
+                _ => table.push_str(&format!("| {name} | n/a |\n")),
+            }
+        }
+        let path = self.path("metrics");
+        let _ = self.rec.log_static(path.as_str(), &values);
+        let _ = self.rec.log_static(
+            path,
+            &TextDocument::from_markdown(format!("# The run's summary\n\n{table}")),
+        );
     }
 
     fn finish(&mut self) -> Result<(), SinkError> {
@@ -401,21 +599,283 @@ impl Sink for RerunRecorder {
         // A sink that could not write everything (a full disk, a closed viewer) fails
         // its flush: the run reports it instead of leaving a truncated file silently.
         let flushed = self.rec.flush_with_timeout(self.flush_timeout);
-        // Writes a file sink's footer; leaves streaming and memory sinks alone.
-        self.rec.finalize_deferred_sinks();
-        flushed.map_err(|e| {
-            // The file writer's own report of what stopped it, if it was captured.
-            let cause = self.file.as_ref().and_then(|path| {
-                let kept = RERUN_ERRORS.lock().unwrap_or_else(|e| e.into_inner());
-                let prefix = format!("Failed to write log stream to {path}: ");
-                kept.iter().find_map(|m| m.strip_prefix(&prefix).map(str::to_owned))
-            });
-            SinkError {
-                sink: self.target.clone(),
-                error: std::io::Error::other(cause.unwrap_or_else(|| e.to_string())),
+        // Writes a file sink's footer; leaves streaming and memory sinks alone (and a
+        // shared recording to its owner).
+        if self.owns_stream {
+            self.rec.finalize_deferred_sinks();
+        }
+        flushed.map_err(|e| self.flush_error(e))
+    }
+}
+
+/// The leaves of a JSON document with their dotted paths (`metrics.rms_error_kmh`),
+/// in document order; arrays' items are `name.0`, `name.1`, ...
+fn flatten(name: &str, value: &serde_json::Value, out: &mut Vec<(String, serde_json::Value)>) {
+    let join = |key: &str| {
+        if name.is_empty() {
+            key.to_owned()
+        } else {
+            format!("{name}.{key}")
+        }
+    };
+    match value {
+        serde_json::Value::Object(map) => {
+            for (key, v) in map {
+                flatten(&join(key), v, out);
             }
+        }
+        serde_json::Value::Array(items) => {
+            for (i, v) in items.iter().enumerate() {
+                flatten(&join(&i.to_string()), v, out);
+            }
+        }
+        leaf => out.push((name.to_owned(), leaf.clone())),
+    }
+}
+
+/// A stream opened to a target, with what its recorders report errors by.
+struct Opened {
+    rec: RecordingStream,
+    target: String,
+    file: Option<String>,
+    flush_timeout: Duration,
+}
+
+impl Opened {
+    fn new(sink: Target, recording_name: &str) -> anyhow::Result<Self> {
+        let target = sink.describe();
+        let file = match &sink {
+            Target::File(path) => Some(path.display().to_string()),
+            _ => None,
+        };
+        let builder = RecordingStreamBuilder::new("gradbed").recording_name(recording_name);
+        let rec = match sink {
+            Target::File(path) => builder.save(path)?,
+            Target::Spawn => builder.spawn()?,
+            Target::Connect(url) => builder.connect_grpc_opts(url)?,
+        };
+        let flush_timeout = if file.is_none() {
+            VIEWER_FLUSH_TIMEOUT
+        } else {
+            Duration::MAX
+        };
+        Ok(Self {
+            rec,
+            target,
+            file,
+            flush_timeout,
         })
     }
+}
+
+/// The top-level entity under which a [`RunsRecording`] puts its runs.
+pub const RUNS_ROOT: &str = "runs";
+
+/// Colours of the overlaid runs' lines, in the order the runs of a group came.
+const RUN_COLORS: [[u8; 4]; 8] = [
+    [230, 25, 75, 255],
+    [60, 180, 75, 255],
+    [0, 130, 200, 255],
+    [245, 130, 48, 255],
+    [145, 30, 180, 255],
+    [70, 240, 240, 255],
+    [240, 50, 230, 255],
+    [210, 245, 60, 255],
+];
+
+/// One recording holding many runs, each under its own root `/runs/<key...>` (what
+/// [`RerunRecorder`] writes at the root of a single run's recording), with one
+/// blueprint that overlays them: the runs whose keys differ only in their last part
+/// (compare's controllers of one scenario and terrain) share a tab whose time series
+/// draw each of them, a line per run, and whose 3D view shows all their cars on the
+/// road. `gradbed compare --record` writes one.
+pub struct RunsRecording {
+    rec: RecordingStream,
+    pose_rate_hz: f64,
+    target: String,
+    file: Option<String>,
+    flush_timeout: Duration,
+    /// Each run's key, in the order the runs were opened.
+    keys: Vec<Vec<String>>,
+    finished: bool,
+}
+
+impl RunsRecording {
+    /// A recording called `recording_name`, sent to `sink`.
+    pub fn new(sink: Target, recording_name: &str, pose_rate_hz: f64) -> anyhow::Result<Self> {
+        let opened = Opened::new(sink, recording_name)?;
+        let mut runs = Self::with_stream(opened.rec, pose_rate_hz);
+        runs.target = opened.target;
+        runs.file = opened.file;
+        runs.flush_timeout = opened.flush_timeout;
+        Ok(runs)
+    }
+
+    /// Runs recorded into an existing stream (e.g. rerun's memory sink, for tests).
+    pub fn with_stream(rec: RecordingStream, pose_rate_hz: f64) -> Self {
+        Self {
+            rec,
+            pose_rate_hz,
+            target: "a rerun stream".to_owned(),
+            file: None,
+            flush_timeout: Duration::MAX,
+            keys: Vec::new(),
+            finished: false,
+        }
+    }
+
+    /// The entity path of the run `key` (its parts escaped as rerun's paths need:
+    /// `exec:python3 pi.py` is one part), without a leading `/`.
+    pub fn root(key: &[&str]) -> String {
+        std::iter::once(RUNS_ROOT.to_owned())
+            .chain(key.iter().map(|part| EntityPathPart::new(*part).escaped_string()))
+            .collect::<Vec<_>>()
+            .join("/")
+    }
+
+    /// The recorder of the run `key` (e.g. scenario, terrain, controller): a
+    /// [`RerunRecorder`] writing under [`root`](Self::root)`(key)`, whose `finish`
+    /// flushes the recording and leaves it open for the next run.
+    pub fn run(&mut self, key: &[&str]) -> RerunRecorder {
+        self.keys.push(key.iter().map(|p| (*p).to_owned()).collect());
+        let mut recorder = RerunRecorder::with_stream(self.rec.clone(), self.pose_rate_hz);
+        recorder.prefix = format!("{}/", Self::root(key));
+        recorder.owns_stream = false;
+        recorder.target = self.target.clone();
+        recorder.file = self.file.clone();
+        recorder.flush_timeout = self.flush_timeout;
+        recorder
+    }
+
+    /// The blueprint over the runs opened so far.
+    fn blueprint(&self) -> Blueprint {
+        // Groups: the keys without their last part, in the order they first came.
+        let mut groups: Vec<(Vec<String>, Vec<String>)> = Vec::new();
+        for key in &self.keys {
+            let (last, group) = match key.split_last() {
+                Some((last, group)) => (last.clone(), group.to_vec()),
+                None => (String::new(), Vec::new()),
+            };
+            match groups.iter_mut().find(|(g, _)| *g == group) {
+                Some((_, members)) => members.push(last),
+                None => groups.push((group, vec![last])),
+            }
+        }
+        let mut tabs: Vec<ContainerLike> = groups
+            .iter()
+            .map(|(group, members)| overlay_tab(group, members))
+            .collect();
+        tabs.push(
+            TextLogView::new("every run's log")
+                .with_origin(format!("/{RUNS_ROOT}"))
+                .with_contents([format!("+ /{RUNS_ROOT}/**/log")])
+                .into(),
+        );
+        Blueprint::new(Tabs::new(tabs))
+    }
+
+    /// Sends the blueprint over every run opened, flushes, and writes the file's
+    /// footer. Idempotent.
+    pub fn finish(&mut self) -> Result<(), SinkError> {
+        if self.finished {
+            return Ok(());
+        }
+        self.finished = true;
+        let _ = self
+            .blueprint()
+            .send(&self.rec, rerun::blueprint::BlueprintActivation::default());
+        let flushed = self.rec.flush_with_timeout(self.flush_timeout);
+        self.rec.finalize_deferred_sinks();
+        flushed.map_err(|e| {
+            let mut probe = RerunRecorder::with_stream(self.rec.clone(), self.pose_rate_hz);
+            probe.finished = true;
+            probe.target = self.target.clone();
+            probe.file = self.file.clone();
+            probe.flush_error(e)
+        })
+    }
+}
+
+impl Drop for RunsRecording {
+    fn drop(&mut self) {
+        let _ = self.finish();
+    }
+}
+
+/// The tab of the runs `group/<member>` of a [`RunsRecording`]: their cars on the
+/// road (the first run's road, once), and time series with a line per run (speed with
+/// the first run's reference and plan target, pedal, brake, the grade estimates in
+/// percent with the road's true grade).
+fn overlay_tab(group: &[String], members: &[String]) -> ContainerLike {
+    let group_refs: Vec<&str> = group.iter().map(String::as_str).collect();
+    let root = |member: &str| {
+        let mut key = group_refs.clone();
+        key.push(member);
+        format!("/{}", RunsRecording::root(&key))
+    };
+    let group_root = format!("/{}", RunsRecording::root(&group_refs));
+    let title = if group.is_empty() {
+        "runs".to_owned()
+    } else {
+        group.join(" / ")
+    };
+    let mut scene = vec![format!("+ {group_root}/**")];
+    for member in members.iter().skip(1) {
+        for shared in ["world/terrain", "world/centre_line"] {
+            scene.push(format!("- {}/{shared}", root(member)));
+        }
+    }
+    let overlay = |title: &str, column: &str, extra: &[(&str, &str)]| {
+        let mut contents: Vec<String> = members
+            .iter()
+            .map(|m| format!("+ {}/signals/{column}", root(m)))
+            .collect();
+        if let Some(first) = members.first() {
+            contents.extend(extra.iter().map(|(c, _)| format!("+ {}/signals/{c}", root(first))));
+        }
+        let mut view = TimeSeriesView::new(title)
+            .with_origin(group_root.as_str())
+            .with_contents(contents);
+        for (i, m) in members.iter().enumerate() {
+            view = view.with_override(
+                format!("{}/signals/{column}", root(m)),
+                &SeriesLines::new()
+                    .with_names([m.as_str()])
+                    .with_colors([RUN_COLORS[i % RUN_COLORS.len()]]),
+            );
+        }
+        if let Some(first) = members.first() {
+            for (c, name) in extra {
+                view = view.with_override(
+                    format!("{}/signals/{c}", root(first)),
+                    &SeriesLines::new()
+                        .with_names([*name])
+                        .with_colors([[255, 255, 255, 255]]),
+                );
+            }
+        }
+        view
+    };
+    Horizontal::new([
+        Spatial3DView::new(format!("{title}: the cars"))
+            .with_origin(group_root.as_str())
+            .with_contents(scene)
+            .into(),
+        Vertical::new([
+            overlay(
+                "speed v_mps [m/s]",
+                "v_mps",
+                &[("v_ref_mps", "reference"), ("plan_target_mps", "plan target")],
+            )
+            .into(),
+            overlay("pedal", "pedal", &[]).into(),
+            overlay("brake", "brake", &[]).into(),
+            overlay("grade estimate [%]", "grade_est_pct", &[("grade_pct", "true grade")]).into(),
+        ])
+        .into(),
+    ])
+    .with_name(title)
+    .into()
 }
 
 impl Drop for RerunRecorder {
