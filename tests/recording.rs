@@ -367,3 +367,248 @@ fn an_impact_is_a_warning_in_the_recording() {
     assert_eq!(impacts.len(), 1, "{lines:?}");
     assert!(impacts[0].contains(" g over 10 ms at station 9"), "{impacts:?}");
 }
+
+/// What an .rrd holds, by store: the recording's entity paths, its static chunks'
+/// scalar components by entity, the distinct blueprint stores, the blueprint's views
+/// (each view's content queries) and the activation commands.
+#[derive(Default)]
+struct RrdContents {
+    paths: BTreeSet<String>,
+    /// (entity path, component) -> the static scalar values.
+    static_scalars: std::collections::BTreeMap<(String, String), Vec<f64>>,
+    /// Entity paths with temporal (non-static) data on `sim_time`.
+    temporal: BTreeSet<String>,
+    blueprints: BTreeSet<String>,
+    /// Each view's content queries, by its blueprint entity (`/view/<id>`).
+    view_queries: std::collections::BTreeMap<String, Vec<String>>,
+    activations: usize,
+}
+
+fn read_contents(path: &std::path::Path, scalar_components: &[&'static str]) -> RrdContents {
+    use rerun::external::re_sdk_types::blueprint::archetypes::ViewContents;
+    let file = std::fs::File::open(path).expect("the recording exists");
+    let decoder =
+        rerun::external::re_log_encoding::Decoder::<LogMsg>::decode_eager(BufReader::new(file)).expect("valid rrd");
+    let query = ViewContents::descriptor_query().component;
+    let mut out = RrdContents::default();
+    for msg in decoder {
+        match msg.expect("every message decodes") {
+            LogMsg::SetStoreInfo(info) if info.info.store_id.is_blueprint() => {
+                out.blueprints.insert(format!("{:?}", info.info.store_id));
+            }
+            LogMsg::BlueprintActivationCommand(_) => out.activations += 1,
+            LogMsg::ArrowMsg(store, arrow) => {
+                let chunk = Chunk::from_arrow_msg(&arrow).expect("a chunk decodes");
+                let entity = chunk.entity_path().to_string();
+                if store.is_blueprint() {
+                    out.blueprints.insert(format!("{store:?}"));
+                    let queries: Vec<String> = chunk
+                        .iter_slices::<String>(query)
+                        .flat_map(|s| s.iter().map(|q| q.to_string()).collect::<Vec<_>>())
+                        .collect();
+                    if !queries.is_empty() {
+                        let view = entity.trim_end_matches("/ViewContents").to_owned();
+                        out.view_queries.entry(view).or_default().extend(queries);
+                    }
+                    continue;
+                }
+                if chunk.is_static() {
+                    for &c in scalar_components {
+                        let values: Vec<f64> = chunk.iter_slices::<f64>(c.into()).flat_map(|s| s.to_vec()).collect();
+                        if !values.is_empty() {
+                            out.static_scalars.insert((entity.clone(), c.to_owned()), values);
+                        }
+                    }
+                } else if chunk.timelines().contains_key(&"sim_time".into()) {
+                    out.temporal.insert(entity.clone());
+                }
+                out.paths.insert(entity);
+            }
+            _ => {}
+        }
+    }
+    out
+}
+
+/// `compare --record` writes every run of the comparison (here two controllers on
+/// the paper's three scenarios and two terrains) into one .rrd, each run under its own
+/// root `/runs/<scenario>/<terrain>/<controller>` with its speed and plan-target
+/// series, its car and its metrics (equal to `compare --json`'s), and one blueprint
+/// (one blueprint store, activated once) with, for every scenario and terrain, a time
+/// series view that overlays both controllers' speeds and the plan target.
+#[test]
+fn compare_record_overlays_the_controllers_in_one_recording() {
+    let dir = tempfile::tempdir().unwrap();
+    let rrd = dir.path().join("compare.rrd");
+    let json = dir.path().join("compare.json");
+    let out = Command::new(env!("CARGO_BIN_EXE_gradbed"))
+        .args(["compare", "--controller", "ga-sdc", "--controller", "pid", "--record"])
+        .arg(&rrd)
+        .arg("--json")
+        .arg(&json)
+        .output()
+        .expect("runs");
+    assert!(out.status.success(), "{}", common::describe(&out));
+    let rows: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let rows = rows["rows"].as_array().unwrap();
+    assert_eq!(rows.len(), 12);
+    let got = read_contents(&rrd, &["metrics.rms_error_kmh"]);
+    assert_eq!(got.blueprints.len(), 1, "one blueprint: {:?}", got.blueprints);
+    assert_eq!(got.activations, 1);
+    for row in rows {
+        let root = format!(
+            "/runs/{}/{}/{}",
+            row["scenario"].as_str().unwrap(),
+            row["terrain"].as_str().unwrap(),
+            row["controller"].as_str().unwrap()
+        );
+        for rel in ["signals/v_mps", "signals/plan_target_mps", "world/vehicle", "log"] {
+            let p = format!("{root}/{rel}");
+            assert!(got.temporal.contains(&p), "no time series {p}");
+        }
+        for rel in ["world/terrain", "metrics"] {
+            let p = format!("{root}/{rel}");
+            assert!(got.paths.contains(&p), "no {p}");
+        }
+        let rms = got
+            .static_scalars
+            .get(&(format!("{root}/metrics"), "metrics.rms_error_kmh".to_owned()))
+            .unwrap_or_else(|| panic!("no metrics.rms_error_kmh at {root}/metrics"));
+        assert_eq!(rms, &[row["metrics"]["rms_error_kmh"].as_f64().unwrap()], "{root}");
+    }
+    // Nothing outside the runs' roots but rerun's own properties.
+    for p in &got.paths {
+        assert!(p.starts_with("/runs/") || p.starts_with("/__properties"), "{p}");
+    }
+    for scenario in ["set-point", "rising", "stop-and-go"] {
+        for terrain in ["flat", "undulating"] {
+            let want = [
+                format!("/runs/{scenario}/{terrain}/ga-sdc/signals/v_mps"),
+                format!("/runs/{scenario}/{terrain}/pid/signals/v_mps"),
+                format!("/runs/{scenario}/{terrain}/ga-sdc/signals/plan_target_mps"),
+            ];
+            let overlaid = got
+                .view_queries
+                .values()
+                .any(|queries| want.iter().all(|w| queries.iter().any(|q| q.contains(w.as_str()))));
+            assert!(overlaid, "no view overlays {want:?}: {:?}", got.view_queries);
+        }
+    }
+}
+
+/// A single run's recording keeps its paths at the root and adds, beside the trace's
+/// columns: the grades in percent (100 tan of the angle, at every row), the events as
+/// marker series (`events/plan` at each new target, `events/mode` at each switch, as
+/// many as the text log's plan and mode lines), and the run's summary at `metrics`;
+/// its blueprint (one) puts the plan target and the event markers in the speed view
+/// and has a 3D view whose origin is the car.
+#[test]
+fn a_run_recording_has_markers_percent_grades_metrics_and_a_car_view() {
+    let dir = tempfile::tempdir().unwrap();
+    let rrd = dir.path().join("run.rrd");
+    let json = dir.path().join("run.json");
+    let out = Command::new(env!("CARGO_BIN_EXE_gradbed"))
+        .args(["run", "--scenario", "stop-and-go", "--record"])
+        .arg(&rrd)
+        .arg("--json")
+        .arg(&json)
+        .output()
+        .expect("runs");
+    assert!(out.status.success(), "{}", common::describe(&out));
+    let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let got = read_contents(&rrd, &["metrics.rms_error_kmh", "metrics.energy_wh", "peak_accel_mps2"]);
+    assert_eq!(got.blueprints.len(), 1);
+    for p in [
+        "/signals/grade_pct",
+        "/signals/grade_est_pct",
+        "/signals/plan_target_mps",
+        "/events/plan",
+        "/events/mode",
+    ] {
+        assert!(got.temporal.contains(p), "no time series {p}");
+    }
+    for (component, field) in [
+        ("metrics.rms_error_kmh", &summary["metrics"]["rms_error_kmh"]),
+        ("metrics.energy_wh", &summary["metrics"]["energy_wh"]),
+        ("peak_accel_mps2", &summary["peak_accel_mps2"]),
+    ] {
+        let stored = got.static_scalars.get(&("/metrics".to_owned(), component.to_owned()));
+        assert_eq!(stored, Some(&vec![field.as_f64().unwrap()]), "{component}");
+    }
+    let speed_view = got.view_queries.values().find(|q| {
+        [
+            "/signals/v_mps",
+            "/signals/plan_target_mps",
+            "/events/plan",
+            "/events/mode",
+        ]
+        .iter()
+        .all(|w| q.iter().any(|x| x.contains(w)))
+    });
+    assert!(speed_view.is_some(), "{:?}", got.view_queries);
+    // Markers: one per plan and per mode line of the text log, on their series.
+    let (_, lines) = read_rrd(&rrd);
+    let file = std::fs::File::open(&rrd).unwrap();
+    let decoder = rerun::external::re_log_encoding::Decoder::<LogMsg>::decode_eager(BufReader::new(file)).unwrap();
+    let scalars = rerun::Scalars::descriptor_scalars().component;
+    let (mut plans, mut modes) = (0, 0);
+    let mut grade = Vec::new();
+    let mut grade_pct = Vec::new();
+    for msg in decoder {
+        let LogMsg::ArrowMsg(store, arrow) = msg.unwrap() else {
+            continue;
+        };
+        if store.is_blueprint() {
+            continue;
+        }
+        let chunk = Chunk::from_arrow_msg(&arrow).unwrap();
+        if chunk.is_static() {
+            continue;
+        }
+        let n: Vec<f64> = chunk.iter_slices::<f64>(scalars).flat_map(|s| s.to_vec()).collect();
+        match chunk.entity_path().to_string().as_str() {
+            "/events/plan" => plans += n.len(),
+            "/events/mode" => modes += n.len(),
+            "/signals/grade_rad" => grade.extend(n),
+            "/signals/grade_pct" => grade_pct.extend(n),
+            _ => {}
+        }
+    }
+    assert_eq!(plans, lines.iter().filter(|l| l.starts_with("plan: ")).count());
+    assert_eq!(modes, lines.iter().filter(|l| l.starts_with("mode: ")).count());
+    assert!(plans > 0 && modes > 0);
+    assert_eq!(grade.len(), grade_pct.len());
+    assert!(grade.len() > 1000);
+    for (rad, pct) in grade.iter().zip(&grade_pct) {
+        assert!((100.0 * rad.tan() - pct).abs() < 1e-12, "{rad} rad vs {pct} %");
+    }
+}
+
+/// `compare --record` to a path that cannot be written is a clear error (exit 2, naming
+/// the path) before any run, and `--record` does not combine with `--record-dir` or
+/// `--cycles` (exit 2).
+#[test]
+fn compare_record_refuses_bad_paths_and_combinations() {
+    let out = Command::new(env!("CARGO_BIN_EXE_gradbed"))
+        .args([
+            "compare",
+            "--controller",
+            "pid",
+            "--record",
+            "/nonexistent-dir/x/compare.rrd",
+        ])
+        .output()
+        .expect("runs");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    assert!(stderr.contains("/nonexistent-dir/x/compare.rrd"), "{stderr}");
+    assert!(String::from_utf8_lossy(&out.stdout).is_empty(), "no run happened");
+    for extra in [&["--record-dir", "/tmp"][..], &["--cycles"][..]] {
+        let out = Command::new(env!("CARGO_BIN_EXE_gradbed"))
+            .args(["compare", "--record", "/tmp/never-written.rrd"])
+            .args(extra)
+            .output()
+            .expect("runs");
+        assert_eq!(out.status.code(), Some(2), "{extra:?}: {}", common::describe(&out));
+    }
+}

@@ -1003,3 +1003,82 @@ fn a_sweep_runs_a_drive_cycle() {
     };
     assert_eq!(by_index(strip(&a)), by_index(strip(&b)));
 }
+
+/// `stress --record-failures DIR` records exactly the sweep's failed runs (here those
+/// whose RMS error is above a limit set between the runs' errors), one rerun recording
+/// each, `run-<INDEX>.rrd`, that rerun's decoder reads to its end; `--max-recordings N`
+/// records only the N failed runs with the lowest indices.
+#[cfg(feature = "rerun")]
+#[test]
+fn record_failures_records_the_failed_runs_by_index() {
+    let dir = Dir::new();
+    let scenario = dir.scenario("step.toml", 5.0);
+    let text = sweep_text(&scenario, 3, 1, AXES, "");
+    let probe = stress(&dir.write("probe.toml", &text), &dir.path("probe.jsonl"), &[]);
+    assert_exit(&probe, 0, "probe");
+    let mut rms: Vec<(u64, f64)> = json_lines(&fs::read_to_string(dir.path("probe.jsonl")).unwrap())
+        .iter()
+        .map(|r| {
+            (
+                r["index"].as_u64().unwrap(),
+                r["metrics"]["rms_error_kmh"].as_f64().unwrap(),
+            )
+        })
+        .collect();
+    rms.sort_by(|a, b| a.1.total_cmp(&b.1));
+    let limit = 0.5 * (rms[rms.len() / 2 - 1].1 + rms[rms.len() / 2].1);
+    let mut failed: Vec<u64> = rms.iter().filter(|(_, e)| *e > limit).map(|(i, _)| *i).collect();
+    failed.sort();
+    assert!(!failed.is_empty() && failed.len() < rms.len(), "{rms:?}");
+    let limited = text.replace(
+        "failure_rms_error_kmh = 50.0",
+        &format!("failure_rms_error_kmh = {limit}"),
+    );
+    let sweep = dir.write("limited.toml", &limited);
+    let recordings = dir.path("failures");
+    let out = stress(
+        &sweep,
+        &dir.path("limited.jsonl"),
+        &["--record-failures", s(&recordings)],
+    );
+    assert_exit(&out, 0, "with --record-failures");
+    let mut files: Vec<String> = fs::read_dir(&recordings)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    files.sort();
+    let mut want: Vec<String> = failed.iter().map(|i| format!("run-{i}.rrd")).collect();
+    want.sort();
+    assert_eq!(files, want);
+    for f in &files {
+        let file = fs::File::open(recordings.join(f)).unwrap();
+        let decoder = rerun::external::re_log_encoding::Decoder::<rerun::log::LogMsg>::decode_eager(
+            std::io::BufReader::new(file),
+        )
+        .expect("valid rrd");
+        let mut paths = BTreeSet::new();
+        for msg in decoder {
+            if let rerun::log::LogMsg::ArrowMsg(_, arrow) = msg.expect("every message decodes") {
+                let chunk = rerun::log::Chunk::from_arrow_msg(&arrow).unwrap();
+                paths.insert(chunk.entity_path().to_string());
+            }
+        }
+        assert!(
+            paths.contains("/signals/v_mps") && paths.contains("/metrics"),
+            "{f}: {paths:?}"
+        );
+    }
+    assert!(!stderr(&out).contains("replay has RMS error"), "{}", stderr(&out));
+    let one = dir.path("one");
+    let out = stress(
+        &sweep,
+        &dir.path("limited-again.jsonl"),
+        &["--record-failures", s(&one), "--max-recordings", "1"],
+    );
+    assert_exit(&out, 0, "with --max-recordings 1");
+    let files: Vec<String> = fs::read_dir(&one)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    assert_eq!(files, [format!("run-{}.rrd", failed[0])]);
+}

@@ -267,7 +267,7 @@ pub fn compare_controllers(
 
 /// The recordings in `boxed`, borrowed (an `Option` does not coerce its content's
 /// lifetime by itself).
-fn reborrow<'a>(boxed: &'a mut Option<Box<dyn RunRecordings>>) -> Option<&'a mut dyn RunRecordings> {
+fn reborrow(boxed: &mut Option<Box<dyn RunRecordings>>) -> Option<&mut dyn RunRecordings> {
     match boxed {
         Some(b) => Some(&mut **b),
         None => None,

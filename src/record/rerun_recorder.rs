@@ -883,3 +883,29 @@ impl Drop for RerunRecorder {
         let _ = self.finish();
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A run's root escapes each key part as one entity-path part: an `exec:`
+    /// controller's name, with its spaces, colon and slashes, reads back as one part.
+    #[test]
+    fn a_root_keeps_each_key_part_whole() {
+        let name = "exec:python3 examples/pi.py";
+        let root = RunsRecording::root(&["set-point", "flat", name]);
+        let path = rerun::EntityPath::from(format!("/{root}/signals/v_mps"));
+        let parts: Vec<&str> = path.iter().map(|p| p.unescaped_str()).collect();
+        assert_eq!(parts, ["runs", "set-point", "flat", name, "signals", "v_mps"]);
+    }
+
+    /// The summary's leaves get dotted names in document order.
+    #[test]
+    fn a_summary_flattens_to_dotted_names() {
+        let doc = serde_json::json!({"a": 1.5, "m": {"x_s": null, "y": [2, "t"]}});
+        let mut out = Vec::new();
+        flatten("", &doc, &mut out);
+        let names: Vec<&str> = out.iter().map(|(n, _)| n.as_str()).collect();
+        assert_eq!(names, ["a", "m.x_s", "m.y.0", "m.y.1"]);
+    }
+}
