@@ -476,9 +476,12 @@ fn compare_record_overlays_the_controllers_in_one_recording() {
             .unwrap_or_else(|| panic!("no metrics.rms_error_kmh at {root}/metrics"));
         assert_eq!(rms, &[row["metrics"]["rms_error_kmh"].as_f64().unwrap()], "{root}");
     }
-    // Nothing outside the runs' roots but rerun's own properties.
+    // Nothing outside the runs' roots but their common frame and rerun's own properties.
     for p in &got.paths {
-        assert!(p.starts_with("/runs/") || p.starts_with("/__properties"), "{p}");
+        assert!(
+            p == "/runs" || p.starts_with("/runs/") || p.starts_with("/__properties"),
+            "{p}"
+        );
     }
     for scenario in ["set-point", "rising", "stop-and-go"] {
         for terrain in ["flat", "undulating"] {

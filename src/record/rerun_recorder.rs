@@ -235,19 +235,20 @@ impl RerunRecorder {
         let blueprint = Blueprint::new(single_run_layout(&self.prefix));
         let _ = blueprint.send(&self.rec, rerun::blueprint::BlueprintActivation::default());
     }
+}
 
-    /// Its flush's error, naming the target and (for a file) the OS error behind it.
-    fn flush_error(&self, e: impl std::fmt::Display) -> SinkError {
-        // The file writer's own report of what stopped it, if it was captured.
-        let cause = self.file.as_ref().and_then(|path| {
-            let kept = RERUN_ERRORS.lock().unwrap_or_else(|e| e.into_inner());
-            let prefix = format!("Failed to write log stream to {path}: ");
-            kept.iter().find_map(|m| m.strip_prefix(&prefix).map(str::to_owned))
-        });
-        SinkError {
-            sink: self.target.clone(),
-            error: std::io::Error::other(cause.unwrap_or_else(|| e.to_string())),
-        }
+/// A flush's error `e` of a recording sent to `target` (`file` its path, if a file):
+/// names the target and, for a file, the OS error behind it when rerun reported one.
+fn flush_error(target: &str, file: Option<&str>, e: impl std::fmt::Display) -> SinkError {
+    // The file writer's own report of what stopped it, if it was captured.
+    let cause = file.and_then(|path| {
+        let kept = RERUN_ERRORS.lock().unwrap_or_else(|e| e.into_inner());
+        let prefix = format!("Failed to write log stream to {path}: ");
+        kept.iter().find_map(|m| m.strip_prefix(&prefix).map(str::to_owned))
+    });
+    SinkError {
+        sink: target.to_owned(),
+        error: std::io::Error::other(cause.unwrap_or_else(|| e.to_string())),
     }
 }
 
@@ -478,15 +479,16 @@ impl Sink for RerunRecorder {
             }
         }
         self.times.push(row.t_s);
-        let n = row.values.len();
-        for (col, &v) in self.columns.iter_mut().zip(row.values) {
+        let traced = self.columns.len() - self.percent_sources.len();
+        let (trace_columns, percent_columns) = self.columns.split_at_mut(traced);
+        for (col, &v) in trace_columns.iter_mut().zip(row.values) {
             col.push(v);
         }
-        for (col, &source) in self.columns[n..].iter_mut().zip(&self.percent_sources) {
-            col.push(100.0 * row.values[source].tan());
+        for (col, &source) in percent_columns.iter_mut().zip(&self.percent_sources) {
+            col.push(100.0 * row.values.get(source).map_or(f64::NAN, |a| a.tan()));
         }
-        if let Some(i) = self.v_column {
-            self.last_v_mps = row.values[i];
+        if let Some(&v) = self.v_column.and_then(|i| row.values.get(i)) {
+            self.last_v_mps = v;
         }
         if self.times.len() >= BATCH_ROWS {
             self.flush_columns();
@@ -604,7 +606,7 @@ impl Sink for RerunRecorder {
         if self.owns_stream {
             self.rec.finalize_deferred_sinks();
         }
-        flushed.map_err(|e| self.flush_error(e))
+        flushed.map_err(|e| flush_error(&self.target, self.file.as_deref(), e))
     }
 }
 
@@ -713,6 +715,9 @@ impl RunsRecording {
 
     /// Runs recorded into an existing stream (e.g. rerun's memory sink, for tests).
     pub fn with_stream(rec: RecordingStream, pose_rate_hz: f64) -> Self {
+        // The runs' common ancestor says which way is up (each run's `world` does too),
+        // for the views whose origin is above the runs' worlds.
+        let _ = rec.log_static(RUNS_ROOT, &ViewCoordinates::RIGHT_HAND_Z_UP());
         Self {
             rec,
             pose_rate_hz,
@@ -786,13 +791,7 @@ impl RunsRecording {
             .send(&self.rec, rerun::blueprint::BlueprintActivation::default());
         let flushed = self.rec.flush_with_timeout(self.flush_timeout);
         self.rec.finalize_deferred_sinks();
-        flushed.map_err(|e| {
-            let mut probe = RerunRecorder::with_stream(self.rec.clone(), self.pose_rate_hz);
-            probe.finished = true;
-            probe.target = self.target.clone();
-            probe.file = self.file.clone();
-            probe.flush_error(e)
-        })
+        flushed.map_err(|e| flush_error(&self.target, self.file.as_deref(), e))
     }
 }
 
@@ -803,7 +802,7 @@ impl Drop for RunsRecording {
 }
 
 /// The tab of the runs `group/<member>` of a [`RunsRecording`]: their cars on the
-/// road (the first run's road, once), and time series with a line per run (speed with
+/// road (the first run's road, once; each car in its run's colour), and time series with a line per run (speed with
 /// the first run's reference and plan target, pedal, brake, the grade estimates in
 /// percent with the road's true grade).
 fn overlay_tab(group: &[String], members: &[String]) -> ContainerLike {
@@ -856,11 +855,24 @@ fn overlay_tab(group: &[String], members: &[String]) -> ContainerLike {
         }
         view
     };
+    // Each run's car and trail in its lines' colour.
+    let mut cars = Spatial3DView::new(format!("{title}: the cars"))
+        .with_origin(group_root.as_str())
+        .with_contents(scene);
+    for (i, m) in members.iter().enumerate() {
+        let color = RUN_COLORS[i % RUN_COLORS.len()];
+        cars = cars
+            .with_override(
+                format!("{}/world/vehicle/chassis", root(m)),
+                &Boxes3D::update_fields().with_colors([color]),
+            )
+            .with_override(
+                format!("{}/world/trail", root(m)),
+                &LineStrips3D::update_fields().with_colors([color]),
+            );
+    }
     Horizontal::new([
-        Spatial3DView::new(format!("{title}: the cars"))
-            .with_origin(group_root.as_str())
-            .with_contents(scene)
-            .into(),
+        cars.into(),
         Vertical::new([
             overlay(
                 "speed v_mps [m/s]",
