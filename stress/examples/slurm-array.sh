@@ -7,17 +7,20 @@
 #          stress/examples/slurm-array.sh                              # merge + report
 #
 # Each task resumes its own shard file, so a preempted or requeued task (sbatch
-# --requeue) continues where it stopped instead of starting over.
+# --requeue) continues where it stopped instead of starting over. The job logs go to the
+# submit dir: Slurm opens --output before the script runs, so a folder the script made
+# would come too late (a missing one fails the task's launch); `sbatch --output=DIR/...`
+# for an existing DIR puts them elsewhere.
 #SBATCH --job-name=gradbed-stress
 #SBATCH --cpus-per-task=8
 #SBATCH --time=01:00:00
-#SBATCH --output=logs/%x-%A_%a.out
+#SBATCH --output=%x-%A_%a.out
 set -euo pipefail
 
 SWEEP=${SWEEP:-stress/default.toml}
 RESULTS=${RESULTS:-results}
 GRADBED=${GRADBED:-./target/release/gradbed}
-mkdir -p "$RESULTS" logs
+mkdir -p "$RESULTS"
 
 if [[ "${MERGE:-0}" == 1 ]]; then
     # Merge every shard (sorted by run index), then report and gate on the thresholds:
