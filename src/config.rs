@@ -52,6 +52,17 @@ pub enum ConfigError {
         /// What is wrong.
         message: String,
     },
+    /// A GPX track file (an elevation profile) is malformed or unusable.
+    #[error("{path}: {location}{message}")]
+    Gpx {
+        /// The GPX file.
+        path: PathBuf,
+        /// Where in the file, e.g. `track 0, segment 1, point 17: ` (indices from 0), or
+        /// empty when the file as a whole is at fault.
+        location: String,
+        /// What is wrong.
+        message: String,
+    },
     /// A name did not resolve to a file.
     #[error("{what} `{name}` not found (looked for {path}); available: {available}")]
     NotFound {
@@ -67,7 +78,7 @@ pub enum ConfigError {
 }
 
 /// The largest input data file read, bytes (64 MiB): every TOML file (vehicle,
-/// terrain, scenario, controller settings, sweep) and CSV elevation profile. The
+/// terrain, scenario, controller settings, sweep) and CSV or GPX elevation profile. The
 /// largest real one is a few kB; the cap stops a special file (`/dev/zero`) or a
 /// runaway file from being read until memory runs out.
 pub const MAX_INPUT_BYTES: u64 = 64 << 20;

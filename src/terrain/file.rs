@@ -8,6 +8,8 @@ use rand_chacha::ChaCha8Rng;
 use serde::Deserialize;
 
 use super::profile::{Profile, Sine};
+use super::smoothing::{SavitzkyGolay, Smoothing};
+use super::survey::{csv_survey, gpx_survey, read_gpx, CsvColumns, DistanceUnit, ElevationUnit, Survey};
 use super::{Surface, Terrain};
 use crate::config::{read_toml, Checker, ConfigError};
 
@@ -65,6 +67,37 @@ enum ProfileFile {
     },
     Csv {
         path: PathBuf,
+        #[serde(default)]
+        distance_column: Option<String>,
+        #[serde(default)]
+        distance_unit: Option<DistanceUnit>,
+        #[serde(default)]
+        elevation_column: Option<String>,
+        #[serde(default)]
+        elevation_unit: Option<ElevationUnit>,
+        #[serde(default)]
+        smoothing: Option<SmoothingFile>,
+    },
+    Gpx {
+        path: PathBuf,
+        #[serde(default)]
+        track: Option<usize>,
+        #[serde(default)]
+        segment: Option<usize>,
+        #[serde(default)]
+        smoothing: Option<SmoothingFile>,
+    },
+}
+
+/// The `[profile.smoothing]` table of a surveyed profile, tagged by `kind`.
+#[derive(Debug, Deserialize)]
+#[serde(tag = "kind", rename_all = "kebab-case", deny_unknown_fields)]
+enum SmoothingFile {
+    SavitzkyGolay {
+        window_m: f64,
+        order: usize,
+        #[serde(default)]
+        spacing_m: Option<f64>,
     },
 }
 
@@ -181,45 +214,58 @@ impl Terrain {
                 check_sine_slope(&c, &sines)?;
                 Profile::sines(sines)
             }
-            ProfileFile::Csv { path: csv } => {
+            ProfileFile::Csv {
+                path: csv,
+                distance_column,
+                distance_unit,
+                elevation_column,
+                elevation_unit,
+                smoothing,
+            } => {
                 let csv_path = path.parent().unwrap_or(Path::new(".")).join(csv);
-                let (x, h) = read_profile_csv(&csv_path).map_err(|e| {
-                    c.error(
-                        "profile.path",
-                        csv_path.display(),
-                        format!("the elevation profile is unusable: {e}"),
-                    )
-                })?;
-                let (x0, x1) = (x[0], x[x.len() - 1]);
-                // The car needs the run-up behind its start and as much again ahead of it
-                // (the start must lie in [x0 + run-up, x1 - run-up)).
-                let needed_m = 2.0 * super::RUN_UP_M;
-                if x1 - x0 <= needed_m {
+                let columns = csv_columns(&c, distance_column, distance_unit, elevation_column, elevation_unit)?;
+                let smoothing = smoothing_settings(&c, smoothing)?;
+                let survey = csv_survey(&csv_path, columns.as_ref()).map_err(|e| unusable(&c, &csv_path, e))?;
+                surveyed_profile(&c, &survey, smoothing, start_station_m)?
+            }
+            ProfileFile::Gpx {
+                path: gpx,
+                track,
+                segment,
+                smoothing,
+            } => {
+                let gpx_path = path.parent().unwrap_or(Path::new(".")).join(gpx);
+                let smoothing = smoothing_settings(&c, smoothing)?;
+                let parsed = read_gpx(&gpx_path).map_err(|e| unusable(&c, &gpx_path, e))?;
+                let track = track.unwrap_or(0);
+                let tracks = parsed.tracks.len();
+                if track >= tracks && tracks > 0 {
                     return Err(c.error(
-                        "profile.path",
-                        csv_path.display(),
+                        "profile.track",
+                        track,
                         format!(
-                            "the elevation profile covers {x0} to {x1} m ({} m), too short: it must be longer than {needed_m} m, the {} m run-up behind the start and as much road ahead of it",
-                            x1 - x0,
-                            super::RUN_UP_M
+                            "{} has {tracks} tracks: must be in [0, {}]",
+                            gpx_path.display(),
+                            tracks - 1
                         ),
                     ));
                 }
-                let min_start = x0 + super::RUN_UP_M;
-                if start_station_m < min_start || start_station_m >= x1 - super::RUN_UP_M {
-                    return Err(c.error(
-                        "start_station_m",
-                        start_station_m,
-                        format!(
-                            "must lie in [{min_start}, {}) m so the car and its run-up fit on the CSV profile {} ({x0} to {x1} m)",
-                            x1 - super::RUN_UP_M,
-                            csv_path.display()
-                        ),
-                    ));
+                if let (Some(s), Some(t)) = (segment, parsed.tracks.get(track)) {
+                    let n = t.segments.len();
+                    if s >= n {
+                        return Err(c.error(
+                            "profile.segment",
+                            s,
+                            format!(
+                                "track {track} of {} has {n} segments: must be in [0, {}]",
+                                gpx_path.display(),
+                                n.max(1) - 1
+                            ),
+                        ));
+                    }
                 }
-                let table = Profile::table(x, h);
-                check_spline_slope(&c, &csv_path, &table)?;
-                table
+                let survey = gpx_survey(&gpx_path, &parsed, track, segment).map_err(|e| unusable(&c, &gpx_path, e))?;
+                surveyed_profile(&c, &survey, smoothing, start_station_m)?
             }
         };
         let ambient = file.ambient.ambient(&c)?;
@@ -279,36 +325,216 @@ fn check_sine_slope(c: &Checker, sines: &[Sine]) -> Result<(), ConfigError> {
     Ok(())
 }
 
-/// The CSV profile's interpolant, not only its points, must keep within
-/// [`MAX_ABS_SLOPE`]: a cubic spline between two points that each pass the check can
-/// still overshoot it (e.g. 144 % where the points' chord is 99 %).
-fn check_spline_slope(c: &Checker, csv_path: &Path, table: &Profile) -> Result<(), ConfigError> {
-    let Some((i, x, slope)) = table.steepest_table_point() else {
-        return Ok(());
-    };
-    if slope.abs() <= MAX_ABS_SLOPE {
-        return Ok(());
-    }
-    let Profile::Table { x_m, .. } = table else {
-        return Ok(());
-    };
-    // Data rows start on line 2: the interval [x_i, x_{i+1}] ends on line i + 3.
-    let error = ConfigError::Csv {
-        path: csv_path.to_owned(),
-        line: i + 3,
-        message: format!(
-            "the spline between stations {} and {} m reaches a {:.1} % grade at station {x:.2} m, beyond the allowed +-{} %: add points or smooth the profile there",
-            x_m[i],
-            x_m[i + 1],
-            slope * 100.0,
-            100.0 * MAX_ABS_SLOPE
-        ),
-    };
-    Err(c.error(
+/// An error of the terrain's `profile.path`: the profile file at `profile_path` is
+/// unusable, for the reason `e` (which names that file and where in it).
+fn unusable(c: &Checker, profile_path: &Path, e: ConfigError) -> ConfigError {
+    c.error(
         "profile.path",
-        csv_path.display(),
-        format!("the elevation profile is unusable: {error}"),
-    ))
+        profile_path.display(),
+        format!("the elevation profile is unusable: {e}"),
+    )
+}
+
+/// The columns and units of a CSV profile from the terrain's keys, or `None` when it
+/// sets none of them (the header must then be `distance_m,elevation_m`). A column not
+/// named is `distance_<unit>` (`elevation_<unit>`), its unit `m` unless given; a
+/// column named without a unit takes the unit of its `_<unit>` suffix, and must have
+/// one; a unit given must agree with the named column's suffix, if it has one.
+fn csv_columns(
+    c: &Checker,
+    distance_column: Option<String>,
+    distance_unit: Option<DistanceUnit>,
+    elevation_column: Option<String>,
+    elevation_unit: Option<ElevationUnit>,
+) -> Result<Option<CsvColumns>, ConfigError> {
+    if distance_column.is_none() && distance_unit.is_none() && elevation_column.is_none() && elevation_unit.is_none() {
+        return Ok(None);
+    }
+    let distance_names: Vec<&str> = DistanceUnit::ALL.iter().map(|(_, n)| *n).collect();
+    let elevation_names: Vec<&str> = ElevationUnit::ALL.iter().map(|(_, n)| *n).collect();
+    let (distance_column, distance_unit) = column_and_unit(
+        c,
+        "distance",
+        distance_column,
+        distance_unit.map(|u| (u, u.name())),
+        DistanceUnit::of_column,
+        DistanceUnit::name,
+        (DistanceUnit::M, "m"),
+        &distance_names,
+    )?;
+    let (elevation_column, elevation_unit) = column_and_unit(
+        c,
+        "elevation",
+        elevation_column,
+        elevation_unit.map(|u| (u, u.name())),
+        ElevationUnit::of_column,
+        ElevationUnit::name,
+        (ElevationUnit::M, "m"),
+        &elevation_names,
+    )?;
+    Ok(Some(CsvColumns {
+        distance_column,
+        distance_unit,
+        elevation_column,
+        elevation_unit,
+    }))
+}
+
+/// One quantity's column and unit (see [`csv_columns`]): `quantity` is `distance` or
+/// `elevation`, its keys `<quantity>_column` and `<quantity>_unit`.
+#[allow(clippy::too_many_arguments)]
+fn column_and_unit<U: Copy + PartialEq>(
+    c: &Checker,
+    quantity: &str,
+    column: Option<String>,
+    unit: Option<(U, &str)>,
+    of_column: fn(&str) -> Option<U>,
+    name: fn(U) -> &'static str,
+    default: (U, &str),
+    allowed: &[&str],
+) -> Result<(String, U), ConfigError> {
+    let unit_key = format!("profile.{quantity}_unit");
+    match (column, unit) {
+        (None, unit) => {
+            let (u, n) = unit.unwrap_or(default);
+            Ok((format!("{quantity}_{n}"), u))
+        }
+        (Some(col), Some((u, n))) => match of_column(&col) {
+            Some(suffix) if suffix != u => Err(c.error(
+                &unit_key,
+                format!("\"{n}\""),
+                format!(
+                    "the column `{col}` ({quantity}_column) says {} by its suffix: make them agree",
+                    name(suffix)
+                ),
+            )),
+            _ => Ok((col, u)),
+        },
+        (Some(col), None) => match of_column(&col) {
+            Some(u) => Ok((col, u)),
+            None => Err(c.error(
+                &unit_key,
+                "(not set)",
+                format!(
+                    "the column `{col}` ({quantity}_column) has no unit suffix (_{}): set {quantity}_unit to one of {}",
+                    allowed.join(", _"),
+                    allowed.join(", ")
+                ),
+            )),
+        },
+    }
+}
+
+/// The `[profile.smoothing]` settings, checked.
+fn smoothing_settings(c: &Checker, file: Option<SmoothingFile>) -> Result<Option<Smoothing>, ConfigError> {
+    let Some(SmoothingFile::SavitzkyGolay {
+        window_m,
+        order,
+        spacing_m,
+    }) = file
+    else {
+        return Ok(None);
+    };
+    Ok(Some(Smoothing {
+        window_m: c.range_open_low("profile.smoothing.window_m", window_m, 0.0, 1000.0, "m")?,
+        order: c.int_range("profile.smoothing.order", order, 0, SavitzkyGolay::MAX_ORDER)?,
+        spacing_m: c.range(
+            "profile.smoothing.spacing_m",
+            spacing_m.unwrap_or(Smoothing::DEFAULT_SPACING_M),
+            0.1,
+            10.0,
+            "m",
+        )?,
+    }))
+}
+
+/// The road through a survey's points: the car's start and run-up must fit on it; the
+/// points are smoothed when asked; the cubic Hermite spline through them
+/// ([`Profile::table`]) must keep within [`MAX_ABS_SLOPE`].
+fn surveyed_profile(
+    c: &Checker,
+    survey: &Survey,
+    smoothing: Option<Smoothing>,
+    start_station_m: f64,
+) -> Result<Profile, ConfigError> {
+    let (x, h) = (&survey.x_m, &survey.h_m);
+    let profile_path = survey.path.display();
+    let kind = match survey.origin {
+        super::survey::Origin::Csv(_) => "CSV",
+        super::survey::Origin::Gpx(..) => "GPX",
+    };
+    let (x0, x1) = (x[0], x[x.len() - 1]);
+    // The car needs the run-up behind its start and as much again ahead of it
+    // (the start must lie in [x0 + run-up, x1 - run-up)).
+    let needed_m = 2.0 * super::RUN_UP_M;
+    if x1 - x0 <= needed_m {
+        return Err(c.error(
+            "profile.path",
+            &profile_path,
+            format!(
+                "the elevation profile covers {x0} to {x1} m ({} m), too short: it must be longer than {needed_m} m, the {} m run-up behind the start and as much road ahead of it",
+                x1 - x0,
+                super::RUN_UP_M
+            ),
+        ));
+    }
+    let min_start = x0 + super::RUN_UP_M;
+    if start_station_m < min_start || start_station_m >= x1 - super::RUN_UP_M {
+        return Err(c.error(
+            "start_station_m",
+            start_station_m,
+            format!(
+                "must lie in [{min_start}, {}) m so the car and its run-up fit on the {kind} profile {profile_path} ({x0} to {x1} m)",
+                x1 - super::RUN_UP_M,
+            ),
+        ));
+    }
+    let Some(smoothing) = smoothing else {
+        let table = Profile::table(x.clone(), h.clone());
+        if let Some((i, message)) = steep_spline(&table) {
+            return Err(unusable(c, &survey.path, survey.interval_error(i, message)));
+        }
+        return Ok(table);
+    };
+    let (grid_x, grid_h) = smoothing.apply(x, h).map_err(|e| {
+        c.error(
+            "profile.smoothing.window_m",
+            crate::config::Number(smoothing.window_m),
+            e,
+        )
+    })?;
+    let table = Profile::table(grid_x, grid_h);
+    if let Some((_, message)) = steep_spline(&table) {
+        return Err(c.error(
+            "profile.smoothing",
+            format!("the {kind} profile {profile_path} smoothed"),
+            message,
+        ));
+    }
+    Ok(table)
+}
+
+/// Where the interpolant of a tabulated profile, not only its points, leaves
+/// [`MAX_ABS_SLOPE`]: a cubic spline between two points that each pass the check can
+/// still overshoot it (e.g. 144 % where the points' chord is 99 %). The interval
+/// [x_i, x_{i+1}] holding the steepest point, and a message naming it.
+fn steep_spline(table: &Profile) -> Option<(usize, String)> {
+    let (i, x, slope) = table.steepest_table_point()?;
+    let Profile::Table { x_m, .. } = table else {
+        return None;
+    };
+    (slope.abs() > MAX_ABS_SLOPE).then(|| {
+        (
+            i,
+            format!(
+                "the spline between stations {} and {} m reaches a {:.1} % grade at station {x:.2} m, beyond the allowed +-{} %: add points or smooth the profile there",
+                x_m[i],
+                x_m[i + 1],
+                slope * 100.0,
+                100.0 * MAX_ABS_SLOPE
+            ),
+        )
+    })
 }
 
 /// Components of a seeded fractal road: octave k has wavelength
@@ -334,69 +560,4 @@ pub fn fractal_components(
             }
         })
         .collect()
-}
-
-/// Reads a `distance_m,elevation_m` CSV with a header row, of at most
-/// [`crate::config::MAX_INPUT_BYTES`].
-pub fn read_profile_csv(path: &Path) -> Result<(Vec<f64>, Vec<f64>), ConfigError> {
-    let data = crate::config::CsvData::read(path, false)?;
-    let csv_err = |line: usize, message: String| data.error(line, message);
-    let expected = ["distance_m", "elevation_m"];
-    if data.headers != expected {
-        return Err(csv_err(
-            1,
-            format!(
-                "the header row must be `distance_m,elevation_m`, found `{}`",
-                data.headers.join(",")
-            ),
-        ));
-    }
-    let (mut xs, mut hs): (Vec<f64>, Vec<f64>) = (Vec::new(), Vec::new());
-    for (line, record) in &data.rows {
-        let line = *line;
-        let mut values = [0.0; 2];
-        for (k, name) in expected.iter().enumerate() {
-            let text = record.get(k).unwrap_or("");
-            let v: f64 = text
-                .parse()
-                .map_err(|_| csv_err(line, format!("`{name}` = `{text}` is not a number")))?;
-            if !v.is_finite() || v.abs() > 1e6 {
-                return Err(csv_err(
-                    line,
-                    format!("`{name}` = {v} must be a finite number in [-1e6, 1e6] m"),
-                ));
-            }
-            values[k] = v;
-        }
-        if let Some(&prev) = xs.last() {
-            if values[0] <= prev {
-                return Err(csv_err(
-                    line,
-                    format!(
-                        "`distance_m` = {} must be greater than the row before it ({prev})",
-                        values[0]
-                    ),
-                ));
-            }
-            let slope: f64 = (values[1] - hs[hs.len() - 1]) / (values[0] - prev);
-            if slope.abs() > MAX_ABS_SLOPE {
-                return Err(csv_err(
-                    line,
-                    format!(
-                        "the grade from the row before is {:.1} %, beyond the allowed +-100 %",
-                        slope * 100.0
-                    ),
-                ));
-            }
-        }
-        xs.push(values[0]);
-        hs.push(values[1]);
-    }
-    if xs.len() < 2 {
-        return Err(csv_err(
-            1 + xs.len(),
-            format!("needs at least 2 data rows below the header, found {}", xs.len()),
-        ));
-    }
-    Ok((xs, hs))
 }

@@ -14,12 +14,15 @@ pub mod ambient;
 mod file;
 mod heightfield;
 pub mod profile;
+pub mod smoothing;
+pub mod survey;
 
 pub use file::{
-    fractal_components, read_profile_csv, CELL_SIZE_RANGE_M, DEFAULT_CELL_SIZE_M, DEFAULT_ROAD_WIDTH_M, MAX_ABS_SLOPE,
+    fractal_components, CELL_SIZE_RANGE_M, DEFAULT_CELL_SIZE_M, DEFAULT_ROAD_WIDTH_M, MAX_ABS_SLOPE,
     MIN_WAVELENGTH_CELLS,
 };
 pub use heightfield::{build_heightfield, TerrainExtent};
+pub use survey::{read_profile_csv, read_profile_csv_columns, read_profile_gpx};
 
 use std::path::PathBuf;
 use std::sync::Arc;
