@@ -607,8 +607,12 @@ fn backticked(message: &str, prefix: &str) -> Option<String> {
     Some(rest[..rest.find('`')?].to_owned())
 }
 
-/// The value serde complains about: `string "ten"` -> `"ten"`, `integer `-4`` -> `-4`.
+/// The value serde complains about: `string "ten"` -> `"ten"`, `integer `-4`` -> `-4`;
+/// an enum's `unknown variant `yd`` -> `"yd"` (a string, as TOML writes it).
 fn offending_value(message: &str) -> Option<String> {
+    if let Some(variant) = backticked(message, "unknown variant ") {
+        return Some(format!("\"{variant}\""));
+    }
     let rest = message
         .split_once("invalid type: ")
         .or_else(|| message.split_once("invalid value: "))?

@@ -13,19 +13,27 @@
 //! filter is usually extended.
 //!
 //! The grade error it leaves, for white elevation noise of standard deviation
-//! `sigma_m` on survey points a mean `s_m` apart (spacing irregular: `s_m` is
-//! E[s^2] / E[s]) and a half window `h_m = window_m / 2`, has two parts:
+//! `sigma_m` on survey points a mean `s_m` apart (irregular spacing: `s_m` is
+//! E[s] + var(s) / (2 E[s])) and a half window `h_m = window_m / 2`, has two parts:
 //!
-//! - noise: the grade is the slope of the local fit, a weighted sum of the elevations.
-//!   For `order` 1 or 2 (which share the slope) its weight on the point at offset `t`
-//!   is `3 t / (2 h^3)` per unit length of window, so the grade noise's standard
-//!   deviation is `sigma_m sqrt(3 s_m / (2 h_m^3))`; for `order` 3 or 4 it is
-//!   `sigma_m sqrt(75 s_m / (8 h_m^3))`, 2.5 times as large, for a smaller bias.
-//! - bias: the fit cannot follow curvature that changes within a window. For `order`
-//!   1 or 2 a sinusoidal road of wavenumber `k` keeps the fraction
-//!   `G(u) = 3 (sin u - u cos u) / u^3` (u = k h_m, about `1 - u^2 / 10`) of its grade;
-//!   a road of constant grades joined by parabolic vertical curves is followed exactly
+//! - noise. The road's grade is the slope of the smoothed heights, not the slope of
+//!   the local fit: the fit's own slope (Savitzky-Golay's derivative filter) would have
+//!   a noise of `sigma_m sqrt(3 s_m / (2 h_m^3))` for `order` 1 or 2, but the heights'
+//!   kernel steps to `-3 / (4 h_m)` at the window's edges (`order` 2 or 3), so each
+//!   point that enters or leaves the window moves the road, adding about
+//!   `3 sigma_m^2 / (4 h_m^2)` to the variance. Together about
+//!   `sigma_m sqrt(3 / (4 h_m^2) + 3 s_m / (2 h_m^3))`, within some 10 %: 0.48 %
+//!   against 0.52 % exact at `sigma_m` = 0.5 m, `s_m` = 10.4 m, `h_m` = 100 m
+//!   (`tests/survey.rs` computes it exactly from the filter's weights and the points'
+//!   stations); it falls only as 1 / h_m for long windows.
+//! - bias. The filter cannot follow curvature that changes within a window: the
+//!   quadratic keeps the fraction `H(u) = 3 (5 (sin u - u cos u) - u^2 sin u) / (2 u^3)`
+//!   (u = k h_m, 1 - O(u^4)) of a sinusoidal road of wavenumber `k`, and its grade; a
+//!   road of constant grades joined by parabolic vertical curves is followed exactly
 //!   but within a half window of each curve's ends.
+//!
+//! A 200 m quadratic window on a survey every 5-15 m with 0.5 m of noise leaves 0.5 %
+//! RMS of grade error, where the spline through the raw points has 8 %.
 //!
 //! The linear resampling between the survey's points is what keeps the filter's
 //! weights on the raw points: the grid is fine (default 1 m) against the points'
