@@ -377,12 +377,12 @@ fn bad_survey_inputs_name_file_and_key() {
         (
             "missing-column",
             format!("{csv_keys}distance_column = \"chainage_ft\"\nelevation_column = \"elev_ft\""),
-            vec!["s.csv", "line 1", "no column `chainage_ft`", "distance_column", "`station_ft,elev_ft,z`"],
+            vec!["s.csv", "line 1", "no distance column `chainage_ft`", "`station_ft,elev_ft,z`"],
         ),
         (
             "default-column-missing",
             format!("{csv_keys}distance_unit = \"ft\""),
-            vec!["s.csv", "no column `distance_ft`", "`station_ft,elev_ft,z`"],
+            vec!["s.csv", "no distance column `distance_ft`", "`station_ft,elev_ft,z`"],
         ),
         (
             "suffix-contradicts",
@@ -416,7 +416,7 @@ fn bad_survey_inputs_name_file_and_key() {
         ),
         (
             "window-too-short",
-            "kind = \"gpx\"\npath = \"good.gpx\"\n[profile.smoothing]\nkind = \"savitzky-golay\"\nwindow_m = 3.0\norder = 3".into(),
+            "kind = \"gpx\"\npath = \"good.gpx\"\n[profile.smoothing]\nkind = \"savitzky-golay\"\nwindow_m = 2.0\norder = 3".into(),
             vec!["profile.smoothing.window_m", "order 3", "window_m at least"],
         ),
         (

@@ -249,14 +249,14 @@ pub(crate) fn csv_survey(path: &Path, columns: Option<&CsvColumns>) -> Result<Su
                     [] => Err(csv_err(
                         data.header_line,
                         format!(
-                            "no column `{name}` (the terrain's {key}) in the header row `{}`",
+                            "no {key} column `{name}` in the header row `{}`",
                             data.headers.join(",")
                         ),
                     )),
                     _ => Err(csv_err(
                         data.header_line,
                         format!(
-                            "the column `{name}` (the terrain's {key}) appears {} times in the header row",
+                            "the {key} column `{name}` appears {} times in the header row",
                             found.len()
                         ),
                     )),
@@ -265,8 +265,8 @@ pub(crate) fn csv_survey(path: &Path, columns: Option<&CsvColumns>) -> Result<Su
             (
                 [cols.distance_column.clone(), cols.elevation_column.clone()],
                 [
-                    find(&cols.distance_column, "distance_column")?,
-                    find(&cols.elevation_column, "elevation_column")?,
+                    find(&cols.distance_column, "distance")?,
+                    find(&cols.elevation_column, "elevation")?,
                 ],
                 [cols.distance_unit.to_m(), cols.elevation_unit.to_m()],
             )
