@@ -24,7 +24,7 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
 
 /// The seed of every random draw.
-pub const SEED: u64 = 2026;
+pub const SEED: u64 = 2054;
 /// Length of the road surveyed, m.
 pub const LENGTH_M: f64 = 4200.0;
 /// Standard deviation of the elevation noise, m.
