@@ -172,7 +172,7 @@ fn predicted_grade_noise(stations_m: &[f64], sigma_m: f64, smoothing: &Smoothing
         let mut g: std::collections::BTreeMap<usize, f64> = std::collections::BTreeMap::new();
         for j in i - 1 - m..=i + 1 + m {
             let mut v = 0.0;
-            if j + m >= i + 1 && j <= i + 1 + m {
+            if j + m > i && j <= i + 1 + m {
                 v += w[j + m - (i + 1)];
             }
             if j + m >= i - 1 && j <= i - 1 + m {
