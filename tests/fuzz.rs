@@ -101,6 +101,11 @@ enum Kind {
     Terrain,
     /// A CSV elevation profile, loaded through a terrain file that names it.
     Profile,
+    /// A CSV survey with mapped columns in feet, loaded through
+    /// `terrains/synthetic-survey-csv.toml`.
+    SurveyCsv,
+    /// A GPX track, loaded through `terrains/synthetic-survey.toml`.
+    Gpx,
     Scenario,
     GaSdc,
     Mpc,
@@ -126,6 +131,8 @@ impl Kind {
             Kind::Vehicle => "vehicle",
             Kind::Terrain => "terrain",
             Kind::Profile => "profile",
+            Kind::SurveyCsv => "survey-csv",
+            Kind::Gpx => "gpx",
             Kind::Scenario => "scenario",
             Kind::GaSdc => "ga-sdc",
             Kind::Mpc => "mpc",
@@ -141,8 +148,10 @@ impl Kind {
     }
 
     fn ext(self) -> &'static str {
-        if let Kind::Profile | Kind::Cycle | Kind::AccelMap | Kind::BrakeMap = self {
+        if let Kind::Profile | Kind::SurveyCsv | Kind::Cycle | Kind::AccelMap | Kind::BrakeMap = self {
             "csv"
+        } else if self == Kind::Gpx {
+            "gpx"
         } else {
             "toml"
         }
@@ -155,6 +164,8 @@ impl Kind {
             Kind::Vehicle,
             Kind::Terrain,
             Kind::Profile,
+            Kind::SurveyCsv,
+            Kind::Gpx,
             Kind::Scenario,
             Kind::GaSdc,
             Kind::Mpc,
@@ -209,11 +220,17 @@ fn seeds() -> Vec<Seed> {
         ("vehicles", "toml", Kind::Vehicle),
         ("terrains", "toml", Kind::Terrain),
         ("terrains/profiles", "csv", Kind::Profile),
+        ("terrains/profiles", "gpx", Kind::Gpx),
         ("scenarios", "toml", Kind::Scenario),
         ("stress", "toml", Kind::Sweep),
         ("stress/examples", "toml", Kind::Sweep),
     ] {
         for path in files(&root.join(dir), ext) {
+            // The survey CSV names its columns in its terrain file.
+            let kind = match path.file_name() {
+                Some(n) if n == "synthetic-survey.csv" => Kind::SurveyCsv,
+                _ => kind,
+            };
             add(kind, &path);
         }
     }
@@ -460,8 +477,11 @@ fn input(seeds: &[Seed], seed: u64, index: u64) -> (usize, Vec<u8>, String) {
 fn work_dir(name: &str) -> PathBuf {
     let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(name);
     fs::create_dir_all(dir.join("profiles")).unwrap();
-    for csv in files(&root().join("terrains/profiles"), "csv") {
-        fs::copy(&csv, dir.join("profiles").join(csv.file_name().unwrap())).unwrap();
+    for profile in ["csv", "gpx"]
+        .into_iter()
+        .flat_map(|ext| files(&root().join("terrains/profiles"), ext))
+    {
+        fs::copy(&profile, dir.join("profiles").join(profile.file_name().unwrap())).unwrap();
     }
     for csv in files(&root().join("tests/fuzz-corpus"), "csv") {
         fs::copy(&csv, dir.join(csv.file_name().unwrap())).unwrap();
@@ -475,13 +495,16 @@ fn work_dir(name: &str) -> PathBuf {
 fn write_input(dir: &Path, kind: Kind, bytes: &[u8]) -> (PathBuf, PathBuf) {
     let input = dir.join(format!("input.{}.{}", kind.name(), kind.ext()));
     overwrite(&input, bytes);
-    if kind != Kind::Profile {
-        return (input.clone(), input);
-    }
-    let terrain = dir.join("input.profile-terrain.toml");
-    let text = fs::read_to_string(root().join("terrains/csv-profile.toml"))
+    let (terrain_file, profile) = match kind {
+        Kind::Profile => ("csv-profile", "profiles/example-hill.csv"),
+        Kind::SurveyCsv => ("synthetic-survey-csv", "profiles/synthetic-survey.csv"),
+        Kind::Gpx => ("synthetic-survey", "profiles/synthetic-survey.gpx"),
+        _ => return (input.clone(), input),
+    };
+    let terrain = dir.join(format!("input.{}-terrain.toml", kind.name()));
+    let text = fs::read_to_string(root().join(format!("terrains/{terrain_file}.toml")))
         .unwrap()
-        .replace("profiles/example-hill.csv", "input.profile.csv");
+        .replace(profile, input.file_name().unwrap().to_str().unwrap());
     if fs::read_to_string(&terrain).ok().as_deref() != Some(text.as_str()) {
         overwrite(&terrain, text.as_bytes());
     }
@@ -509,7 +532,7 @@ fn load(kind: Kind, path: &Path) -> Option<String> {
     }
     match kind {
         Kind::Vehicle => message(Platform::load(path)),
-        Kind::Terrain | Kind::Profile => message(Terrain::load(path)),
+        Kind::Terrain | Kind::Profile | Kind::SurveyCsv | Kind::Gpx => message(Terrain::load(path)),
         Kind::Scenario => message(Scenario::load(path)),
         Kind::GaSdc => message(GaSdcParams::load(path)),
         Kind::Mpc => message(MpcParams::load(path)),
@@ -534,7 +557,7 @@ fn build_and_run(kind: Kind, path: &Path) -> Option<String> {
     let builder = Experiment::builder().data_dir(root());
     let builder = match kind {
         Kind::Vehicle => builder.vehicle(&given),
-        Kind::Terrain | Kind::Profile => builder.terrain(&given),
+        Kind::Terrain | Kind::Profile | Kind::SurveyCsv | Kind::Gpx => builder.terrain(&given),
         Kind::Scenario | Kind::Cycle => builder.scenario(&given),
         _ => return None,
     };
@@ -772,7 +795,7 @@ fn cli_args(kind: Kind, path: &Path) -> Vec<String> {
     };
     match kind {
         Kind::Vehicle => run(&["--vehicle", &path]),
-        Kind::Terrain | Kind::Profile => run(&["--terrain", &path]),
+        Kind::Terrain | Kind::Profile | Kind::SurveyCsv | Kind::Gpx => run(&["--terrain", &path]),
         Kind::Scenario | Kind::Cycle => run(&["--scenario", &path]),
         Kind::Smooth => run(&["--controller", "smooth:ga-sdc"]),
         Kind::Adaptive => run(&["--controller", "ga-sdc-adaptive"]),
