@@ -190,12 +190,27 @@ impl Smoothing {
         (intervals, half_width)
     }
 
+    /// The most multiply-adds a smoothing may take (grid nodes x window samples): a
+    /// fifth of a second, so that a long profile on a fine grid with a long window is
+    /// refused rather than loaded for minutes.
+    pub const MAX_WORK: f64 = 2e8;
+
     /// The survey (`x_m` strictly increasing, at least 2 points) resampled onto the
     /// uniform grid and smoothed: (stations, elevations). An error says what is wrong:
-    /// the window holds too few grid samples for `order`, or is longer than the survey.
+    /// the window holds too few grid samples for `order`, is longer than the survey, or
+    /// the work exceeds [`Smoothing::MAX_WORK`].
     pub fn apply(&self, x_m: &[f64], h_m: &[f64]) -> Result<(Vec<f64>, Vec<f64>), String> {
         let length_m = x_m[x_m.len() - 1] - x_m[0];
         let (intervals, half_width) = self.grid(length_m);
+        let work = (intervals + 1) as f64 * (2 * half_width + 1) as f64;
+        if work > Self::MAX_WORK {
+            return Err(format!(
+                "smoothing the {length_m:.0} m profile on a {} m grid with a {} m window takes {work:.1e} multiply-adds, more than the {:.0e} allowed: raise spacing_m or shorten window_m",
+                self.spacing_m,
+                self.window_m,
+                Self::MAX_WORK
+            ));
+        }
         let step_m = length_m / intervals as f64;
         let filter = SavitzkyGolay::new(half_width, self.order).ok_or_else(|| {
             // The smallest half width that smooths at this order.
@@ -291,7 +306,7 @@ mod tests {
     }
 
     /// Refused: a window no larger than the polynomial, too high an order, too few
-    /// samples to filter.
+    /// samples to filter, too much work.
     #[test]
     fn impossible_filters_are_refused() {
         assert!(SavitzkyGolay::new(1, 2).is_none(), "3 samples interpolate a quadratic");
@@ -308,6 +323,13 @@ mod tests {
         let s = Smoothing { window_m: 80.0, ..s };
         let e = s.apply(&[0.0, 50.0], &[0.0, 1.0]).unwrap_err();
         assert!(e.contains("longer than the profile"), "{e}");
+        let s = Smoothing {
+            window_m: 1000.0,
+            order: 2,
+            spacing_m: 0.1,
+        };
+        let e = s.apply(&[0.0, 1e5], &[0.0, 1.0]).unwrap_err();
+        assert!(e.contains("more than the 2e8 allowed"), "{e}");
     }
 
     /// Resampling is the survey's linear interpolant on a grid from its first to its
