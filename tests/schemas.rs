@@ -124,7 +124,10 @@ fn sweep_lines_and_summary_validate() {
     }
     assert!(lines.iter().any(|l| l["params"]["grade_amplitude_pct"].is_null()));
     let summary = read_json(&dir.path().join("s.summary.json"));
-    assert!(!summary["failures"].as_array().unwrap().is_empty(), "no failed runs to check");
+    assert!(
+        !summary["failures"].as_array().unwrap().is_empty(),
+        "no failed runs to check"
+    );
     assert_eq!(summary["thresholds"][0]["pass"], false);
     assert_valid(&summary_v, &summary, "summary");
     let mut broken = lines[0].clone();

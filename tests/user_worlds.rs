@@ -297,3 +297,53 @@ fn a_sweep_takes_controller_config() {
     assert_eq!(o.status.code(), Some(2), "{}", describe(&o));
     assert!(err.contains("controller_config.pid"), "{err}");
 }
+
+/// A sweep over two terrain files, one of them a GPX import (the shipped synthetic
+/// survey, smoothed) and one a CSV hill given by path, runs every cell on each, and the
+/// GPX road's run is the one `gradbed run --terrain synthetic-survey` makes with the
+/// case's seed.
+#[test]
+fn a_sweep_over_a_gpx_import_and_a_csv_hill() {
+    let dir = tempfile::tempdir().unwrap();
+    let step = scenario(dir.path());
+    let sweep = dir.path().join("survey.toml");
+    fs::write(
+        &sweep,
+        format!(
+            "description = \"surveys\"\nseed = 4\nfailure_rms_error_kmh = 50.0\n[axes]\nscenario = ['{}']\n\
+             controller = [\"ga-sdc\", \"pid\"]\nroad = [\"synthetic-survey\", '{}']\n",
+            step.display(),
+            root().join("terrains/csv-profile.toml").display()
+        ),
+    )
+    .unwrap();
+    let out = dir.path().join("survey.jsonl");
+    stress(&sweep, &out);
+    let recs = records(&out);
+    assert_eq!(recs.len(), 4);
+    for r in &recs {
+        assert!(r["error"].is_null(), "{r}");
+        assert!(r["params"]["grade_amplitude_pct"].is_null());
+    }
+    assert_eq!(recs[0]["params"]["road"], "synthetic-survey");
+    let json = dir.path().join("gpx.json");
+    let seed = recs[0]["seed"].as_u64().unwrap().to_string();
+    let o = gradbed(&[
+        "run",
+        "--terrain",
+        "synthetic-survey",
+        "--scenario",
+        s(&step),
+        "--controller",
+        "ga-sdc",
+        "--seed",
+        &seed,
+        "--json",
+        s(&json),
+        "--no-record",
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", describe(&o));
+    let run: Value = serde_json::from_str(&fs::read_to_string(&json).unwrap()).unwrap();
+    assert_eq!(run["terrain"], "synthetic-survey");
+    assert_eq!(run["metrics"]["rms_error_kmh"], recs[0]["metrics"]["rms_error_kmh"]);
+}
