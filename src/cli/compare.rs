@@ -45,12 +45,78 @@ pub struct CompareArgs {
     /// flat road (docs/cycles.md), instead of the paper's scenarios.
     #[arg(long)]
     pub cycles: bool,
+    /// Compare on these of the paper's scenarios only (repeatable): `set-point`,
+    /// `rising`, `stop-and-go`; default: all three.
+    #[arg(long = "scenario", value_name = "NAME", value_parser = clap::builder::PossibleValuesParser::new(SCENARIOS), conflicts_with = "cycles")]
+    pub scenarios: Vec<String>,
+    /// Compare on these of the paper's terrains only (repeatable): `flat`,
+    /// `undulating`; default: both.
+    #[arg(long = "terrain", value_name = "NAME", value_parser = clap::builder::PossibleValuesParser::new(TERRAINS.map(|t| t.0)), conflicts_with = "cycles")]
+    pub terrains: Vec<String>,
+    /// Control rate, Hz (as `run --control-rate`).
+    #[arg(long = "control-rate", default_value_t = crate::closed_loop::DEFAULT_CONTROL_RATE_HZ, value_parser = super::f64_in(crate::closed_loop::CONTROL_RATE_RANGE_HZ.0, crate::closed_loop::CONTROL_RATE_RANGE_HZ.1), conflicts_with = "cycles")]
+    pub control_rate_hz: f64,
+    /// Physics rate, Hz (as `run --physics-rate`).
+    #[arg(long = "physics-rate", default_value_t = crate::sim::DEFAULT_PHYSICS_RATE_HZ, value_parser = super::f64_in(crate::experiment::PHYSICS_RATE_RANGE_HZ.0, crate::experiment::PHYSICS_RATE_RANGE_HZ.1), conflicts_with = "cycles")]
+    pub physics_rate_hz: f64,
+    /// Worker threads (as `stress --jobs`; default 1). The rows, tables and files do
+    /// not depend on it; recordings (`--record`, `--record-dir`) are written one run
+    /// at a time.
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=1024), conflicts_with = "cycles")]
+    pub jobs: u32,
     /// Seconds an `exec:` controller has to answer each step.
     #[arg(long = "controller-timeout", value_name = "SECONDS", default_value_t = crate::control::external::DEFAULT_STEP_TIMEOUT_S, value_parser = super::f64_in(0.001, 3600.0))]
     pub controller_timeout_s: f64,
     #[command(flatten)]
     #[allow(missing_docs)]
     pub verdicts: super::JunitArgs,
+}
+
+/// Which of the paper's runs `compare` makes, and how.
+#[derive(Debug, Clone)]
+pub struct CompareOptions {
+    /// Scenarios, a subset of [`SCENARIOS`] in its order.
+    pub scenarios: Vec<&'static str>,
+    /// Terrains, a subset of [`TERRAINS`]' names in its order.
+    pub terrains: Vec<&'static str>,
+    /// Control rate, Hz.
+    pub control_rate_hz: f64,
+    /// Physics rate, Hz.
+    pub physics_rate_hz: f64,
+    /// Worker threads for runs that are not recorded.
+    pub jobs: usize,
+}
+
+impl Default for CompareOptions {
+    /// The paper's scenarios and terrains at the default rates, one thread.
+    fn default() -> Self {
+        Self {
+            scenarios: SCENARIOS.to_vec(),
+            terrains: TERRAINS.iter().map(|t| t.0).collect(),
+            control_rate_hz: crate::closed_loop::DEFAULT_CONTROL_RATE_HZ,
+            physics_rate_hz: crate::sim::DEFAULT_PHYSICS_RATE_HZ,
+            jobs: 1,
+        }
+    }
+}
+
+impl CompareOptions {
+    /// From `compare`'s flags: the named scenarios and terrains (all when none), in
+    /// the paper's order.
+    fn from_args(args: &CompareArgs) -> Self {
+        let pick = |all: Vec<&'static str>, named: &[String]| -> Vec<&'static str> {
+            all.into_iter()
+                .filter(|n| named.is_empty() || named.iter().any(|m| m == n))
+                .collect()
+        };
+        Self {
+            scenarios: pick(SCENARIOS.to_vec(), &args.scenarios),
+            terrains: pick(TERRAINS.iter().map(|t| t.0).collect(), &args.terrains),
+            control_rate_hz: args.control_rate_hz,
+            physics_rate_hz: args.physics_rate_hz,
+            jobs: args.jobs as usize,
+        }
+    }
 }
 
 /// The scenarios and terrains the paper reports, in its order.
@@ -145,33 +211,74 @@ pub fn compare_controllers(
     controllers: &[String],
     vehicle: &str,
     seed: u64,
+    recordings: Option<&mut dyn RunRecordings>,
+) -> Result<(Vec<RunSummary>, String), CliError> {
+    compare_with(ctx, controllers, vehicle, seed, &CompareOptions::default(), recordings)
+}
+
+/// [`compare_controllers`] on `opts`' scenarios and terrains, at its rates, on its
+/// threads (the rows in the same order whatever the thread count).
+pub fn compare_with(
+    ctx: &Context,
+    controllers: &[String],
+    vehicle: &str,
+    seed: u64,
+    opts: &CompareOptions,
     mut recordings: Option<&mut dyn RunRecordings>,
 ) -> Result<(Vec<RunSummary>, String), CliError> {
-    let mut rows = Vec::new();
-    for (terrain, _) in TERRAINS {
-        for scenario in SCENARIOS {
+    // Every (terrain, scenario) experiment, then every run of it, in the paper's order.
+    let mut runs = Vec::new();
+    for &terrain in &opts.terrains {
+        for &scenario in &opts.scenarios {
             let exp = ctx
                 .experiment()
                 .vehicle(vehicle)
                 .terrain(terrain)
                 .scenario(scenario)
                 .seed(seed)
+                .control_rate_hz(opts.control_rate_hz)
+                .physics_rate_hz(opts.physics_rate_hz)
                 .build()
                 .map_err(CliError::bad_input)?;
+            let exp = std::sync::Arc::new(exp);
             for kind in controllers {
-                let mut controller = exp.controller(&ctx.registry, kind).map_err(CliError::bad_input)?;
-                let mut sinks = Tee::new();
-                if let Some(recordings) = recordings.as_deref_mut() {
-                    let name = format!("{scenario} {terrain} {kind} seed {seed}");
-                    sinks.push_boxed(recordings.open_run(&[scenario, terrain, kind], &name)?);
-                }
-                let outcome = exp
-                    .run_with(controller.as_mut(), &mut sinks)
-                    .map_err(CliError::bad_input)?;
-                rows.push(outcome.summary);
+                runs.push((terrain, scenario, kind.as_str(), exp.clone()));
             }
         }
     }
+    let run_one = |exp: &crate::experiment::Experiment, kind: &str, sinks: &mut Tee| -> Result<RunSummary, CliError> {
+        let mut controller = exp.controller(&ctx.registry, kind).map_err(CliError::bad_input)?;
+        let outcome = exp.run_with(controller.as_mut(), sinks).map_err(CliError::bad_input)?;
+        Ok(outcome.summary)
+    };
+    let rows: Vec<RunSummary> = match recordings.as_deref_mut() {
+        None if opts.jobs > 1 => {
+            use rayon::prelude::*;
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(opts.jobs)
+                .build()
+                .map_err(|e| CliError::bad_input(anyhow::Error::new(e)))?;
+            pool.install(|| {
+                runs.par_iter()
+                    .map(|(_, _, kind, exp)| run_one(exp, kind, &mut Tee::new()))
+                    .collect::<Result<Vec<_>, _>>()
+            })?
+        }
+        None => runs
+            .iter()
+            .map(|(_, _, kind, exp)| run_one(exp, kind, &mut Tee::new()))
+            .collect::<Result<Vec<_>, _>>()?,
+        Some(recordings) => {
+            let mut rows = Vec::with_capacity(runs.len());
+            for (terrain, scenario, kind, exp) in &runs {
+                let mut sinks = Tee::new();
+                let name = format!("{scenario} {terrain} {kind} seed {seed}");
+                sinks.push_boxed(recordings.open_run(&[scenario, terrain, kind], &name)?);
+                rows.push(run_one(exp, kind, &mut sinks)?);
+            }
+            rows
+        }
+    };
     if let Some(recordings) = recordings {
         recordings.finish()?;
     }
@@ -199,7 +306,10 @@ pub fn compare_controllers(
             "| profile | terrain | paper PID | paper GA-SDC | paper PID/GA-SDC | PID | GA-SDC | PID/GA-SDC | PID-ff | MPC |"
         );
         let _ = writeln!(md, "|---|---|---|---|---|---|---|---|---|---|");
-        for &(t, s, terrain, paper_pid, paper_ga) in PAPER.iter().filter(|p| p.0 == table) {
+        for &(t, s, terrain, paper_pid, paper_ga) in PAPER
+            .iter()
+            .filter(|p| p.0 == table && opts.scenarios.contains(&p.1) && opts.terrains.contains(&p.2))
+        {
             debug_assert_eq!(t, table);
             let paper_terrain = TERRAINS.iter().find(|(g, _)| *g == terrain).map_or(terrain, |(_, p)| p);
             let v = |c| find(c, s, terrain).and_then(|r| metric(&r.metrics, table));
@@ -301,14 +411,18 @@ pub(super) fn compare(args: CompareArgs, ctx: &Context) -> Result<(), CliError> 
             args.controllers.clone()
         };
         super::cycles::compare_cycles(ctx, &controllers, args.seed)?
-    } else if args.controllers.is_empty() {
-        compare_runs(ctx, &args.vehicle, args.seed, reborrow(&mut recordings))?
     } else {
-        compare_controllers(
+        let controllers: Vec<String> = if args.controllers.is_empty() {
+            ctx.registry.names().into_iter().map(String::from).collect()
+        } else {
+            args.controllers.clone()
+        };
+        compare_with(
             ctx,
-            &args.controllers,
+            &controllers,
             &args.vehicle,
             args.seed,
+            &CompareOptions::from_args(&args),
             reborrow(&mut recordings),
         )?
     };

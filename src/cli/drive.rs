@@ -37,7 +37,7 @@ pub struct DriveArgs {
     #[arg(long = "duration", default_value_t = 30.0, value_parser = f64_in(0.001, 3600.0))]
     pub duration_s: f64,
     /// Physics rate, Hz.
-    #[arg(long = "physics-rate", default_value_t = 1000.0, value_parser = f64_in(200.0, 20000.0))]
+    #[arg(long = "physics-rate", default_value_t = crate::sim::DEFAULT_PHYSICS_RATE_HZ, value_parser = f64_in(crate::experiment::PHYSICS_RATE_RANGE_HZ.0, crate::experiment::PHYSICS_RATE_RANGE_HZ.1))]
     pub physics_rate_hz: f64,
     /// Write the trace (one row per 10 ms) to this CSV file.
     #[arg(long)]

@@ -26,9 +26,9 @@ pub const DEFAULT_MAX_RECORDINGS: usize = 100;
 pub struct StressArgs {
     /// The sweep file (default: stress/default.toml).
     pub sweep: Option<PathBuf>,
-    /// Result file (JSONL, one line per finished run); plots and the summary JSON go
-    /// beside it.
-    #[arg(long, required_unless_present = "list")]
+    /// Required (except with --list): the result file (JSONL, one line per finished
+    /// run); plots and the summary JSON go beside it.
+    #[arg(long, value_name = "PATH", required_unless_present = "list")]
     pub out: Option<PathBuf>,
     /// Check the sweep and print its runs (index, draw, seed, parameters; one JSON line
     /// each, of this shard) without running them.
