@@ -502,7 +502,8 @@ fn compare_record_overlays_the_controllers_in_one_recording() {
 /// A single run's recording keeps its paths at the root and adds, beside the trace's
 /// columns: the grades in percent (100 tan of the angle, at every row), the events as
 /// marker series (`events/plan` at each new target, `events/mode` at each switch, as
-/// many as the text log's plan and mode lines), and the run's summary at `metrics`;
+/// many as the text log's plan and mode lines), the run's summary at `metrics` and its
+/// provenance at `provenance`;
 /// its blueprint (one) puts the plan target and the event markers in the speed view
 /// and has a 3D view whose origin is the car.
 #[test]
@@ -519,8 +520,28 @@ fn a_run_recording_has_markers_percent_grades_metrics_and_a_car_view() {
         .expect("runs");
     assert!(out.status.success(), "{}", common::describe(&out));
     let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
-    let got = read_contents(&rrd, &["metrics.rms_error_kmh", "metrics.energy_wh", "peak_accel_mps2"]);
+    let got = read_contents(
+        &rrd,
+        &[
+            "metrics.rms_error_kmh",
+            "metrics.energy_wh",
+            "peak_accel_mps2",
+            "schema_version",
+        ],
+    );
     assert_eq!(got.blueprints.len(), 1);
+    // Where the run comes from, stored before it starts (issue 15 item 2): the summary's
+    // provenance, which names the recording among the outputs.
+    assert_eq!(
+        got.static_scalars
+            .get(&("/provenance".to_owned(), "schema_version".to_owned())),
+        Some(&vec![summary["provenance"]["schema_version"].as_f64().unwrap()])
+    );
+    assert!(
+        summary["provenance"]["outputs"].to_string().contains("run.rrd"),
+        "{}",
+        summary["provenance"]
+    );
     for p in [
         "/signals/grade_pct",
         "/signals/grade_est_pct",

@@ -128,9 +128,12 @@ pub(super) fn drive(args: DriveArgs, ctx: &Context) -> Result<(), CliError> {
             .map_err(CliError::bad_input)?;
         sinks.push(csv);
     }
-    if let Some(recorder) =
-        super::record::open(&args.record, None, &format!("drive {} {}", args.vehicle, args.terrain))?
-    {
+    if let Some(recorder) = super::record::open(
+        &args.record,
+        None,
+        &format!("drive {} {}", args.vehicle, args.terrain),
+        None,
+    )? {
         sinks.push_boxed(recorder);
     }
     sinks.push(&mut summary);

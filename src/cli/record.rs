@@ -97,7 +97,12 @@ pub fn file_path(args: &RecordArgs, default_path: Option<&Path>) -> Option<PathB
 
 /// Opens the recorder these flags ask for; `default_path` is used when no sink flag
 /// is given (None: record nothing by default).
-pub fn open(args: &RecordArgs, default_path: Option<PathBuf>, name: &str) -> Result<Option<Box<dyn Sink>>, CliError> {
+pub fn open(
+    args: &RecordArgs,
+    default_path: Option<PathBuf>,
+    name: &str,
+    provenance: Option<&serde_json::Value>,
+) -> Result<Option<Box<dyn Sink>>, CliError> {
     if args.no_record {
         return Ok(None);
     }
@@ -108,11 +113,16 @@ pub fn open(args: &RecordArgs, default_path: Option<PathBuf>, name: &str) -> Res
     if let Some(p) = &path {
         check_writable(p)?;
     }
-    open_sink(args, path.as_deref(), name)
+    open_sink(args, path.as_deref(), name, provenance)
 }
 
 #[cfg(feature = "rerun")]
-fn open_sink(args: &RecordArgs, path: Option<&Path>, name: &str) -> Result<Option<Box<dyn Sink>>, CliError> {
+fn open_sink(
+    args: &RecordArgs,
+    path: Option<&Path>,
+    name: &str,
+    provenance: Option<&serde_json::Value>,
+) -> Result<Option<Box<dyn Sink>>, CliError> {
     use crate::record::rerun_recorder::{RerunRecorder, Target};
     let sink = match (path, &args.connect) {
         (Some(p), _) => Target::File(p),
@@ -124,8 +134,11 @@ fn open_sink(args: &RecordArgs, path: Option<&Path>, name: &str) -> Result<Optio
         check_viewer_reachable(url)?;
     }
     // rerun's errors repeat their sources in their messages: report the root cause once.
-    let recorder = RerunRecorder::new(sink, name, args.pose_rate_hz)
+    let mut recorder = RerunRecorder::new(sink, name, args.pose_rate_hz)
         .map_err(|e| CliError::bad_input(anyhow::anyhow!("cannot write {target}: {}", e.root_cause())))?;
+    if let Some(p) = provenance {
+        recorder.log_provenance(p);
+    }
     Ok(Some(Box::new(recorder)))
 }
 
@@ -162,7 +175,12 @@ fn check_viewer_reachable(url: &str) -> Result<(), CliError> {
 }
 
 #[cfg(not(feature = "rerun"))]
-fn open_sink(_args: &RecordArgs, _path: Option<&Path>, _name: &str) -> Result<Option<Box<dyn Sink>>, CliError> {
+fn open_sink(
+    _args: &RecordArgs,
+    _path: Option<&Path>,
+    _name: &str,
+    _provenance: Option<&serde_json::Value>,
+) -> Result<Option<Box<dyn Sink>>, CliError> {
     Err(CliError::bad_input(anyhow::anyhow!(
         "this gradbed was built without the `rerun` feature: rebuild with default features to record, or pass --no-record"
     )))
@@ -200,7 +218,7 @@ impl RunRecordings for RecordingsDir {
             pose_rate_hz: self.pose_rate_hz,
             ..Default::default()
         };
-        open(&args, None, name)?.ok_or_else(|| CliError::bad_input(anyhow::anyhow!("no recording was opened")))
+        open(&args, None, name, None)?.ok_or_else(|| CliError::bad_input(anyhow::anyhow!("no recording was opened")))
     }
 }
 

@@ -292,14 +292,7 @@ pub(super) fn run(args: RunArgs, ctx: &Context) -> Result<(), CliError> {
             .map_err(CliError::bad_input)?;
         sinks.push(csv);
     }
-    if let Some(recorder) = super::record::open(&args.record, default_recording.clone(), &name)? {
-        sinks.push_boxed(recorder);
-    }
-    let outcome = exp
-        .run_with(controller.as_mut(), &mut sinks)
-        .map_err(CliError::bad_input)?;
-    drop(sinks);
-    let mut summary = outcome.summary;
+    // Where the run comes from, known before it starts: in the recording and the summary.
     let mut inputs = exp.input_files().to_vec();
     if let Ok(prepared) = ctx.registry.prepare(&controller_name, &exp.settings_context()) {
         inputs.extend(prepared.settings_files().iter().cloned());
@@ -307,11 +300,22 @@ pub(super) fn run(args: RunArgs, ctx: &Context) -> Result<(), CliError> {
     if let Some(sweep) = &args.sweep {
         inputs.insert(0, sweep.clone());
     }
-    summary.provenance = Some(crate::provenance::Provenance::new(
-        &inputs,
-        crate::provenance::Provenance::command_line(),
-        outputs.iter().map(|(_, p)| *p),
-    ));
+    let mut output_paths: Vec<&std::path::Path> = outputs.iter().map(|(_, p)| *p).collect();
+    output_paths.extend(recording.as_deref());
+    let provenance =
+        crate::provenance::Provenance::new(&inputs, crate::provenance::Provenance::command_line(), output_paths);
+    let provenance_json = serde_json::to_value(&provenance).ok();
+    if let Some(recorder) =
+        super::record::open(&args.record, default_recording.clone(), &name, provenance_json.as_ref())?
+    {
+        sinks.push_boxed(recorder);
+    }
+    let outcome = exp
+        .run_with(controller.as_mut(), &mut sinks)
+        .map_err(CliError::bad_input)?;
+    drop(sinks);
+    let mut summary = outcome.summary;
+    summary.provenance = Some(provenance);
     let summary = &summary;
     print_summary(summary);
     if let Some(path) = &recording {

@@ -240,7 +240,7 @@ fn record_failures(
         };
         let name = format!("{} run {}", sweep_path.display(), failure.index);
         let mut sinks = crate::record::Tee::new();
-        if let Some(recorder) = super::record::open(&args, None, &name)? {
+        if let Some(recorder) = super::record::open(&args, None, &name, None)? {
             sinks.push_boxed(recorder);
         }
         let outcome = exp

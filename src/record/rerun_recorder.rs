@@ -212,6 +212,49 @@ impl RerunRecorder {
     }
 
     /// The entity path `rel` under this run's root.
+    /// A JSON object's fields, flattened (`a.b`), as static `AnyValues` at `rel` (numbers
+    /// as scalars, the rest as text) and as a Markdown table titled `title` beside them.
+    fn log_document(&mut self, rel: &str, title: &str, doc: &serde_json::Value) {
+        let mut fields = Vec::new();
+        flatten("", doc, &mut fields);
+        let mut values = AnyValues::default();
+        let mut table = String::from("| field | value |\n|---|---|\n");
+        for (name, value) in &fields {
+            // Empty names cannot be components (a summary's fields all have one).
+            let Ok(id) = rerun::ComponentIdentifier::try_new(name) else {
+                continue;
+            };
+            match value {
+                serde_json::Value::Number(x) => {
+                    if let Some(x) = x.as_f64() {
+                        values = values.with_component::<rerun::components::Scalar>(id, [x]);
+                    }
+                    table.push_str(&format!("| {name} | {x} |\n"));
+                }
+                serde_json::Value::String(text) => {
+                    values = values.with_component::<rerun::components::Text>(id, [text.as_str()]);
+                    table.push_str(&format!("| {name} | {} |\n", text.replace('|', "\\|")));
+                }
+                serde_json::Value::Bool(b) => {
+                    values = values.with_component::<rerun::components::Text>(id, [b.to_string()]);
+                    table.push_str(&format!("| {name} | {b} |\n"));
+                }
+                _ => table.push_str(&format!("| {name} | n/a |\n")),
+            }
+        }
+        let path = self.path(rel);
+        let _ = self.rec.log_static(path.as_str(), &values);
+        let _ = self
+            .rec
+            .log_static(path, &TextDocument::from_markdown(format!("# {title}\n\n{table}")));
+    }
+
+    /// Stores where the run comes from (gradbed version, commit, inputs' hashes, command
+    /// line, outputs: [`crate::provenance::Provenance`]) at `provenance`, as the metrics are.
+    pub fn log_provenance(&mut self, provenance: &serde_json::Value) {
+        self.log_document("provenance", "Where this run comes from", provenance);
+    }
+
     fn path(&self, rel: &str) -> String {
         format!("{}{rel}", self.prefix)
     }
@@ -557,39 +600,7 @@ impl Sink for RerunRecorder {
     }
 
     fn summary(&mut self, summary: &serde_json::Value) {
-        let mut fields = Vec::new();
-        flatten("", summary, &mut fields);
-        let mut values = AnyValues::default();
-        let mut table = String::from("| field | value |\n|---|---|\n");
-        for (name, value) in &fields {
-            // Empty names cannot be components (a summary's fields all have one).
-            let Ok(id) = rerun::ComponentIdentifier::try_new(name) else {
-                continue;
-            };
-            match value {
-                serde_json::Value::Number(x) => {
-                    if let Some(x) = x.as_f64() {
-                        values = values.with_component::<rerun::components::Scalar>(id, [x]);
-                    }
-                    table.push_str(&format!("| {name} | {x} |\n"));
-                }
-                serde_json::Value::String(text) => {
-                    values = values.with_component::<rerun::components::Text>(id, [text.as_str()]);
-                    table.push_str(&format!("| {name} | {} |\n", text.replace('|', "\\|")));
-                }
-                serde_json::Value::Bool(b) => {
-                    values = values.with_component::<rerun::components::Text>(id, [b.to_string()]);
-                    table.push_str(&format!("| {name} | {b} |\n"));
-                }
-                _ => table.push_str(&format!("| {name} | n/a |\n")),
-            }
-        }
-        let path = self.path("metrics");
-        let _ = self.rec.log_static(path.as_str(), &values);
-        let _ = self.rec.log_static(
-            path,
-            &TextDocument::from_markdown(format!("# The run's summary\n\n{table}")),
-        );
+        self.log_document("metrics", "The run's summary", summary);
     }
 
     fn finish(&mut self) -> Result<(), SinkError> {

@@ -9,7 +9,7 @@ use serde::Deserialize;
 
 use super::profile::{Profile, Sine};
 use super::smoothing::{SavitzkyGolay, Smoothing};
-use super::survey::{csv_survey, gpx_survey, read_gpx, CsvColumns, DistanceUnit, ElevationUnit, Survey};
+use super::survey::{csv_survey, gpx_survey, read_gpx, ColumnUnit, CsvColumns, DistanceUnit, ElevationUnit, Survey};
 use super::{Surface, Terrain};
 use crate::config::{read_toml, Checker, ConfigError};
 

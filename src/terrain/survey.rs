@@ -77,10 +77,35 @@ pub enum ElevationUnit {
     Ft,
 }
 
-impl DistanceUnit {
+/// A length unit a CSV column may be in, by the name files write it with.
+pub trait ColumnUnit: Copy + PartialEq + 'static {
     /// Every unit, as written in a file.
-    pub const ALL: [(Self, &'static str); 4] = [(Self::M, "m"), (Self::Km, "km"), (Self::Ft, "ft"), (Self::Mi, "mi")];
+    const ALL: &'static [(Self, &'static str)];
 
+    /// The unit as written in a file.
+    fn name(self) -> &'static str {
+        Self::ALL.iter().find(|(u, _)| *u == self).map_or("m", |(_, n)| n)
+    }
+
+    /// The unit a column name's `_<unit>` suffix gives, if any.
+    fn of_column(column: &str) -> Option<Self> {
+        Self::ALL
+            .iter()
+            .find(|(_, n)| column.strip_suffix(n).is_some_and(|s| s.ends_with('_')))
+            .map(|(u, _)| *u)
+    }
+}
+
+impl ColumnUnit for DistanceUnit {
+    const ALL: &'static [(Self, &'static str)] =
+        &[(Self::M, "m"), (Self::Km, "km"), (Self::Ft, "ft"), (Self::Mi, "mi")];
+}
+
+impl ColumnUnit for ElevationUnit {
+    const ALL: &'static [(Self, &'static str)] = &[(Self::M, "m"), (Self::Ft, "ft")];
+}
+
+impl DistanceUnit {
     /// Metres per one of this unit.
     pub fn to_m(self) -> f64 {
         match self {
@@ -90,44 +115,15 @@ impl DistanceUnit {
             Self::Mi => 1609.344,
         }
     }
-
-    /// The unit as written in a file.
-    pub fn name(self) -> &'static str {
-        Self::ALL.iter().find(|(u, _)| *u == self).map_or("m", |(_, n)| n)
-    }
-
-    /// The unit a column name's `_<unit>` suffix gives, if any.
-    pub fn of_column(column: &str) -> Option<Self> {
-        Self::ALL
-            .iter()
-            .find(|(_, n)| column.strip_suffix(n).is_some_and(|s| s.ends_with('_')))
-            .map(|(u, _)| *u)
-    }
 }
 
 impl ElevationUnit {
-    /// Every unit, as written in a file.
-    pub const ALL: [(Self, &'static str); 2] = [(Self::M, "m"), (Self::Ft, "ft")];
-
     /// Metres per one of this unit.
     pub fn to_m(self) -> f64 {
         match self {
             Self::M => 1.0,
             Self::Ft => 0.3048,
         }
-    }
-
-    /// The unit as written in a file.
-    pub fn name(self) -> &'static str {
-        Self::ALL.iter().find(|(u, _)| *u == self).map_or("m", |(_, n)| n)
-    }
-
-    /// The unit a column name's `_<unit>` suffix gives, if any.
-    pub fn of_column(column: &str) -> Option<Self> {
-        Self::ALL
-            .iter()
-            .find(|(_, n)| column.strip_suffix(n).is_some_and(|s| s.ends_with('_')))
-            .map(|(u, _)| *u)
     }
 }
 
