@@ -1,5 +1,5 @@
-//! `gradbed compare`'s flags shared with the other commands (issue 15 item 8):
-//! `--scenario`/`--terrain` filters, `--jobs`, `--control-rate`, `--physics-rate`.
+//! Flags shared across the commands (issue 15 item 8): `compare`'s `--scenario`/`--terrain`
+//! filters, `--jobs`, `--control-rate`, `--physics-rate`; `bench --physics-rate`.
 
 mod common;
 
@@ -75,4 +75,19 @@ fn compare_filters_threads_and_rates() {
     let o = gradbed(&["compare", "--scenario", "cruise-60s"]);
     assert_eq!(o.status.code(), Some(2), "{}", describe(&o));
     assert!(String::from_utf8_lossy(&o.stderr).contains("set-point"));
+}
+
+/// `bench --physics-rate` runs the plant at that rate (its report says so) within the
+/// range `run` and `drive` accept, and refuses a rate outside it.
+#[test]
+fn bench_takes_the_physics_rate() {
+    let o = gradbed(&["bench", "--duration", "1", "--repeats", "1", "--physics-rate", "2000"]);
+    assert_eq!(o.status.code(), Some(0), "{}", describe(&o));
+    assert!(
+        String::from_utf8_lossy(&o.stdout).contains("at 2000 Hz physics"),
+        "{}",
+        describe(&o)
+    );
+    let o = gradbed(&["bench", "--duration", "1", "--repeats", "1", "--physics-rate", "50"]);
+    assert_eq!(o.status.code(), Some(2), "{}", describe(&o));
 }

@@ -62,6 +62,9 @@ pub struct BenchArgs {
     /// Simulated duration of each run, s.
     #[arg(long = "duration", default_value_t = 60.0, value_parser = f64_in(1.0, 3600.0))]
     pub duration_s: f64,
+    /// Physics rate, Hz (as `run --physics-rate`).
+    #[arg(long = "physics-rate", default_value_t = crate::sim::DEFAULT_PHYSICS_RATE_HZ, value_parser = f64_in(crate::experiment::PHYSICS_RATE_RANGE_HZ.0, crate::experiment::PHYSICS_RATE_RANGE_HZ.1))]
+    pub physics_rate_hz: f64,
     /// Number of timed runs.
     #[arg(long, default_value_t = 5, allow_hyphen_values = true, value_parser = clap::value_parser!(u32).range(1..=10_000))]
     pub repeats: u32,
@@ -181,6 +184,7 @@ pub(super) fn bench(args: BenchArgs, ctx: &Context) -> Result<(), CliError> {
         .experiment()
         .vehicle(&args.vehicle)
         .terrain(&args.terrain)
+        .physics_rate_hz(args.physics_rate_hz)
         .build()
         .map_err(CliError::bad_input)?;
     let (vehicle, terrain) = (exp.platform().vehicle.clone(), exp.shared_terrain());
@@ -189,6 +193,7 @@ pub(super) fn bench(args: BenchArgs, ctx: &Context) -> Result<(), CliError> {
     for _ in 0..args.repeats {
         let config = SimConfig {
             pipeline_every_step: args.pipeline_every_step,
+            physics_rate_hz: args.physics_rate_hz,
             ..SimConfig::for_duration(&vehicle, args.duration_s, 0.0)
         };
         let wall = Instant::now();
@@ -203,7 +208,7 @@ pub(super) fn bench(args: BenchArgs, ctx: &Context) -> Result<(), CliError> {
         args.duration_s,
         vehicle.name,
         terrain.name(),
-        crate::sim::DEFAULT_PHYSICS_RATE_HZ,
+        args.physics_rate_hz,
         if args.pipeline_every_step {
             ", rapier's pipeline every step"
         } else {
