@@ -174,37 +174,6 @@ pub fn compare_runs(
     compare_controllers(ctx, &names, vehicle, seed, recordings)
 }
 
-/// The files the paper comparison of `controllers` (every registered one if empty)
-/// reads: the vehicle, terrains and scenarios, and the controllers' settings.
-fn compare_inputs(ctx: &Context, controllers: &[String], vehicle: &str) -> Vec<std::path::PathBuf> {
-    let names: Vec<String> = if controllers.is_empty() {
-        ctx.registry.names().into_iter().map(String::from).collect()
-    } else {
-        controllers.to_vec()
-    };
-    let mut inputs = Vec::new();
-    for (terrain, _) in TERRAINS {
-        for scenario in SCENARIOS {
-            let Ok(exp) = ctx
-                .experiment()
-                .vehicle(vehicle)
-                .terrain(terrain)
-                .scenario(scenario)
-                .build()
-            else {
-                continue;
-            };
-            inputs.extend(exp.input_files().iter().cloned());
-            for name in &names {
-                if let Ok(p) = ctx.registry.prepare(name, &exp.settings_context()) {
-                    inputs.extend(p.settings_files().iter().cloned());
-                }
-            }
-        }
-    }
-    inputs
-}
-
 /// [`compare_runs`] of `controllers` (registered names or `exec:CMD ARGS...`).
 pub fn compare_controllers(
     ctx: &Context,
@@ -213,7 +182,20 @@ pub fn compare_controllers(
     seed: u64,
     recordings: Option<&mut dyn RunRecordings>,
 ) -> Result<(Vec<RunSummary>, String), CliError> {
-    compare_with(ctx, controllers, vehicle, seed, &CompareOptions::default(), recordings)
+    let compared = compare_with(ctx, controllers, vehicle, seed, &CompareOptions::default(), recordings)?;
+    Ok((compared.rows, compared.markdown))
+}
+
+/// What [`compare_with`] ran: the rows, their Markdown, and the files the runs read (the
+/// vehicle, terrains, scenarios and the controllers' settings), for the provenance.
+#[derive(Debug)]
+pub struct Compared {
+    /// One summary per run, in the paper's order.
+    pub rows: Vec<RunSummary>,
+    /// The tables.
+    pub markdown: String,
+    /// The input files, in the order the runs read them (repeats included).
+    pub inputs: Vec<std::path::PathBuf>,
 }
 
 /// [`compare_controllers`] on `opts`' scenarios and terrains, at its rates, on its
@@ -225,9 +207,11 @@ pub fn compare_with(
     seed: u64,
     opts: &CompareOptions,
     mut recordings: Option<&mut dyn RunRecordings>,
-) -> Result<(Vec<RunSummary>, String), CliError> {
-    // Every (terrain, scenario) experiment, then every run of it, in the paper's order.
+) -> Result<Compared, CliError> {
+    // Every (terrain, scenario) experiment and each controller's settings for it, in the
+    // paper's order: what the runs read is known before they start.
     let mut runs = Vec::new();
+    let mut inputs = Vec::new();
     for &terrain in &opts.terrains {
         for &scenario in &opts.scenarios {
             let exp = ctx
@@ -240,14 +224,23 @@ pub fn compare_with(
                 .physics_rate_hz(opts.physics_rate_hz)
                 .build()
                 .map_err(CliError::bad_input)?;
+            inputs.extend(exp.input_files().iter().cloned());
             let exp = std::sync::Arc::new(exp);
             for kind in controllers {
-                runs.push((terrain, scenario, kind.as_str(), exp.clone()));
+                let prepared = ctx
+                    .registry
+                    .prepare(kind, &exp.settings_context())
+                    .map_err(CliError::bad_input)?;
+                inputs.extend(prepared.settings_files().iter().cloned());
+                runs.push((terrain, scenario, kind.as_str(), exp.clone(), prepared));
             }
         }
     }
-    let run_one = |exp: &crate::experiment::Experiment, kind: &str, sinks: &mut Tee| -> Result<RunSummary, CliError> {
-        let mut controller = exp.controller(&ctx.registry, kind).map_err(CliError::bad_input)?;
+    let run_one = |exp: &crate::experiment::Experiment,
+                   prepared: &crate::control::PreparedController,
+                   sinks: &mut Tee|
+     -> Result<RunSummary, CliError> {
+        let mut controller = prepared.build(exp.model());
         let outcome = exp.run_with(controller.as_mut(), sinks).map_err(CliError::bad_input)?;
         Ok(outcome.summary)
     };
@@ -260,21 +253,21 @@ pub fn compare_with(
                 .map_err(|e| CliError::bad_input(anyhow::Error::new(e)))?;
             pool.install(|| {
                 runs.par_iter()
-                    .map(|(_, _, kind, exp)| run_one(exp, kind, &mut Tee::new()))
+                    .map(|(_, _, _, exp, prepared)| run_one(exp, prepared, &mut Tee::new()))
                     .collect::<Result<Vec<_>, _>>()
             })?
         }
         None => runs
             .iter()
-            .map(|(_, _, kind, exp)| run_one(exp, kind, &mut Tee::new()))
+            .map(|(_, _, _, exp, prepared)| run_one(exp, prepared, &mut Tee::new()))
             .collect::<Result<Vec<_>, _>>()?,
         Some(recordings) => {
             let mut rows = Vec::with_capacity(runs.len());
-            for (terrain, scenario, kind, exp) in &runs {
+            for (terrain, scenario, kind, exp, prepared) in &runs {
                 let mut sinks = Tee::new();
                 let name = format!("{scenario} {terrain} {kind} seed {seed}");
                 sinks.push_boxed(recordings.open_run(&[scenario, terrain, kind], &name)?);
-                rows.push(run_one(exp, kind, &mut sinks)?);
+                rows.push(run_one(exp, prepared, &mut sinks)?);
             }
             rows
         }
@@ -372,7 +365,11 @@ pub fn compare_with(
             mpc / ga
         );
     }
-    Ok((rows, md))
+    Ok(Compared {
+        rows,
+        markdown: md,
+        inputs,
+    })
 }
 
 /// The recordings in `boxed`, borrowed (an `Option` does not coerce its content's
@@ -404,6 +401,8 @@ pub(super) fn compare(args: CompareArgs, ctx: &Context) -> Result<(), CliError> 
             super::record::RecordArgs::default_pose_rate_hz(),
         )?);
     }
+    // The files the runs read, for the provenance (a cycle comparison names none yet).
+    let mut inputs = Vec::new();
     let (rows, md) = if args.cycles {
         let controllers: Vec<String> = if args.controllers.is_empty() {
             ctx.registry.names().into_iter().map(String::from).collect()
@@ -417,14 +416,16 @@ pub(super) fn compare(args: CompareArgs, ctx: &Context) -> Result<(), CliError> 
         } else {
             args.controllers.clone()
         };
-        compare_with(
+        let compared = compare_with(
             ctx,
             &controllers,
             &args.vehicle,
             args.seed,
             &CompareOptions::from_args(&args),
             reborrow(&mut recordings),
-        )?
+        )?;
+        inputs = compared.inputs;
+        (compared.rows, compared.markdown)
     };
     if let Some(path) = &args.record {
         // Standard output is the Markdown (`compare > results.md`).
@@ -432,10 +433,6 @@ pub(super) fn compare(args: CompareArgs, ctx: &Context) -> Result<(), CliError> 
     }
     out!("{md}");
     if let Some(path) = &args.json {
-        let mut inputs = Vec::new();
-        if !args.cycles {
-            inputs = compare_inputs(ctx, &args.controllers, &args.vehicle);
-        }
         let mut outputs: Vec<&std::path::Path> = vec![path.as_path()];
         outputs.extend(args.markdown.as_deref());
         outputs.extend(args.verdicts.junit.as_deref());

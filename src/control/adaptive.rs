@@ -190,6 +190,10 @@ impl GradeEstimator {
     }
 }
 
+/// Absorbs the rounding of a sum of step lengths against the window, s (far below any
+/// control period).
+const WINDOW_ROUNDING_S: f64 = 1e-9;
+
 /// The demanded accelerations of the last `window_s` (an actuator's dead time): what
 /// they will add to the speed once they act.
 #[derive(Debug, Clone, PartialEq)]
@@ -217,10 +221,9 @@ impl DemandPipeline {
         }
         self.demands.push_back((accel_mps2, dt_s));
         self.held_s += dt_s;
-        // A step is kept while any of it lies inside the window (1e-9 s absorbs the
-        // rounding of the step lengths' sum).
+        // A step is kept while any of it lies inside the window.
         while let Some(&(_, oldest_s)) = self.demands.front() {
-            if self.held_s - oldest_s < self.window_s - 1e-9 {
+            if self.held_s - oldest_s < self.window_s - WINDOW_ROUNDING_S {
                 break;
             }
             self.demands.pop_front();

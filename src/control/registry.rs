@@ -64,6 +64,15 @@ impl<'a> SettingsContext<'a> {
         }
     }
 
+    /// A controller's per-vehicle settings file (e.g. the PID's gains): the user's if
+    /// given, else [`Self::vehicle_file`].
+    pub fn vehicle_settings_file(&self, file_name: &str) -> PathBuf {
+        match self.config {
+            Some(path) => path.to_owned(),
+            None => self.vehicle_file(file_name),
+        }
+    }
+
     /// How a user names the vehicle to `gradbed tune`/`calibrate --vehicle`: its path
     /// if it came from a folder of its own, else its name.
     pub fn vehicle_arg(&self) -> String {

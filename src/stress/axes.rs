@@ -30,6 +30,15 @@ impl AxisName {
     /// Wavelength of the generated road, m.
     pub const WAVELENGTH_M: Self = Self::named("wavelength_m");
 
+    /// The generated road's numbers: a terrain file's run has none, and with the road
+    /// they form one digit of the run numbering ([`crate::stress::Sweep::road_cells`]).
+    pub const GENERATED_ROAD_NUMBERS: [Self; 2] = [Self::GRADE_AMPLITUDE_PCT, Self::WAVELENGTH_M];
+
+    /// Whether this axis is one of [`Self::GENERATED_ROAD_NUMBERS`].
+    pub fn is_generated_road_number(self) -> bool {
+        Self::GENERATED_ROAD_NUMBERS.contains(&self)
+    }
+
     /// The axis whose key is `key`; a key without a row fails to compile.
     const fn named(key: &str) -> Self {
         let mut i = 0;

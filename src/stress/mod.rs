@@ -68,7 +68,7 @@ impl Sweep {
         // grade and wavelength is one digit ([`Sweep::road_cells`]).
         let road_cells = self.road_cells();
         for axis in self.axes.iter().rev() {
-            if axis.name == AxisName::GRADE_AMPLITUDE_PCT || axis.name == AxisName::WAVELENGTH_M {
+            if axis.name.is_generated_road_number() {
                 continue;
             }
             if axis.name == AxisName::ROAD {
@@ -91,7 +91,7 @@ impl Sweep {
         for axis in &self.axes {
             if let AxisValues::Distribution(d) = axis.values {
                 let x = draw(&mut rng, d, axis.name.range());
-                if !(on_file && Self::is_generated_road_number(axis.name)) {
+                if !(on_file && axis.name.is_generated_road_number()) {
                     params.set_number(axis.name, x);
                 }
             }
@@ -121,11 +121,6 @@ impl Sweep {
 }
 
 impl Sweep {
-    /// Whether `axis` is a number of the generated road (no value on a terrain file).
-    fn is_generated_road_number(axis: AxisName) -> bool {
-        axis == AxisName::GRADE_AMPLITUDE_PCT || axis == AxisName::WAVELENGTH_M
-    }
-
     /// The cells the road axis spans with the generated road's grade and wavelength:
     /// each generated road once per (grade, wavelength) of the grid, each terrain file
     /// once (its grade and wavelength are its own). With generated roads only, this is
@@ -141,17 +136,14 @@ impl Sweep {
         let wavelengths = &self.axis(AxisName::WAVELENGTH_M).values;
         let (na, nw) = (grades.grid_len() as u64, wavelengths.grid_len() as u64);
         for road in self.names(AxisName::ROAD) {
-            let span = if RoadKind::from_name(&road).is_some() {
-                na * nw
-            } else {
-                1
-            };
+            let generated = RoadKind::from_name(&road).is_some();
+            let span = if generated { na * nw } else { 1 };
             if k >= span {
                 k -= span;
                 continue;
             }
             params.set_text(AxisName::ROAD, &road);
-            if RoadKind::from_name(&road).is_some() {
+            if generated {
                 for (values, axis, i) in [
                     (grades, AxisName::GRADE_AMPLITUDE_PCT, k / nw),
                     (wavelengths, AxisName::WAVELENGTH_M, k % nw),

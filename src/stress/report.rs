@@ -27,6 +27,11 @@ pub fn threshold_value(r: &RunRecord, name: MetricName) -> Option<f64> {
     }
 }
 
+/// The narrowest the report tables' controller column is, characters.
+const CONTROLLER_COLUMN_MIN_CHARS: usize = 8;
+/// The narrowest the report tables' axis-value column is, characters.
+const VALUE_COLUMN_MIN_CHARS: usize = 22;
+
 /// Order statistics of a set of values.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct Stats {
@@ -428,8 +433,14 @@ pub fn render(report: &Report, sweep_path: &str, max_failures_listed: usize) -> 
             "\nby {}: RMS error and steady-state error, km/h (p50 p95 max)",
             t.axis
         );
-        // Columns as wide as their longest entry (at least 8 and 22 characters).
-        let cw = t.rows.iter().map(|r| r.controller.len()).max().unwrap_or(0).max(8);
+        // Columns as wide as their longest entry, and at least their usual widths.
+        let cw = t
+            .rows
+            .iter()
+            .map(|r| r.controller.len())
+            .max()
+            .unwrap_or(0)
+            .max(CONTROLLER_COLUMN_MIN_CHARS);
         let vw = t
             .rows
             .iter()
@@ -437,7 +448,7 @@ pub fn render(report: &Report, sweep_path: &str, max_failures_listed: usize) -> 
             .chain([t.axis.len()])
             .max()
             .unwrap_or(0)
-            .max(22);
+            .max(VALUE_COLUMN_MIN_CHARS);
         let _ = writeln!(
             s,
             "  {:<cw$} {:<vw$} {:>5} {:>5}  {:^23}  {:^23}",

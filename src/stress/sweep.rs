@@ -550,9 +550,8 @@ pub(super) fn road_cells(axes: &[Axis]) -> u64 {
 
 /// [`Sweep::cells`] of these axes (in canonical order), unbounded.
 fn cells(axes: &[Axis]) -> u128 {
-    let road_digit = [AxisName::ROAD, AxisName::GRADE_AMPLITUDE_PCT, AxisName::WAVELENGTH_M];
     axes.iter()
-        .filter(|a| !road_digit.contains(&a.name))
+        .filter(|a| a.name != AxisName::ROAD && !a.name.is_generated_road_number())
         .map(|a| a.values.grid_len() as u128)
         .product::<u128>()
         * road_cells(axes) as u128

@@ -120,10 +120,7 @@ pub fn register(registry: &mut ControllerRegistry) {
         ("pid-ff", "the same PID with slope feedforward", true),
     ] {
         registry.register(name, description, move |ctx| {
-            let path = match ctx.config {
-                Some(path) => path.to_owned(),
-                None => ctx.vehicle_file(&gains_file_name(ctx.vehicle_name)),
-            };
+            let path = ctx.vehicle_settings_file(&gains_file_name(ctx.vehicle_name));
             if !path.is_file() {
                 return Err(ControllerError::Other {
                     name: name.to_owned(),
