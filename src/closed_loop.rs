@@ -172,6 +172,9 @@ pub fn run_closed_loop(
                     a_mps2: state.a_mps2,
                     motor_power_w: state.motor_torque_nm * state.motor_speed_radps,
                     mode: mode.get(),
+                    station_m: state.x_m,
+                    lateral_m: state.lateral_m,
+                    grade_rad: state.grade_rad,
                 });
             }
             on_row(&ClosedLoopRow {

@@ -34,6 +34,71 @@ pub struct MetricSample {
     pub motor_power_w: f64,
     /// Actuator in use.
     pub mode: Mode,
+    /// Station of the car along the road, m.
+    pub station_m: f64,
+    /// The car's lateral offset from the centre line, positive left, m.
+    pub lateral_m: f64,
+    /// True grade of the road under the car, rad.
+    pub grade_rad: f64,
+}
+
+/// The metrics of one stretch of road, [`by_station`]'s bin.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct StationBin {
+    /// Where the stretch starts, m (a whole number of bins from station 0).
+    pub start_m: f64,
+    /// Where it ends, m.
+    pub end_m: f64,
+    /// The 10 ms samples the car spent on it.
+    pub samples: usize,
+    /// RMS speed error over them, km/h.
+    pub rms_error_kmh: f64,
+    /// Largest speed error, km/h.
+    pub max_abs_error_kmh: f64,
+    /// Mean true grade under the car, %.
+    pub mean_grade_pct: f64,
+    /// Largest distance of the car from the centre line, m.
+    pub max_abs_lateral_m: f64,
+}
+
+/// The length of the stretches [`by_station`] gives in a run's summary, m.
+pub const STATION_BIN_M: f64 = 100.0;
+
+/// The run's speed error, grade and lateral offset by stretch of road: the samples
+/// binned by the car's station into stretches `bin_m` long (bin k covers
+/// [k bin_m, (k + 1) bin_m)), in station order; stretches the car never drove on are
+/// left out. Where a hill or a bend costs a controller shows as a stretch's error.
+pub fn by_station(rows: &[MetricSample], bin_m: f64) -> Vec<StationBin> {
+    #[derive(Default)]
+    struct Acc {
+        n: usize,
+        sum_sq_kmh2: f64,
+        max_abs_kmh: f64,
+        sum_grade_pct: f64,
+        max_abs_lateral_m: f64,
+    }
+    let mut bins: std::collections::BTreeMap<i64, Acc> = std::collections::BTreeMap::new();
+    for r in rows {
+        let k = (r.station_m / bin_m).floor() as i64;
+        let e = (r.v_mps - r.v_ref_mps) * KMH_PER_MPS;
+        let a = bins.entry(k).or_default();
+        a.n += 1;
+        a.sum_sq_kmh2 += e * e;
+        a.max_abs_kmh = a.max_abs_kmh.max(e.abs());
+        a.sum_grade_pct += 100.0 * r.grade_rad.tan();
+        a.max_abs_lateral_m = a.max_abs_lateral_m.max(r.lateral_m.abs());
+    }
+    bins.into_iter()
+        .map(|(k, a)| StationBin {
+            start_m: k as f64 * bin_m,
+            end_m: (k + 1) as f64 * bin_m,
+            samples: a.n,
+            rms_error_kmh: (a.sum_sq_kmh2 / a.n as f64).sqrt(),
+            max_abs_error_kmh: a.max_abs_kmh,
+            mean_grade_pct: a.sum_grade_pct / a.n as f64,
+            max_abs_lateral_m: a.max_abs_lateral_m,
+        })
+        .collect()
 }
 
 /// A run's metrics; `None` where a metric does not apply.
@@ -500,6 +565,7 @@ mod set_point_tests {
                 target_mps: target,
                 shape: SegmentShape::Step,
             }],
+            speed_cap: None,
             name: "step".into(),
         }
     }
@@ -522,6 +588,9 @@ mod set_point_tests {
                     a_mps2: 0.0,
                     motor_power_w: 0.0,
                     mode: Mode::Coast,
+                    station_m: 0.0,
+                    lateral_m: 0.0,
+                    grade_rad: 0.0,
                 }
             })
             .collect()
@@ -543,6 +612,9 @@ mod set_point_tests {
                     a_mps2: 0.0,
                     motor_power_w: 0.0,
                     mode: Mode::Coast,
+                    station_m: 0.0,
+                    lateral_m: 0.0,
+                    grade_rad: 0.0,
                 }
             })
             .collect();

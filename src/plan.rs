@@ -56,10 +56,34 @@ pub struct Scenario {
     pub initial_speed_mps: f64,
     /// The reference profile; the run lasts until the last segment's end.
     pub segments: Vec<Segment>,
+    /// `[speed_cap]`: cap the reference where the road curves
+    /// ([`CurvatureSpeedCap`]); a run's own cap (`run --max-lateral-accel`,
+    /// [`crate::experiment::ExperimentBuilder::curvature_speed_cap`]) replaces it.
+    #[serde(default)]
+    pub speed_cap: Option<SpeedCapSettings>,
     /// File stem, set at load.
     #[serde(skip)]
     pub name: String,
 }
+
+/// A scenario's `[speed_cap]`: the reference capped at `sqrt(a / |curvature|)` over the
+/// curvature within a preview ahead of the car.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SpeedCapSettings {
+    /// The largest lateral acceleration the cap allows, m/s^2.
+    pub max_lateral_accel_mps2: f64,
+    /// How far ahead of the car the curvature is looked at, m.
+    #[serde(default = "default_preview_m")]
+    pub preview_m: f64,
+}
+
+fn default_preview_m() -> f64 {
+    DEFAULT_CURVATURE_PREVIEW_M
+}
+
+/// The default preview of a curvature speed cap, m.
+pub const DEFAULT_CURVATURE_PREVIEW_M: f64 = 50.0;
 
 /// A plan: reach `target_mps` within `horizon_s` of `issued_s`. It also carries the
 /// planner's reference speed at `issued_s`, so that a reference-tracking controller
@@ -111,6 +135,23 @@ impl PlanClock {
     }
 }
 
+/// The distance `reference` drives over `duration_s`, m: its speed integrated by the
+/// trapezoid rule on the trace's period (what a road must hold: the experiment refuses a
+/// shorter one up front, and the sweep's generated curved roads are made this long).
+pub fn distance_driven_m(reference: &dyn SpeedReference, duration_s: f64) -> f64 {
+    use crate::types::TRACE_PERIOD_S;
+    let steps = (duration_s / TRACE_PERIOD_S).ceil() as usize;
+    (0..steps)
+        .map(|k| {
+            let (t0, t1) = (
+                k as f64 * TRACE_PERIOD_S,
+                ((k + 1) as f64 * TRACE_PERIOD_S).min(duration_s),
+            );
+            0.5 * (reference.reference_mps(t0) + reference.reference_mps(t1)) * (t1 - t0)
+        })
+        .sum()
+}
+
 /// A speed reference: what the car is asked to do over a run, and the plans the
 /// planner publishes from it.
 ///
@@ -152,6 +193,11 @@ pub trait SpeedReference: Send + Sync {
     /// The road this reference brings, if any (a drive cycle with a grade column builds
     /// one); the experiment drives it unless a terrain is given.
     fn road(&self) -> Option<SharedRoad> {
+        None
+    }
+    /// The curvature speed cap the reference asks for, if any (a scenario's
+    /// `[speed_cap]`): (max lateral acceleration m/s^2, preview m).
+    fn speed_cap(&self) -> Option<(f64, f64)> {
         None
     }
 }
@@ -212,6 +258,9 @@ impl SpeedReference for WithPlannerRate {
     }
     fn road(&self) -> Option<SharedRoad> {
         self.inner.road()
+    }
+    fn speed_cap(&self) -> Option<(f64, f64)> {
+        self.inner.speed_cap()
     }
 }
 
@@ -326,6 +375,9 @@ impl SpeedReference for Scenario {
     fn name(&self) -> &str {
         &self.name
     }
+    fn speed_cap(&self) -> Option<(f64, f64)> {
+        self.speed_cap.map(|c| (c.max_lateral_accel_mps2, c.preview_m))
+    }
     fn duration_s(&self) -> f64 {
         Scenario::duration_s(self)
     }
@@ -366,6 +418,12 @@ impl Scenario {
         check!(c, range_open_low, self.lookahead_s, 0.0, 60.0, "s")?;
         check!(c, range_open_low, self.min_horizon_s, 0.0, self.lookahead_s, "s")?;
         check!(c, range, self.initial_speed_mps, 0.0, 60.0, "m/s")?;
+        if let Some(cap) = &self.speed_cap {
+            let (lo, hi) = MAX_LATERAL_ACCEL_RANGE_MPS2;
+            check!(c, range, "speed_cap.", cap.max_lateral_accel_mps2, lo, hi, "m/s^2")?;
+            let (lo, hi) = CURVATURE_PREVIEW_RANGE_M;
+            check!(c, range, "speed_cap.", cap.preview_m, lo, hi, "m")?;
+        }
         if self.segments.is_empty() {
             return Err(c.error(key!(self.segments), "[]", "must list at least one segment"));
         }
@@ -504,6 +562,7 @@ mod tests {
                     shape: SegmentShape::Step,
                 },
             ],
+            speed_cap: None,
             name: "set-point".into(),
         }
     }

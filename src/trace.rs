@@ -32,6 +32,7 @@ pub fn columns() -> Vec<String> {
             cols.push(format!("{quantity}_{w}"));
         }
     }
+    cols.extend(["lateral_m", "roll_rad", "yaw_rad", "steer_rad"].map(String::from));
     cols
 }
 
@@ -53,6 +54,7 @@ pub fn row(s: &VehicleState) -> Vec<f64> {
     r.extend(s.wheels.iter().map(|w| w.omega_radps));
     r.extend(s.wheels.iter().map(|w| w.slip));
     r.extend(s.wheels.iter().map(|w| w.fz_n));
+    r.extend([s.lateral_m, s.roll_rad(), s.yaw_rad(), s.steer_rad]);
     r
 }
 
@@ -66,6 +68,7 @@ pub fn measured_columns() -> Vec<String> {
             cols.push(format!("{quantity}_{w}"));
         }
     }
+    cols.extend(["roll_meas_rad", "yaw_meas_rad"].map(String::from));
     cols
 }
 
@@ -74,6 +77,7 @@ pub fn measured_row(m: &Measurements) -> Vec<f64> {
     let mut r = vec![m.speed_mps, m.accel_mps2, m.pitch_rad, m.grade_rad];
     r.extend(m.wheel_speeds_radps);
     r.extend(m.slip);
+    r.extend([m.roll_rad, m.yaw_rad]);
     r
 }
 

@@ -301,3 +301,67 @@ fn stanley_drives_the_banked_curved_hill_and_the_grade_estimate_holds() {
     );
     assert!(arc.grade_error_rms_rad < 1f64.to_radians(), "{arc:?}");
 }
+
+/// At the neutral speed of a banked circle (R = 40 m, tan(phi) = 0.15, 7.67 m/s) the
+/// specific force is normal to the road, so the IMU (the e2o's MTi-30 with its noise,
+/// seed 0) reads, over the last 10 s: a lateral specific force of zero (within 0.05 m/s^2,
+/// against the 1.47 m/s^2 of v^2/R the same turn on flat ground would read), a body-z
+/// rate of (v/R) cos(phi) within 0.5 % (the body's z axis leans with the road), an AHRS roll of the bank angle -phi (left side down) within
+/// 0.02 rad, and an AHRS yaw within 3 sigma (3 degrees) of the body's true heading.
+#[test]
+fn the_imu_sees_roll_yaw_and_lateral_force_on_a_banked_circle() {
+    let platform = common::platform("e2o");
+    let vehicle = platform.vehicle.clone();
+    let (radius_m, tan_phi) = (40.0, 0.15);
+    let bank_rad = f64::atan(tan_phi);
+    let speed_mps = (STANDARD_GRAVITY_MPS2 * radius_m * tan_phi).sqrt();
+    let road = banked_arc(radius_m, bank_rad);
+    let duration_s = 26.0;
+    let config = SimConfig::for_duration(&vehicle, duration_s, speed_mps);
+    let mut sim = Simulation::new(vehicle.clone(), road.clone(), &config);
+    let mut perception = platform.perception(sim.dt_s(), 0, &sim.state()).unwrap();
+    let mut driver = common::CircleDriver::new(&vehicle, radius_m, speed_mps);
+    let steps = (duration_s / sim.dt_s()).round() as u64;
+    let window_from = steps - (10.0 / sim.dt_s()).round() as u64;
+    let (mut n, mut fy, mut yaw_rate, mut roll, mut speed, mut worst_yaw_error) = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0_f64);
+    let mut state = sim.state();
+    let mut last_imu_t = f64::NAN;
+    for k in 1..=steps {
+        let command = driver.command(&road, &state);
+        sim.step(&command).expect("the banked circle drives");
+        state = sim.state();
+        perception.observe(k, &state);
+        let imu = *perception.last_imu().expect("the e2o has an IMU");
+        if k >= window_from && imu.t_s != last_imu_t {
+            last_imu_t = imu.t_s;
+            let m = perception.measurements();
+            n += 1.0;
+            fy += imu.specific_force_mps2[1];
+            yaw_rate += imu.rate_radps[2];
+            roll += m.roll_rad;
+            speed += state.v_mps;
+            let yaw_error = gradbed::terrain::centerline::wrap_angle(m.yaw_rad - state.yaw_rad());
+            worst_yaw_error = worst_yaw_error.max(yaw_error.abs());
+        }
+    }
+    let (fy, yaw_rate, roll, speed) = (fy / n, yaw_rate / n, roll / n, speed / n);
+    let expected_rate = speed / radius_m * bank_rad.cos();
+    println!(
+        "banked circle at {speed:.3} m/s: lateral specific force {fy:+.4} m/s^2 (flat: {:.3}), body-z rate {yaw_rate:.5} rad/s ((v/R) cos(phi) {expected_rate:.5}), AHRS roll {roll:+.5} rad (bank -{bank_rad:.5}), worst AHRS yaw error {worst_yaw_error:.4} rad, true roll now {:+.5} rad",
+        speed * speed / radius_m,
+        state.roll_rad()
+    );
+    assert!(fy.abs() < 0.05, "lateral specific force {fy} m/s^2");
+    assert!(
+        (yaw_rate / expected_rate - 1.0).abs() < 0.005,
+        "body-z rate {yaw_rate} rad/s"
+    );
+    assert!(
+        (roll + bank_rad).abs() < 0.02,
+        "AHRS roll {roll} rad vs bank {bank_rad} rad"
+    );
+    assert!(
+        worst_yaw_error < 3.0f64.to_radians(),
+        "AHRS yaw error {worst_yaw_error} rad"
+    );
+}

@@ -145,8 +145,9 @@ class Experiment:
                 returning ``(pedal, brake)`` and optionally ``reset()``,
                 ``on_plan(plan, measurements)`` and a ``name`` attribute.
                 ``measurements`` is a dict: ``t_s``, ``speed_mps``, ``accel_mps2``,
-                ``pitch_rad``, ``grade_rad`` (the estimate), ``wheel_speeds_radps``
-                and ``slip`` (fl, fr, rl, rr). ``plan`` is a dict: ``target_mps``,
+                ``pitch_rad``, ``grade_rad`` (the estimate), ``roll_rad``,
+                ``yaw_rad`` (the AHRS's), ``wheel_speeds_radps`` and ``slip``
+                (fl, fr, rl, rr). ``plan`` is a dict: ``target_mps``,
                 ``horizon_s``, ``issued_s``, ``reference_mps``.
             csv: write the trace CSV here (the file ``gradbed run --csv`` writes).
             record: write the rerun recording here (``gradbed run --record``).

@@ -343,6 +343,8 @@ fn measurements<'py>(py: Python<'py>, m: &Measurements) -> PyResult<Bound<'py, P
     d.set_item("accel_mps2", m.accel_mps2)?;
     d.set_item("pitch_rad", m.pitch_rad)?;
     d.set_item("grade_rad", m.grade_rad)?;
+    d.set_item("roll_rad", m.roll_rad)?;
+    d.set_item("yaw_rad", m.yaw_rad)?;
     d.set_item("wheel_speeds_radps", m.wheel_speeds_radps.to_vec())?;
     d.set_item("slip", m.slip.to_vec())?;
     Ok(d)

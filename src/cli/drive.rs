@@ -7,10 +7,13 @@ use anyhow::Context as _;
 use clap::Args;
 
 use super::{f64_in, CliError, Context};
+use crate::control::lateral::{PathFollowerKind, SteeringGeometry};
+use crate::estimation::localization::{LocalizationParams, Localizer};
 use crate::experiment::FixedPedals;
 use crate::record::{RecordRow, Sink, SinkError, Tee};
 use crate::run_loop::{run_open_loop, RunPeriods};
 use crate::sim::{SimConfig, Simulation, VehicleState};
+use crate::terrain::Road;
 use crate::trace::CsvTrace;
 use crate::types::PedalCommand;
 
@@ -72,7 +75,26 @@ pub struct BenchArgs {
     /// (the default advances it directly then: the same trajectory, cheaper).
     #[arg(long = "pipeline-every-step")]
     pub pipeline_every_step: bool,
+    /// The path follower that steers, on the true pose (`none`, `pure-pursuit`,
+    /// `stanley`); default: `stanley` on a road that curves within the first
+    /// kilometre of its start, `none` on a straight one.
+    #[arg(long = "path-follower", value_name = "FOLLOWER")]
+    pub path_follower: Option<PathFollowerKind>,
 }
+
+/// Whether `road` curves anywhere within [`BENCH_CURVE_PROBE_M`] of its start (sampled
+/// every metre): the bench then steers by default.
+fn curves_near_start(road: &dyn Road) -> bool {
+    let start_m = road.start_station_m();
+    let end_m = road.domain_m().map_or(f64::INFINITY, |d| d.1);
+    (0..BENCH_CURVE_PROBE_M as usize)
+        .map(|k| start_m + k as f64)
+        .take_while(|&s| s <= end_m)
+        .any(|s| road.curvature_1pm(s) != 0.0)
+}
+
+/// How far past its start `bench` looks for a bend, m.
+const BENCH_CURVE_PROBE_M: f64 = 1000.0;
 
 /// Summary statistics of a run, gathered as a sink of its rows.
 #[derive(Debug, Default)]
@@ -195,6 +217,11 @@ pub(super) fn bench(args: BenchArgs, ctx: &Context) -> Result<(), CliError> {
         .map_err(CliError::bad_input)?;
     let (vehicle, terrain) = (exp.platform().vehicle.clone(), exp.shared_terrain());
     let command = PedalCommand::pedals(0.7, 0.0);
+    let follower_kind = args.path_follower.unwrap_or(if curves_near_start(terrain.as_ref()) {
+        PathFollowerKind::Stanley
+    } else {
+        PathFollowerKind::None
+    });
     let mut factors = Vec::new();
     for _ in 0..args.repeats {
         let config = SimConfig {
@@ -204,13 +231,24 @@ pub(super) fn bench(args: BenchArgs, ctx: &Context) -> Result<(), CliError> {
         };
         let wall = Instant::now();
         let mut sim = Simulation::with_road(vehicle.clone(), terrain.clone(), &config);
-        run_open_loop(&mut sim, args.duration_s, RunPeriods::default(), |_| command, |_| {})
+        // The follower steers on the true pose (an ideal localiser), at the control period.
+        let mut follower = follower_kind.build(SteeringGeometry::of(&vehicle));
+        let mut localizer = Localizer::new(LocalizationParams::default(), 0);
+        let road = terrain.as_ref();
+        let driver = |s: &VehicleState| match follower.as_mut() {
+            Some(f) => PedalCommand {
+                steer_rad: f.steer_rad(&localizer.measure(s), road),
+                ..command
+            },
+            None => command,
+        };
+        run_open_loop(&mut sim, args.duration_s, RunPeriods::default(), driver, |_| {})
             .map_err(CliError::run_failed)?;
         factors.push(args.duration_s / wall.elapsed().as_secs_f64());
     }
     factors.sort_by(f64::total_cmp);
     outln!(
-        "gradbed bench: {} s open-loop drive of {} on {} at {:.0} Hz physics{}, {} runs (including world setup)",
+        "gradbed bench: {} s open-loop drive of {} on {} at {:.0} Hz physics{}{}, {} runs (including world setup)",
         args.duration_s,
         vehicle.name,
         terrain.name(),
@@ -219,6 +257,10 @@ pub(super) fn bench(args: BenchArgs, ctx: &Context) -> Result<(), CliError> {
             ", rapier's pipeline every step"
         } else {
             ""
+        },
+        match follower_kind {
+            PathFollowerKind::None => String::new(),
+            k => format!(", steered by {k}"),
         },
         factors.len()
     );

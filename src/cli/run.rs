@@ -23,7 +23,7 @@ use crate::trace::CsvTrace;
 use crate::STANDARD_GRAVITY_MPS2;
 
 /// `--curvature-preview`'s default, m.
-pub const DEFAULT_CURVATURE_PREVIEW_M: f64 = 50.0;
+pub const DEFAULT_CURVATURE_PREVIEW_M: f64 = crate::plan::DEFAULT_CURVATURE_PREVIEW_M;
 
 /// The controller `gradbed run` uses unless told otherwise.
 pub const DEFAULT_CONTROLLER: &str = "ga-sdc";
@@ -87,6 +87,10 @@ pub struct RunArgs {
     /// The run index to replay (see `--sweep`).
     #[arg(long, requires = "sweep")]
     pub case: Option<u64>,
+    /// Print the speed error, grade and lateral offset by 100 m stretch of road (the
+    /// summary JSON's `by_station`).
+    #[arg(long = "by-station")]
+    pub by_station: bool,
     /// Write the summary JSON here.
     #[arg(long)]
     pub json: Option<PathBuf>,
@@ -119,6 +123,7 @@ impl Default for RunArgs {
             curvature_preview_m: DEFAULT_CURVATURE_PREVIEW_M,
             sweep: None,
             case: None,
+            by_station: false,
             json: None,
             csv: None,
             record: super::record::RecordArgs {
@@ -145,6 +150,22 @@ pub(super) fn impacts_line(s: &RunSummary) -> String {
             if n == 1 { "" } else { "s" },
             IMPACT_WARNING_MPS2 / g
         ),
+    }
+}
+
+/// Prints a run's metrics by stretch of road as a table.
+pub fn print_by_station(bins: &[crate::metrics::StationBin]) {
+    outln!("  by station       m   RMS error km/h   max |error| km/h   mean grade %   max |offset| m");
+    for b in bins {
+        outln!(
+            "  {:>7.0} - {:>7.0} {:>16.3} {:>18.3} {:>14.2} {:>16.3}",
+            b.start_m,
+            b.end_m,
+            b.rms_error_kmh,
+            b.max_abs_error_kmh,
+            b.mean_grade_pct,
+            b.max_abs_lateral_m
+        );
     }
 }
 
@@ -348,6 +369,9 @@ pub(super) fn run(args: RunArgs, ctx: &Context) -> Result<(), CliError> {
     summary.provenance = Some(provenance);
     let summary = &summary;
     print_summary(summary);
+    if args.by_station {
+        print_by_station(&summary.by_station);
+    }
     if let Some(path) = &recording {
         outln!("  recording               {}", path.display());
     }

@@ -141,6 +141,12 @@ pub struct Measurements {
     pub pitch_rad: f64,
     /// Road grade estimate, uphill positive, rad.
     pub grade_rad: f64,
+    /// Roll, right side down positive: the AHRS's, else the accelerometer's tilt
+    /// `atan2(f_y, f_z)` (exact only at rest), rad.
+    pub roll_rad: f64,
+    /// Yaw (heading from world x, counter-clockwise) within (-pi, pi]: the AHRS's, else
+    /// the z gyro's integral from 0 at the start, rad.
+    pub yaw_rad: f64,
     /// Slip ratio estimate per wheel.
     pub slip: [f64; 4],
     /// Time of the encoder sample behind speed, wheel speeds, acceleration, slip, s.
@@ -213,6 +219,10 @@ impl Estimator {
         }
         let squat = self.squat_rad_per_mps2 * f[0];
         let m = &mut self.m;
+        m.roll_rad = s.ahrs_roll_rad.unwrap_or_else(|| f[1].atan2(f[2]));
+        m.yaw_rad = s
+            .ahrs_yaw_rad
+            .unwrap_or_else(|| crate::terrain::centerline::wrap_angle(m.yaw_rad + s.rate_radps[2] * period_s));
         m.pitch_rad = s.ahrs_pitch_rad.unwrap_or(pitch);
         m.grade_rad = match self.params.grade_estimator {
             GradeEstimatorKind::AhrsPitch => s.ahrs_pitch_rad.unwrap_or(pitch),
@@ -365,6 +375,8 @@ impl Perception {
                     specific_force_mps2: specific_force.to_array(),
                     rate_radps: rate.to_array(),
                     pitch_rad: truth.pitch_rad,
+                    roll_rad: truth.roll_rad(),
+                    yaw_rad: truth.yaw_rad(),
                 },
             );
             self.estimator.on_imu(&sample, self.imu.period_s());

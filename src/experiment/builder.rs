@@ -297,7 +297,11 @@ impl ExperimentBuilder {
             (None, None) => crate::terrain::load_road(&resolve("terrain", "terrains", DEFAULT_TERRAIN)?)?,
         };
         input_files.extend(reference_file);
-        let reference = match (reference, self.speed_cap) {
+        // The run's own cap replaces the reference's (a scenario's `[speed_cap]`).
+        let speed_cap = self
+            .speed_cap
+            .or_else(|| reference.as_ref().and_then(|r| r.speed_cap()));
+        let reference = match (reference, speed_cap) {
             (Some(inner), Some((max_lateral_accel_mps2, preview_m))) => {
                 check_range(
                     "max_lateral_accel_mps2",
@@ -363,18 +367,9 @@ impl ExperimentBuilder {
             });
         }
         if let (Some(r), Some(duration_s), Some((_, end_m))) = (&reference, duration_s, terrain.domain_m()) {
-            // The distance the reference drives, by the trapezoid rule on the trace's
-            // period: a road that ends before it fails the run up front, not midway.
-            let steps = (duration_s / TRACE_PERIOD_S).ceil() as usize;
-            let distance_m: f64 = (0..steps)
-                .map(|k| {
-                    let (t0, t1) = (
-                        k as f64 * TRACE_PERIOD_S,
-                        ((k + 1) as f64 * TRACE_PERIOD_S).min(duration_s),
-                    );
-                    0.5 * (r.reference_mps(t0) + r.reference_mps(t1)) * (t1 - t0)
-                })
-                .sum();
+            // A road that ends before the distance the reference drives fails the run
+            // up front, not midway.
+            let distance_m = crate::plan::distance_driven_m(r.as_ref(), duration_s);
             let start_m = terrain.start_station_m();
             let needed_m = start_m + distance_m + super::ROAD_END_MARGIN_M;
             if needed_m > end_m {

@@ -134,6 +134,11 @@ pub struct RunSummary {
     pub real_time_factor: f64,
     /// The metrics.
     pub metrics: Metrics,
+    /// The run's speed error, grade and lateral offset by stretch of road
+    /// ([`crate::metrics::by_station`], [`crate::metrics::STATION_BIN_M`] long); empty
+    /// open loop.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub by_station: Vec<crate::metrics::StationBin>,
     /// The largest mean acceleration of the chassis over a 10 ms window
     /// ([`crate::sim::IMPACT_WINDOW_S`], gravity excluded), m/s^2.
     pub peak_accel_mps2: f64,
@@ -388,6 +393,7 @@ impl Experiment {
             None => Metrics::default(),
         };
         let drive_quality = reference.map(|r| drive_quality(r, &result.samples, &self.road_load()));
+        let by_station = crate::metrics::by_station(&result.samples, crate::metrics::STATION_BIN_M);
         let end = sim.state();
         let energy = EnergySummary::new(
             &end.energy,
@@ -404,6 +410,7 @@ impl Experiment {
             wall_time_s: result.wall_time_s,
             real_time_factor: result.sim_time_s / result.wall_time_s.max(1e-9),
             metrics,
+            by_station,
             drive_quality,
             energy,
             air_density_kgpm3: self.air_density_kgpm3,

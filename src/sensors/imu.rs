@@ -1,10 +1,13 @@
 //! A chassis-mounted MEMS IMU (Xsens MTi-30 class): accelerometer, gyro, and the AHRS
-//! roll/pitch output.
+//! roll, pitch and yaw outputs.
 //!
 //! Defaults follow the MTi 10-series datasheet and user manual (Xsens document
 //! MT0605P) for the MTi-30: gyro noise density 0.03 deg/s/sqrt(Hz), in-run bias
 //! stability 18 deg/h; accelerometer noise density 80 ug/sqrt(Hz), in-run bias
-//! stability 40 ug; AHRS roll/pitch accuracy 0.2 deg static, 0.5 deg dynamic.
+//! stability 40 ug; AHRS roll/pitch accuracy 0.2 deg static, 0.5 deg dynamic, heading
+//! (yaw) 1 deg. Each AHRS angle's error is its own first-order Gauss-Markov process
+//! on its own noise stream (pitch's stream predates the others, so adding them left
+//! every earlier pitch output as it was).
 //!
 //! Each output is the average over its output period, as the MTi's strapdown
 //! integration (delta-v, delta-q at 2 kHz) delivers it: the specific force is the
@@ -36,12 +39,14 @@ pub struct ImuParams {
     pub gyro_bias_radps: [f64; 3],
     /// Gyro bias random walk, (rad/s)/sqrt(s).
     pub gyro_bias_walk_radps_per_sqrt_s: f64,
-    /// Whether the AHRS roll/pitch output is available.
+    /// Whether the AHRS roll/pitch/yaw output is available.
     pub ahrs_enabled: bool,
-    /// AHRS pitch error (1 sigma) while the car is quasi-static, rad.
+    /// AHRS roll and pitch error (1 sigma) while the car is quasi-static, rad.
     pub ahrs_static_error_rad: f64,
-    /// AHRS pitch error (1 sigma) while accelerating, braking or turning, rad.
+    /// AHRS roll and pitch error (1 sigma) while accelerating, braking or turning, rad.
     pub ahrs_dynamic_error_rad: f64,
+    /// AHRS yaw (heading) error (1 sigma), rad.
+    pub ahrs_yaw_error_rad: f64,
     /// Correlation time of the AHRS error (first-order Gauss-Markov), s.
     pub ahrs_error_time_constant_s: f64,
 }
@@ -64,6 +69,7 @@ impl Default for ImuParams {
             ahrs_enabled: true,
             ahrs_static_error_rad: 0.2 * DEG,
             ahrs_dynamic_error_rad: 0.5 * DEG,
+            ahrs_yaw_error_rad: 1.0 * DEG,
             ahrs_error_time_constant_s: 5.0,
         }
     }
@@ -129,6 +135,7 @@ impl ImuParams {
         )?;
         check!(c, range, "sensors.imu.", self.ahrs_static_error_rad, 0.0, 0.2, "rad")?;
         check!(c, range, "sensors.imu.", self.ahrs_dynamic_error_rad, 0.0, 0.2, "rad")?;
+        check!(c, range, "sensors.imu.", self.ahrs_yaw_error_rad, 0.0, 0.5, "rad")?;
         check!(
             c,
             range_open_low,
@@ -154,6 +161,12 @@ pub struct ImuSample {
     pub rate_radps: [f64; 3],
     /// AHRS pitch, nose up positive, rad (`None` when the AHRS is disabled).
     pub ahrs_pitch_rad: Option<f64>,
+    /// AHRS roll, right side down positive (about the body's x axis), rad (`None`
+    /// when the AHRS is disabled).
+    pub ahrs_roll_rad: Option<f64>,
+    /// AHRS yaw (heading from world x, counter-clockwise), rad, within (-pi, pi]
+    /// (`None` when the AHRS is disabled).
+    pub ahrs_yaw_rad: Option<f64>,
 }
 
 /// What the IMU senses at a sample: the true averages over the last period.
@@ -165,6 +178,10 @@ pub struct ImuTruth {
     pub rate_radps: [f64; 3],
     /// True body pitch, nose up positive, rad.
     pub pitch_rad: f64,
+    /// True body roll, right side down positive, rad.
+    pub roll_rad: f64,
+    /// True body yaw (heading from world x, counter-clockwise), rad.
+    pub yaw_rad: f64,
 }
 
 /// The IMU's state: biases and the AHRS error.
@@ -175,9 +192,13 @@ pub struct Imu {
     accel_bias: [f64; 3],
     gyro_bias: [f64; 3],
     ahrs_error_rad: f64,
+    ahrs_roll_error_rad: f64,
+    ahrs_yaw_error_rad: f64,
     accel_noise: Noise,
     gyro_noise: Noise,
     ahrs_noise: Noise,
+    ahrs_roll_noise: Noise,
+    ahrs_yaw_noise: Noise,
 }
 
 /// Above this deviation of |specific force| from g, or this body rate, the AHRS is in
@@ -190,15 +211,23 @@ impl Imu {
     pub fn new(params: &ImuParams, scale: f64, seed: u64) -> Self {
         let mut ahrs_noise = Noise::new(seed, stream::AHRS);
         let ahrs_error_rad = scale * params.ahrs_static_error_rad * ahrs_noise.normal();
+        let mut ahrs_roll_noise = Noise::new(seed, stream::AHRS_ROLL);
+        let ahrs_roll_error_rad = scale * params.ahrs_static_error_rad * ahrs_roll_noise.normal();
+        let mut ahrs_yaw_noise = Noise::new(seed, stream::AHRS_YAW);
+        let ahrs_yaw_error_rad = scale * params.ahrs_yaw_error_rad * ahrs_yaw_noise.normal();
         Self {
             params: params.clone(),
             scale,
             accel_bias: params.accel_bias_mps2.map(|b| b * scale),
             gyro_bias: params.gyro_bias_radps.map(|b| b * scale),
             ahrs_error_rad,
+            ahrs_roll_error_rad,
+            ahrs_yaw_error_rad,
             accel_noise: Noise::new(seed, stream::ACCEL),
             gyro_noise: Noise::new(seed, stream::GYRO),
             ahrs_noise,
+            ahrs_roll_noise,
+            ahrs_yaw_noise,
         }
     }
 
@@ -225,7 +254,7 @@ impl Imu {
                 + p.gyro_noise_density_radps_per_sqrt_hz * white * self.gyro_noise.normal();
             self.gyro_bias[axis] += p.gyro_bias_walk_radps_per_sqrt_s * walk * self.gyro_noise.normal();
         }
-        let ahrs_pitch_rad = p.ahrs_enabled.then(|| {
+        let (ahrs_pitch_rad, ahrs_roll_rad, ahrs_yaw_rad) = if p.ahrs_enabled {
             let f = truth.specific_force_mps2;
             let accel_dev = ((f[0] * f[0] + f[1] * f[1] + f[2] * f[2]).sqrt() - crate::STANDARD_GRAVITY_MPS2).abs();
             let rate = truth.rate_radps.iter().map(|r| r * r).sum::<f64>().sqrt();
@@ -235,17 +264,30 @@ impl Imu {
             } else {
                 p.ahrs_static_error_rad
             } * self.scale;
-            // First-order Gauss-Markov error with stationary standard deviation sigma.
+            // First-order Gauss-Markov errors with stationary standard deviation sigma.
             let phi = (-period / p.ahrs_error_time_constant_s).exp();
-            self.ahrs_error_rad =
-                phi * self.ahrs_error_rad + sigma * (1.0 - phi * phi).sqrt() * self.ahrs_noise.normal();
-            truth.pitch_rad + self.ahrs_error_rad
-        });
+            let drive = (1.0 - phi * phi).sqrt();
+            self.ahrs_error_rad = phi * self.ahrs_error_rad + sigma * drive * self.ahrs_noise.normal();
+            self.ahrs_roll_error_rad = phi * self.ahrs_roll_error_rad + sigma * drive * self.ahrs_roll_noise.normal();
+            self.ahrs_yaw_error_rad = phi * self.ahrs_yaw_error_rad
+                + p.ahrs_yaw_error_rad * self.scale * drive * self.ahrs_yaw_noise.normal();
+            (
+                Some(truth.pitch_rad + self.ahrs_error_rad),
+                Some(truth.roll_rad + self.ahrs_roll_error_rad),
+                Some(crate::terrain::centerline::wrap_angle(
+                    truth.yaw_rad + self.ahrs_yaw_error_rad,
+                )),
+            )
+        } else {
+            (None, None, None)
+        };
         ImuSample {
             t_s,
             specific_force_mps2,
             rate_radps,
             ahrs_pitch_rad,
+            ahrs_roll_rad,
+            ahrs_yaw_rad,
         }
     }
 }

@@ -14,8 +14,12 @@ pub mod stream {
     pub const ACCEL: u64 = 1;
     /// Gyro white noise and bias walk.
     pub const GYRO: u64 = 2;
-    /// AHRS orientation error.
+    /// AHRS pitch error (the first AHRS output; its stream keeps the old name).
     pub const AHRS: u64 = 3;
+    /// AHRS roll error.
+    pub const AHRS_ROLL: u64 = 4;
+    /// AHRS yaw error.
+    pub const AHRS_YAW: u64 = 5;
     /// Wheel encoder `i` uses `ENCODER + i`.
     pub const ENCODER: u64 = 16;
 }

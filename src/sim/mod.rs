@@ -1102,7 +1102,7 @@ impl Simulation {
         let world_from_chassis = *body.position();
         let p = world_from_chassis.translation;
         // The road's frame at the car: station, tangent and grade.
-        let (station_m, _) = self.terrain.road_coordinates_m(p.x, p.y);
+        let (station_m, lateral_m) = self.terrain.road_coordinates_m(p.x, p.y);
         let tangent = self.terrain.tangent(station_m);
         let grade_rad = self.terrain.surface_grade_rad(station_m, self.extent);
         let forward = world_from_chassis.rotation * Vector::X;
@@ -1114,6 +1114,7 @@ impl Simulation {
             accel_world_mps2: self.accel_world_mps2,
             window_accel_mps2: self.window_accel_mps2,
             x_m: station_m,
+            lateral_m,
             z_m: p.z,
             v_mps: body.linvel().dot(tangent),
             a_mps2: self.accel_world_mps2.dot(tangent),

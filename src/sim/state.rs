@@ -83,6 +83,9 @@ pub struct VehicleState {
     pub window_accel_mps2: f64,
     /// Station of the centre of mass along the road, m.
     pub x_m: f64,
+    /// Lateral offset of the centre of mass from the road's centre line, positive to
+    /// its left, m.
+    pub lateral_m: f64,
     /// Elevation of the centre of mass, m.
     pub z_m: f64,
     /// Speed along the road's tangent at the car, m/s.
@@ -113,4 +116,21 @@ pub struct VehicleState {
     pub battery: Option<crate::vehicle::electric::BatteryState>,
     /// Energy totals since the start.
     pub energy: EnergyTotals,
+}
+
+impl VehicleState {
+    /// Chassis roll, right side down positive (the rotation about the chassis' x axis
+    /// of a yaw-pitch-roll sequence), rad.
+    pub fn roll_rad(&self) -> f64 {
+        let r = self.world_from_chassis.rotation;
+        let (left, up) = (r * Vector::Y, r * Vector::Z);
+        left.z.atan2(up.z)
+    }
+
+    /// Chassis yaw: the heading of its x axis from world x, counter-clockwise, within
+    /// (-pi, pi], rad.
+    pub fn yaw_rad(&self) -> f64 {
+        let forward = self.world_from_chassis.rotation * Vector::X;
+        forward.y.atan2(forward.x)
+    }
 }

@@ -29,14 +29,39 @@ impl AxisName {
     pub const GRADE_AMPLITUDE_PCT: Self = Self::named("grade_amplitude_pct");
     /// Wavelength of the generated road, m.
     pub const WAVELENGTH_M: Self = Self::named("wavelength_m");
+    /// Radius of the generated road's bends, m (absent: straight).
+    pub const CURVE_RADIUS_M: Self = Self::named("curve_radius_m");
+    /// Banking of the generated road, % (toward the inside of its bends).
+    pub const BANKING_PCT: Self = Self::named("banking_pct");
+    /// Crowned cross-fall of the generated road, %.
+    pub const CROSSFALL_PCT: Self = Self::named("crossfall_pct");
+    /// ISO 8608 class of the generated road's roughness (`none`: smooth).
+    pub const ROUGHNESS_CLASS: Self = Self::named("roughness_class");
 
-    /// The generated road's numbers: a terrain file's run has none, and with the road
-    /// they form one digit of the run numbering ([`crate::stress::Sweep::road_cells`]).
-    pub const GENERATED_ROAD_NUMBERS: [Self; 2] = [Self::GRADE_AMPLITUDE_PCT, Self::WAVELENGTH_M];
+    /// The generated road's axes: a terrain file's run has none of their values (its
+    /// road is its own), and with the road they form one digit of the run numbering
+    /// ([`crate::stress::Sweep::road_cells`]), mixed radix in this order, the last
+    /// fastest.
+    pub const GENERATED_ROAD_AXES: [Self; 6] = [
+        Self::GRADE_AMPLITUDE_PCT,
+        Self::WAVELENGTH_M,
+        Self::CURVE_RADIUS_M,
+        Self::BANKING_PCT,
+        Self::CROSSFALL_PCT,
+        Self::ROUGHNESS_CLASS,
+    ];
 
-    /// Whether this axis is one of [`Self::GENERATED_ROAD_NUMBERS`].
-    pub fn is_generated_road_number(self) -> bool {
-        Self::GENERATED_ROAD_NUMBERS.contains(&self)
+    /// Whether this axis is one of [`Self::GENERATED_ROAD_AXES`].
+    pub fn is_generated_road_axis(self) -> bool {
+        Self::GENERATED_ROAD_AXES.contains(&self)
+    }
+
+    /// Whether this axis came after result files existed: its line joins a sweep's
+    /// fingerprint only when its values differ from its default, and its value joins a
+    /// record's parameters only when it has one, so files of sweeps without it keep
+    /// their fingerprints and records.
+    pub fn is_late(self) -> bool {
+        self.index() >= Self::CURVE_RADIUS_M.index()
     }
 
     /// The axis whose key is `key`; a key without a row fails to compile.
@@ -174,7 +199,7 @@ pub struct AxisSpec {
 
 /// Every axis, in canonical order (the order that numbers a sweep's runs: append new
 /// axes at the end).
-pub static AXES: [AxisSpec; 12] = [
+pub static AXES: [AxisSpec; 16] = [
     AxisSpec {
         key: "vehicle",
         kind: AxisKind::Text {
@@ -307,7 +332,58 @@ pub static AXES: [AxisSpec; 12] = [
             set: |p, x| p.planner_rate_hz = Some(x),
         },
     },
+    AxisSpec {
+        key: "curve_radius_m",
+        kind: AxisKind::Number {
+            lo: 10.0,
+            hi: 100_000.0,
+            unit: "m",
+            default: None,
+            absent: "straight",
+            get: |p| p.curve_radius_m,
+            set: |p, x| p.curve_radius_m = Some(x),
+        },
+    },
+    AxisSpec {
+        key: "banking_pct",
+        kind: AxisKind::Number {
+            lo: -15.0,
+            hi: 15.0,
+            unit: "%",
+            default: None,
+            absent: "0",
+            get: |p| p.banking_pct,
+            set: |p, x| p.banking_pct = Some(x),
+        },
+    },
+    AxisSpec {
+        key: "crossfall_pct",
+        kind: AxisKind::Number {
+            lo: 0.0,
+            hi: 10.0,
+            unit: "%",
+            default: None,
+            absent: "0",
+            get: |p| p.crossfall_pct,
+            set: |p, x| p.crossfall_pct = Some(x),
+        },
+    },
+    AxisSpec {
+        key: "roughness_class",
+        kind: AxisKind::Text {
+            names: Names::Fixed(&ROUGHNESS_CLASS_NAMES),
+            default: Some(&[NO_ROUGHNESS]),
+            get: |p| p.roughness_class.as_deref().unwrap_or(NO_ROUGHNESS),
+            set: |p, s| p.roughness_class = (s != NO_ROUGHNESS).then(|| s.to_owned()),
+        },
+    },
 ];
+
+/// The `roughness_class` axis's name for a smooth road.
+pub const NO_ROUGHNESS: &str = "none";
+
+/// The names the `roughness_class` axis takes: none, then ISO 8608's classes.
+pub const ROUGHNESS_CLASS_NAMES: [&str; 9] = [NO_ROUGHNESS, "A", "B", "C", "D", "E", "F", "G", "H"];
 
 /// What a run on a terrain file has for the generated road's numbers.
 const TERRAIN_FILES_OWN: &str = "terrain file's";
@@ -387,12 +463,51 @@ pub struct CaseParams {
     pub actuator_delay_s: f64,
     /// Planner publish rate, Hz (`None`: the scenario's own).
     pub planner_rate_hz: Option<f64>,
+    /// Radius of the generated road's bends, m (`None`: straight, or a terrain file).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub curve_radius_m: Option<f64>,
+    /// Banking of the generated road toward the inside of its bends, % (`None`: 0).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub banking_pct: Option<f64>,
+    /// Crowned cross-fall of the generated road, % (`None`: 0).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub crossfall_pct: Option<f64>,
+    /// ISO 8608 class (`A`..`H`) of the generated road's roughness (`None`: smooth).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub roughness_class: Option<String>,
 }
 
 impl CaseParams {
     /// The generated road, if the run's road is one (else it is a terrain file).
     pub fn generated_road(&self) -> Option<RoadKind> {
         RoadKind::from_name(&self.road)
+    }
+
+    /// The shape the road-shape axes give the generated road (a class name the axis
+    /// did not accept reads as smooth).
+    pub fn road_shape(&self) -> crate::terrain::generated::RoadShape {
+        use crate::terrain::relief::roughness::RoadClass;
+        const CLASSES: [RoadClass; 8] = [
+            RoadClass::A,
+            RoadClass::B,
+            RoadClass::C,
+            RoadClass::D,
+            RoadClass::E,
+            RoadClass::F,
+            RoadClass::G,
+            RoadClass::H,
+        ];
+        crate::terrain::generated::RoadShape {
+            curve_radius_m: self.curve_radius_m,
+            banking_pct: self.banking_pct.unwrap_or(0.0),
+            crossfall_pct: self.crossfall_pct.unwrap_or(0.0),
+            roughness: self.roughness_class.as_deref().and_then(|c| {
+                ROUGHNESS_CLASS_NAMES[1..]
+                    .iter()
+                    .position(|n| *n == c)
+                    .map(|i| CLASSES[i])
+            }),
+        }
     }
 
     /// The value of a numeric axis (`None` for text axes and an absent value).
@@ -446,14 +561,30 @@ mod tests {
     /// each row's setter and getter work on its own field.
     #[test]
     fn rows_match_the_case_params_fields() {
-        let json = serde_json::to_value(CaseParams::default()).unwrap();
+        // The late axes' fields are written only when they have a value.
+        let full = CaseParams {
+            curve_radius_m: Some(100.0),
+            banking_pct: Some(1.0),
+            crossfall_pct: Some(2.0),
+            roughness_class: Some("C".into()),
+            ..CaseParams::default()
+        };
+        let json = serde_json::to_value(&full).unwrap();
         let fields: Vec<&str> = json.as_object().unwrap().keys().map(String::as_str).collect();
         let mut keys: Vec<&str> = AxisName::all().map(AxisName::key).collect();
         assert_eq!(fields.len(), keys.len());
         // serde_json's map is sorted; the rows' order is checked on the record below.
         keys.sort_unstable();
         assert_eq!(fields, keys);
-        let text = serde_json::to_string(&CaseParams::default()).unwrap();
+        let text = serde_json::to_string(&full).unwrap();
+        let plain = serde_json::to_string(&CaseParams::default()).unwrap();
+        for axis in AxisName::all() {
+            assert_eq!(
+                plain.contains(&format!("\"{}\":", axis.key())),
+                !axis.is_late(),
+                "{plain}"
+            );
+        }
         let positions: Vec<usize> = AxisName::all()
             .map(|a| text.find(&format!("\"{}\":", a.key())).unwrap())
             .collect();

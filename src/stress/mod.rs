@@ -68,7 +68,7 @@ impl Sweep {
         // grade and wavelength is one digit ([`Sweep::road_cells`]).
         let road_cells = self.road_cells();
         for axis in self.axes.iter().rev() {
-            if axis.name.is_generated_road_number() {
+            if axis.name.is_generated_road_axis() {
                 continue;
             }
             if axis.name == AxisName::ROAD {
@@ -91,7 +91,7 @@ impl Sweep {
         for axis in &self.axes {
             if let AxisValues::Distribution(d) = axis.values {
                 let x = draw(&mut rng, d, axis.name.range());
-                if !(on_file && axis.name.is_generated_road_number()) {
+                if !(on_file && axis.name.is_generated_road_axis()) {
                     params.set_number(axis.name, x);
                 }
             }
@@ -130,26 +130,28 @@ impl Sweep {
         sweep::road_cells(&self.axes)
     }
 
-    /// Sets the road, grade and wavelength of road cell `k` (below [`Self::road_cells`]).
+    /// Sets the road and the generated road's axes (grade, wavelength, shape) of road
+    /// cell `k` (below [`Self::road_cells`]).
     fn set_road(&self, params: &mut CaseParams, mut k: u64) {
-        let grades = &self.axis(AxisName::GRADE_AMPLITUDE_PCT).values;
-        let wavelengths = &self.axis(AxisName::WAVELENGTH_M).values;
-        let (na, nw) = (grades.grid_len() as u64, wavelengths.grid_len() as u64);
+        let lens = AxisName::GENERATED_ROAD_AXES.map(|a| self.axis(a).values.grid_len() as u64);
+        let span_generated: u64 = lens.iter().product();
         for road in self.names(AxisName::ROAD) {
             let generated = RoadKind::from_name(&road).is_some();
-            let span = if generated { na * nw } else { 1 };
+            let span = if generated { span_generated } else { 1 };
             if k >= span {
                 k -= span;
                 continue;
             }
             params.set_text(AxisName::ROAD, &road);
             if generated {
-                for (values, axis, i) in [
-                    (grades, AxisName::GRADE_AMPLITUDE_PCT, k / nw),
-                    (wavelengths, AxisName::WAVELENGTH_M, k % nw),
-                ] {
-                    if let AxisValues::Numbers(v) = values {
-                        params.set_number(axis, v[i as usize]);
+                // Mixed radix, the last axis fastest.
+                for (axis, n) in AxisName::GENERATED_ROAD_AXES.into_iter().zip(lens).rev() {
+                    let i = (k % n) as usize;
+                    k /= n;
+                    match &self.axis(axis).values {
+                        AxisValues::Numbers(v) => params.set_number(axis, v[i]),
+                        AxisValues::Text(v) => params.set_text(axis, &v[i]),
+                        AxisValues::Distribution(_) | AxisValues::ScenarioDefault => {}
                     }
                 }
             }
@@ -179,6 +181,9 @@ impl Sweep {
             text.push_str(&format!("path_follower={}\n", self.path_follower));
         }
         for axis in &self.axes {
+            if axis.name.is_late() && axis.values == sweep::absent_values(axis.name) {
+                continue;
+            }
             text.push_str(&format!("{}={:?}\n", axis.name.key(), axis.values));
         }
         text
@@ -318,6 +323,41 @@ mod tests {
         assert_ne!(s.case(0).seed, s.case(2).seed);
         assert_ne!(s.case(0).params.mass_error_pct, s.case(2).params.mass_error_pct);
         assert_eq!(s.case(3), s.case(3));
+    }
+
+    /// The road-shape axes join the generated road's digit of the numbering (mixed
+    /// radix, the last axis fastest); a terrain file's run has no shape; their lines join
+    /// the fingerprint only when the sweep gives them.
+    #[test]
+    fn road_shape_axes_number_with_the_generated_road() {
+        let s = sweep(
+            "description = \"t\"\nseed = 5\nfailure_rms_error_kmh = 1.0\n\
+             [axes]\ncontroller = [\"pid\"]\nroad = [\"sine\", \"flat\"]\n\
+             curve_radius_m = [50, 200]\nroughness_class = [\"none\", \"C\"]\n",
+        );
+        assert_eq!(s.road_cells(), 5);
+        assert_eq!(s.runs(), 5);
+        let shapes: Vec<(String, Option<f64>, Option<String>)> = (0..5)
+            .map(|i| {
+                let p = s.case(i).params;
+                (p.road, p.curve_radius_m, p.roughness_class)
+            })
+            .collect();
+        let c = Some("C".to_owned());
+        assert_eq!(
+            shapes,
+            vec![
+                ("sine".into(), Some(50.0), None),
+                ("sine".into(), Some(50.0), c.clone()),
+                ("sine".into(), Some(200.0), None),
+                ("sine".into(), Some(200.0), c),
+                ("flat".into(), None, None),
+            ]
+        );
+        let text = s.fingerprint_text();
+        assert!(text.contains("\ncurve_radius_m=Numbers([50.0, 200.0])\n"), "{text}");
+        assert!(text.contains("\nroughness_class=Text([\"none\", \"C\"])\n"), "{text}");
+        assert!(!text.contains("banking_pct"), "{text}");
     }
 
     /// The fingerprint's input is exactly what it was before the axes became a table,

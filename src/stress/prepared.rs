@@ -15,8 +15,17 @@ use crate::control::{Controller, ControllerError, ControllerRegistry, PreparedCo
 use crate::experiment::{Experiment, ExperimentError};
 use crate::plan::{load_reference, SpeedReference, WithPlannerRate};
 use crate::platform::Platform;
+use crate::terrain::generated::{generated_road, RoadShape};
 use crate::terrain::scaled::FrictionScaled;
 use crate::terrain::{load_road_file, LoadedRoad, SharedRoad, Terrain};
+
+/// A generated curved road is this many times as long as its scenario drives (plus
+/// the experiment's end margin), plus [`GENERATED_CURVE_EXTRA_M`]: room for a car that
+/// runs ahead of its reference.
+pub const GENERATED_CURVE_LENGTH_FACTOR: f64 = 1.2;
+
+/// See [`GENERATED_CURVE_LENGTH_FACTOR`], m.
+pub const GENERATED_CURVE_EXTRA_M: f64 = 100.0;
 
 /// Why a sweep could not be prepared, or a case built.
 #[derive(Debug, thiserror::Error)]
@@ -47,6 +56,14 @@ pub enum PrepareError {
         what: &'static str,
         /// The name.
         name: String,
+    },
+    /// A case's generated road could not be built.
+    #[error("the generated road of `{name}`: {error}")]
+    Road {
+        /// The road's name on the road axis.
+        name: String,
+        /// What is wrong with it.
+        error: String,
     },
     /// The experiment of a case could not be built.
     #[error(transparent)]
@@ -199,7 +216,6 @@ impl PreparedSweep {
         let mut model = LongitudinalModel::from_vehicle(&nominal.platform.vehicle);
         model.mass_kg *= 1.0 + p.mass_error_pct / 100.0;
         model.rolling_resistance *= 1.0 + p.rolling_resistance_error_pct / 100.0;
-        let terrain = self.terrain(case)?;
         let scenario = self
             .scenarios
             .get(&p.scenario)
@@ -208,6 +224,7 @@ impl PreparedSweep {
                 what: "scenario",
                 name: p.scenario.clone(),
             })?;
+        let terrain = self.terrain(case, scenario.as_ref())?;
         let controller = self
             .controllers
             .get(&(p.controller.clone(), nominal.stem.clone()))
@@ -239,9 +256,10 @@ impl PreparedSweep {
     }
 
     /// The plant's road of a case: the generated road (the sweep's cell size, the
-    /// case's friction scale) or the road file (its own cell size, its friction
-    /// scaled by the case's).
-    fn terrain(&self, case: &Case) -> Result<SharedRoad, PrepareError> {
+    /// case's friction scale and road shape: curved roads as long as `scenario` drives
+    /// plus a margin) or the road file (its own cell size, its friction scaled by the
+    /// case's).
+    fn terrain(&self, case: &Case, scenario: &dyn SpeedReference) -> Result<SharedRoad, PrepareError> {
         let p = &case.params;
         let mut terrain = match p.generated_road() {
             Some(road) => {
@@ -258,7 +276,21 @@ impl PreparedSweep {
                 };
                 t.cell_size_m = self.sweep.cell_size_m;
                 t.surface.friction_scale = p.friction_scale;
-                t
+                if p.friction_scale != 1.0 {
+                    t.surface.name = format!("{} x friction {}", t.surface.name, p.friction_scale);
+                }
+                let shape = p.road_shape();
+                if shape == RoadShape::default() {
+                    return Ok(Arc::new(t));
+                }
+                let length_m = GENERATED_CURVE_LENGTH_FACTOR
+                    * (crate::plan::distance_driven_m(scenario, scenario.duration_s())
+                        + crate::experiment::ROAD_END_MARGIN_M)
+                    + GENERATED_CURVE_EXTRA_M;
+                return generated_road(t, &shape, length_m, case.seed).map_err(|e| PrepareError::Road {
+                    name: p.road.clone(),
+                    error: e.to_string(),
+                });
             }
             None => match self.terrains.get(&p.road) {
                 Some(LoadedRoad::Terrain(t)) => {

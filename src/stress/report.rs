@@ -493,7 +493,10 @@ pub fn render(report: &Report, sweep_path: &str, max_failures_listed: usize) -> 
             p.scenario,
             match (p.generated_road(), p.grade_amplitude_pct, p.wavelength_m) {
                 (Some(road), Some(grade), Some(wavelength)) =>
-                    format!("{road} road, grade {grade} %, wavelength {wavelength} m"),
+                    format!(
+                        "{road} road, grade {grade} %, wavelength {wavelength} m{}",
+                        p.road_shape().describe()
+                    ),
                 _ => format!("terrain {}", p.road),
             },
             p.mass_error_pct,

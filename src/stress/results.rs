@@ -394,6 +394,7 @@ mod tests {
                 noise_scale: 1.0,
                 actuator_delay_s: 0.0,
                 planner_rate_hz: None,
+                ..CaseParams::default()
             },
             metrics: Metrics {
                 rms_error_kmh: Some(rms),

@@ -53,7 +53,8 @@ pub enum AxisValues {
     Numbers(Vec<f64>),
     /// Drawn per sample.
     Distribution(Distribution),
-    /// The planner-rate axis, absent: each scenario's own rate.
+    /// An absent axis without a default value: the planner rate's (each scenario's own
+    /// rate), the generated road's shape's (none: straight, unbanked, smooth).
     ScenarioDefault,
 }
 
@@ -604,7 +605,7 @@ impl Sweep {
 /// [`Sweep::road_cells`] of these axes (in canonical order).
 pub(super) fn road_cells(axes: &[Axis]) -> u64 {
     let len = |name: AxisName| axes[name.index()].values.grid_len() as u64;
-    let per_generated = len(AxisName::GRADE_AMPLITUDE_PCT) * len(AxisName::WAVELENGTH_M);
+    let per_generated: u64 = AxisName::GENERATED_ROAD_AXES.into_iter().map(len).product();
     match &axes[AxisName::ROAD.index()].values {
         AxisValues::Text(roads) => roads
             .iter()
@@ -623,7 +624,7 @@ pub(super) fn road_cells(axes: &[Axis]) -> u64 {
 /// [`Sweep::cells`] of these axes (in canonical order), unbounded.
 fn cells(axes: &[Axis]) -> u128 {
     axes.iter()
-        .filter(|a| a.name != AxisName::ROAD && !a.name.is_generated_road_number())
+        .filter(|a| a.name != AxisName::ROAD && !a.name.is_generated_road_axis())
         .map(|a| a.values.grid_len() as u128)
         .product::<u128>()
         * road_cells(axes) as u128
@@ -643,6 +644,18 @@ fn allowed_names(names: Names, controllers: &[String]) -> Option<Vec<String>> {
 }
 
 /// The values of an absent axis.
+/// The values an absent axis with a default takes (the controller axis, whose default
+/// is every known controller, reads as an empty list).
+pub(super) fn absent_values(name: AxisName) -> AxisValues {
+    match *name.kind() {
+        AxisKind::Text { default, .. } => {
+            AxisValues::Text(default.unwrap_or_default().iter().map(|s| s.to_string()).collect())
+        }
+        AxisKind::Number { default: Some(x), .. } => AxisValues::Numbers(vec![x]),
+        AxisKind::Number { default: None, .. } => AxisValues::ScenarioDefault,
+    }
+}
+
 fn default_values(c: &Checker, name: AxisName, controllers: &[String]) -> Result<AxisValues, ConfigError> {
     Ok(match *name.kind() {
         AxisKind::Text {

@@ -17,6 +17,7 @@ pub mod centerline;
 pub mod curved;
 mod curved_file;
 mod file;
+pub mod generated;
 mod heightfield;
 pub mod heightmap;
 pub mod profile;
