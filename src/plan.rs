@@ -58,7 +58,7 @@ pub struct Scenario {
     pub segments: Vec<Segment>,
     /// `[speed_cap]`: cap the reference where the road curves
     /// ([`CurvatureSpeedCap`]); a run's own cap (`run --max-lateral-accel`,
-    /// [`crate::experiment::ExperimentBuilder::curvature_speed_cap`]) replaces it.
+    /// `ExperimentBuilder::curvature_speed_cap`) replaces it.
     #[serde(default)]
     pub speed_cap: Option<SpeedCapSettings>,
     /// File stem, set at load.

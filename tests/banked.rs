@@ -38,6 +38,22 @@ fn banked_arc(radius_m: f64, bank_rad: f64) -> CurvedRoad {
     road
 }
 
+/// The banked arc of `radius_m` with tan(phi) = `tan_phi`, phi, its neutral speed
+/// sqrt(g R tan(phi)) and a simulation of `vehicle` starting on it at that speed.
+fn neutral_circle(
+    vehicle: &gradbed::vehicle::VehicleParams,
+    radius_m: f64,
+    tan_phi: f64,
+    duration_s: f64,
+) -> (CurvedRoad, f64, f64, Simulation) {
+    let bank_rad = f64::atan(tan_phi);
+    let speed_mps = (STANDARD_GRAVITY_MPS2 * radius_m * tan_phi).sqrt();
+    let road = banked_arc(radius_m, bank_rad);
+    let config = SimConfig::for_duration(vehicle, duration_s, speed_mps);
+    let sim = Simulation::new(vehicle.clone(), road.clone(), &config);
+    (road, bank_rad, speed_mps, sim)
+}
+
 /// On a circle of radius R banked by phi, at the neutral speed sqrt(g R tan(phi)) the
 /// banking alone supplies the centripetal force, so the tires need no lateral force and
 /// the steady steer angle is the kinematic (Ackermann, bicycle-model) angle atan(L / R)
@@ -47,12 +63,8 @@ fn at_the_neutral_speed_of_a_banked_circle_the_steer_angle_is_kinematic() {
     let vehicle = common::vehicle("e2o");
     let radius_m = 40.0;
     for tan_phi in [0.10, 0.15] {
-        let bank_rad = f64::atan(tan_phi);
-        let speed_mps = (STANDARD_GRAVITY_MPS2 * radius_m * tan_phi).sqrt();
-        let road = banked_arc(radius_m, bank_rad);
         let duration_s = 26.0;
-        let config = SimConfig::for_duration(&vehicle, duration_s, speed_mps);
-        let mut sim = Simulation::new(vehicle.clone(), road.clone(), &config);
+        let (road, _, speed_mps, mut sim) = neutral_circle(&vehicle, radius_m, tan_phi, duration_s);
         let mut driver = common::CircleDriver::new(&vehicle, radius_m, speed_mps);
         let steps = (duration_s / sim.dt_s()).round() as usize;
         let window = (10.0 / sim.dt_s()).round() as usize;
@@ -313,12 +325,8 @@ fn the_imu_sees_roll_yaw_and_lateral_force_on_a_banked_circle() {
     let platform = common::platform("e2o");
     let vehicle = platform.vehicle.clone();
     let (radius_m, tan_phi) = (40.0, 0.15);
-    let bank_rad = f64::atan(tan_phi);
-    let speed_mps = (STANDARD_GRAVITY_MPS2 * radius_m * tan_phi).sqrt();
-    let road = banked_arc(radius_m, bank_rad);
     let duration_s = 26.0;
-    let config = SimConfig::for_duration(&vehicle, duration_s, speed_mps);
-    let mut sim = Simulation::new(vehicle.clone(), road.clone(), &config);
+    let (road, bank_rad, speed_mps, mut sim) = neutral_circle(&vehicle, radius_m, tan_phi, duration_s);
     let mut perception = platform.perception(sim.dt_s(), 0, &sim.state()).unwrap();
     let mut driver = common::CircleDriver::new(&vehicle, radius_m, speed_mps);
     let steps = (duration_s / sim.dt_s()).round() as u64;

@@ -51,42 +51,40 @@ pub struct RoadShape {
 }
 
 impl RoadShape {
+    /// What the shape adds, each part in words and as a name suffix (none for the
+    /// default): the radius, banking, cross-fall and roughness class, in that order.
+    fn parts(&self) -> Vec<(String, String)> {
+        let mut parts = Vec::new();
+        if let Some(r) = self.curve_radius_m {
+            parts.push((format!("bends of {r} m"), format!("r{r}m")));
+        }
+        if self.banking_pct != 0.0 {
+            let b = self.banking_pct;
+            parts.push((format!("banking {b} %"), format!("bank{b}pct")));
+        }
+        if self.crossfall_pct != 0.0 {
+            let c = self.crossfall_pct;
+            parts.push((format!("cross-fall {c} %"), format!("crown{c}pct")));
+        }
+        if let Some(c) = self.roughness {
+            parts.push((format!("ISO 8608 class {c:?}"), format!("iso{c:?}")));
+        }
+        parts
+    }
+
     /// What the shape adds, in words, each part led by `, ` (empty for the default),
     /// e.g. `, bends of 200 m, banking 6 %`.
     pub fn describe(&self) -> String {
-        let mut s = String::new();
-        if let Some(r) = self.curve_radius_m {
-            s.push_str(&format!(", bends of {r} m"));
-        }
-        if self.banking_pct != 0.0 {
-            s.push_str(&format!(", banking {} %", self.banking_pct));
-        }
-        if self.crossfall_pct != 0.0 {
-            s.push_str(&format!(", cross-fall {} %", self.crossfall_pct));
-        }
-        if let Some(c) = self.roughness {
-            s.push_str(&format!(", ISO 8608 class {c:?}"));
-        }
-        s
+        self.parts()
+            .into_iter()
+            .map(|(words, _)| format!(", {words}"))
+            .collect()
     }
 
     /// A suffix naming what the shape adds (empty for the default), e.g.
     /// `-r200m-bank6pct-crown2pct-isoC`.
     pub fn name_suffix(&self) -> String {
-        let mut s = String::new();
-        if let Some(r) = self.curve_radius_m {
-            s.push_str(&format!("-r{r}m"));
-        }
-        if self.banking_pct != 0.0 {
-            s.push_str(&format!("-bank{}pct", self.banking_pct));
-        }
-        if self.crossfall_pct != 0.0 {
-            s.push_str(&format!("-crown{}pct", self.crossfall_pct));
-        }
-        if let Some(c) = self.roughness {
-            s.push_str(&format!("-iso{c:?}"));
-        }
-        s
+        self.parts().into_iter().map(|(_, name)| format!("-{name}")).collect()
     }
 }
 
