@@ -37,8 +37,8 @@ pub struct CompareArgs {
     /// controllers of each scenario and terrain (README.md, "Recordings").
     #[arg(long, value_name = "PATH", conflicts_with = "cycles")]
     pub record: Option<PathBuf>,
-    /// Compare these controllers only (repeatable): registered names or
-    /// `exec:CMD ARGS...`; default: every registered controller.
+    /// Compare these controllers only (repeatable): registered names,
+    /// `exec:CMD ARGS...` or `fmu:PATH.fmu`; default: every registered controller.
     #[arg(long = "controller", value_name = "NAME")]
     pub controllers: Vec<String>,
     /// Every controller on every shipped drive cycle each shipped vehicle can follow,
@@ -196,7 +196,7 @@ pub fn compare_runs(
     compare_controllers(ctx, &names, vehicle, seed, recordings)
 }
 
-/// [`compare_runs`] of `controllers` (registered names or `exec:CMD ARGS...`).
+/// [`compare_runs`] of `controllers` (registered names, `exec:CMD ARGS...` or `fmu:PATH.fmu`).
 pub fn compare_controllers(
     ctx: &Context,
     controllers: &[String],

@@ -47,12 +47,14 @@ pub struct RunArgs {
     #[arg(long = "air-density", value_name = "KG_PER_M3", value_parser = super::f64_in(AIR_DENSITY_RANGE_KGPM3.0, AIR_DENSITY_RANGE_KGPM3.1))]
     pub air_density_kgpm3: Option<f64>,
     /// Controller: a registered name (`ga-sdc`, `pid`, `pid-ff`, `mpc`, `ga-sdc-adaptive`,
-    /// `autoware-pid`, and any a custom binary adds), `smooth:NAME`, or `exec:CMD ARGS...`: a process speaking
-    /// docs/controller-protocol.md on its stdin/stdout.
+    /// `autoware-pid`, and any a custom binary adds), `smooth:NAME`, `exec:CMD ARGS...`: a process speaking
+    /// docs/controller-protocol.md on its stdin/stdout, or `fmu:PATH.fmu`: an FMI 2.0/3.0 co-simulation FMU
+    /// (its mapping in PATH.mapping.toml or the `[fmu]` section of --controller-config).
     #[arg(long, default_value = DEFAULT_CONTROLLER)]
     pub controller: String,
     /// The controller's settings file, instead of its own in controllers/ (e.g. a copy
-    /// of controllers/mpc.toml with other weights; for pid and pid-ff, a gains file).
+    /// of controllers/mpc.toml with other weights; for pid and pid-ff, a gains file;
+    /// for `fmu:`, a file with an `[fmu]` mapping section).
     #[arg(long = "controller-config", value_name = "PATH")]
     pub controller_config: Option<PathBuf>,
     /// Seconds an `exec:` controller has to answer each step.

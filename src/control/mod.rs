@@ -11,10 +11,13 @@
 //! | [`model`] | the controllers' shared model of the car: force <-> pedals |
 //! | [`registry`] | controller names -> constructors, open to a user's controllers |
 //! | [`external`] | a controller in another process (`exec:CMD ARGS`), newline-delimited JSON over its stdin/stdout |
+//! | `fmu` | a controller packaged as an FMI 2.0/3.0 co-simulation FMU (`fmu:PATH.fmu`; feature `fmu`) |
 
 pub mod adaptive;
 pub mod autoware;
 pub mod external;
+#[cfg(feature = "fmu")]
+pub mod fmu;
 pub mod ga_sdc;
 pub mod lateral;
 pub mod model;
@@ -24,7 +27,7 @@ pub mod registry;
 pub mod smooth;
 
 pub use external::{ExternalController, ExternalSettings, EXEC_PREFIX};
-pub use registry::{ControllerError, ControllerRegistry, PreparedController, SettingsContext};
+pub use registry::{ControllerError, ControllerRegistry, PreparedController, SettingsContext, FMU_PREFIX};
 
 use crate::estimation::Measurements;
 use crate::plan::Plan;

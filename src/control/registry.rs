@@ -15,7 +15,9 @@
 //!
 //! Every registry also accepts names `exec:CMD ARGS...`, which are not registered: a
 //! controller in another process ([`super::external`]), started once per run; and
-//! `smooth:NAME`: controller NAME with smoothed actuation ([`super::smooth`]).
+//! `smooth:NAME`: controller NAME with smoothed actuation ([`super::smooth`]); and
+//! `fmu:PATH.fmu`: an FMI 2.0/3.0 co-simulation FMU, instantiated once per run
+//! (`control::fmu`, with the default feature `fmu`).
 
 use std::fmt;
 use std::path::{Path, PathBuf};
@@ -24,6 +26,9 @@ use std::sync::Arc;
 use super::external::{ExternalSettings, EXEC_PREFIX};
 use super::model::LongitudinalModel;
 use super::smooth::SMOOTH_PREFIX;
+
+/// The prefix of an FMU controller's name: `fmu:PATH.fmu`.
+pub const FMU_PREFIX: &str = "fmu:";
 use super::Controller;
 use crate::config::ConfigError;
 
@@ -310,10 +315,10 @@ impl ControllerRegistry {
     }
 
     /// Whether `name` names a controller among `registered`: one of them, an
-    /// `exec:CMD ARGS...` process, or `smooth:NAME` of either (without reading any
-    /// settings).
+    /// `exec:CMD ARGS...` process, an `fmu:PATH.fmu`, or `smooth:NAME` of any (without
+    /// reading any settings).
     pub fn names_controller(registered: &[String], name: &str) -> bool {
-        if registered.iter().any(|r| r == name) || name.starts_with(EXEC_PREFIX) {
+        if registered.iter().any(|r| r == name) || name.starts_with(EXEC_PREFIX) || name.starts_with(FMU_PREFIX) {
             return true;
         }
         name.strip_prefix(SMOOTH_PREFIX)
@@ -359,6 +364,11 @@ impl ControllerRegistry {
             prepared.name = name.to_owned();
             return Ok(prepared);
         }
+        if !self.contains(name) && name.starts_with(FMU_PREFIX) {
+            let mut prepared = prepare_fmu(name, ctx)?;
+            prepared.name = name.to_owned();
+            return Ok(prepared);
+        }
         let entry = self
             .entries
             .iter()
@@ -366,7 +376,7 @@ impl ControllerRegistry {
             .ok_or_else(|| ControllerError::Unknown {
                 name: name.to_owned(),
                 known: format!(
-                    "{}, or {EXEC_PREFIX}CMD ARGS... (a process), or {SMOOTH_PREFIX}NAME (smoothed actuation)",
+                    "{}, or {EXEC_PREFIX}CMD ARGS... (a process), or {FMU_PREFIX}PATH.fmu (an FMU), or {SMOOTH_PREFIX}NAME (smoothed actuation)",
                     self.names().join(", ")
                 ),
             })?;
@@ -384,6 +394,21 @@ impl ControllerRegistry {
     ) -> Result<Box<dyn Controller>, ControllerError> {
         Ok(self.prepare(name, ctx)?.build(model))
     }
+}
+
+/// `fmu:PATH.fmu` ([`super::fmu::prepare`]).
+#[cfg(feature = "fmu")]
+fn prepare_fmu(name: &str, ctx: &SettingsContext) -> Result<PreparedController, ControllerError> {
+    super::fmu::prepare(name, ctx)
+}
+
+/// `fmu:PATH.fmu` in a gradbed built without the feature `fmu`.
+#[cfg(not(feature = "fmu"))]
+fn prepare_fmu(name: &str, _ctx: &SettingsContext) -> Result<PreparedController, ControllerError> {
+    Err(ControllerError::Other {
+        name: name.to_owned(),
+        message: "this gradbed was built without the feature `fmu` (FMU controllers)".to_owned(),
+    })
 }
 
 #[cfg(test)]

@@ -19,7 +19,7 @@ use serde::{Deserialize, Deserializer};
 
 pub use super::axes::{AxisKind, AxisName, AxisSpec, Names, RoadKind, AXES};
 use crate::config::{read_toml, Checker, ConfigError};
-use crate::control::EXEC_PREFIX;
+use crate::control::{EXEC_PREFIX, FMU_PREFIX};
 use crate::metrics::MetricName;
 
 /// Most runs a sweep may define.
@@ -919,7 +919,7 @@ fn text_values(
             };
             if !ok {
                 let or_exec = if external {
-                    format!(", or {EXEC_PREFIX}CMD ARGS... (a process)")
+                    format!(", or {EXEC_PREFIX}CMD ARGS... (a process), or {FMU_PREFIX}PATH.fmu (an FMU)")
                 } else {
                     String::new()
                 };
