@@ -55,7 +55,9 @@ fn model_description(v: Variant) -> String {
     let interface = if v.model_exchange_only {
         r#"<ModelExchange modelIdentifier="pi"/>"#.to_owned()
     } else {
-        format!(r#"<CoSimulation modelIdentifier="pi" canHandleVariableCommunicationStepSize="true" canBeInstantiatedOnlyOncePerProcess="{once}"/>"#)
+        format!(
+            r#"<CoSimulation modelIdentifier="pi" canHandleVariableCommunicationStepSize="true" canBeInstantiatedOnlyOncePerProcess="{once}"/>"#
+        )
     };
     let template = root().join(format!("tests/fmu-src/pi-fmi{}.xml", v.fmi));
     std::fs::read_to_string(&template)
@@ -65,7 +67,11 @@ fn model_description(v: Variant) -> String {
 
 /// Compiles pi_controller.c for `v` into `dir`, returning the library.
 fn compile(dir: &Path, v: Variant) -> PathBuf {
-    let lib = dir.join(format!("pi{}{}.so", v.fmi, if v.once_per_process { "-once" } else { "" }));
+    let lib = dir.join(format!(
+        "pi{}{}.so",
+        v.fmi,
+        if v.once_per_process { "-once" } else { "" }
+    ));
     if lib.is_file() {
         return lib;
     }
@@ -175,11 +181,8 @@ fn the_pi_as_an_fmu_gives_the_rust_pis_trace_bit_for_bit() {
     let rust_text = std::fs::read_to_string(&rust_csv).unwrap();
     // 20 s at 10 ms: a real run that tracks.
     assert_eq!(rust_text.lines().count(), 2002, "header and 2001 rows");
-    assert!(
-        rust.summary.metrics.rms_error_kmh < 6.0,
-        "{}",
-        rust.summary.metrics.rms_error_kmh
-    );
+    let rms = rust.summary.metrics.rms_error_kmh.expect("an RMS error");
+    assert!(rms < 6.0, "{rms} km/h");
     for fmi in [2, 3] {
         let fmu = build_fmu(dir.path(), &format!("pi{fmi}"), Variant::cs(fmi));
         let csv = dir.path().join(format!("fmu{fmi}.csv"));
@@ -193,8 +196,8 @@ fn the_pi_as_an_fmu_gives_the_rust_pis_trace_bit_for_bit() {
             assert_eq!(a, b, "FMI {fmi}: trace line {k} differs");
         }
         assert_eq!(
-            outcome.summary.metrics.rms_error_kmh.to_bits(),
-            rust.summary.metrics.rms_error_kmh.to_bits()
+            outcome.summary.metrics.rms_error_kmh.map(f64::to_bits),
+            rust.summary.metrics.rms_error_kmh.map(f64::to_bits)
         );
     }
 }
@@ -243,8 +246,16 @@ fn the_cli_runs_an_fmu_by_name_and_each_bad_fmu_or_mapping_exits_2_naming_it() {
                 ..Variant::cs(fmi)
             },
         );
-        let platform = if fmi == 2 { "binaries/linux64/pi.so" } else { "binaries/x86_64-linux/pi.so" };
-        let (real, integer) = if fmi == 2 { ("Real", "Integer") } else { ("Float64", "Int32") };
+        let platform = if fmi == 2 {
+            "binaries/linux64/pi.so"
+        } else {
+            "binaries/x86_64-linux/pi.so"
+        };
+        let (real, integer) = if fmi == 2 {
+            ("Real", "Integer")
+        } else {
+            ("Float64", "Int32")
+        };
         let mut cases: Vec<(PathBuf, Option<&str>, String)> = vec![
             (
                 me.clone(),
@@ -294,12 +305,12 @@ fn the_cli_runs_an_fmu_by_name_and_each_bad_fmu_or_mapping_exits_2_naming_it() {
             (
                 "parameter",
                 "[parameters]\nfail_status = 2.5\n",
-                "key `parameters.fail_status` = 2.5: `fail_status` is Integer: must be an integer".into(),
+                format!("key `parameters.fail_status` = 2.5: `fail_status` is {integer}: must be an integer"),
             ),
             (
                 "outputs",
                 "[outputs]\npedal = \"pedal\"\naccel_mps2 = \"u\"\n",
-                "must map either pedal (and brake), or accel_mps2, or force_n: exactly one of the three".into(),
+                "key `outputs` = \"accel_mps2, pedal\": must map either pedal (and brake), or accel_mps2, or force_n: exactly one of the three".into(),
             ),
         ];
         for (name, mapping, _) in &mapping_cases {
@@ -359,18 +370,23 @@ fn a_step_that_fails_exits_1_naming_the_fmu_step_and_time_keeping_the_trace() {
             let fmu = build_fmu(dir.path(), &format!("fail{fmi}-{k}"), Variant::cs(fmi));
             // The parameters come from the mapping file (the last case sets them through
             // a --controller-config's [fmu] section instead).
-            let params = format!("[parameters]\nfail_at_s = 0.5\nfail_status = {status}\n");
+            let params = format!("fail_at_s = 0.5\nfail_status = {status}\n");
             let csv = dir.path().join(format!("fail{fmi}-{k}.csv"));
             let mut extra = vec!["--csv", csv.to_str().unwrap()];
             let config = dir.path().join(format!("config{fmi}-{k}.toml"));
             if k == 3 {
-                std::fs::write(&config, format!("[fmu]\n{params}")).unwrap();
+                std::fs::write(&config, format!("[fmu.parameters]\n{params}")).unwrap();
                 extra.extend(["--controller-config", config.to_str().unwrap()]);
             } else {
-                write_mapping(&fmu, &params);
+                write_mapping(&fmu, &format!("[parameters]\n{params}"));
             }
             let out = run_cli(&fmu, &extra);
-            assert_eq!(out.status.code(), Some(1), "FMI {fmi} status {status}: {}", describe(&out));
+            assert_eq!(
+                out.status.code(),
+                Some(1),
+                "FMI {fmi} status {status}: {}",
+                describe(&out)
+            );
             let what = if fmi == 2 { msg2 } else { msg3 };
             let expected = format!(
                 "controller failure at t = 0.500 s: `{}` at step 50 (t = 0.500 s): {what}",
@@ -427,7 +443,10 @@ fn a_controller_config_maps_an_acceleration_output_through_the_cars_model_with_i
             issued_s: 0.0,
             reference_mps: 10.0,
         };
-        for (k, (v, grade)) in [(10.0, 0.0), (11.0, 0.05), (12.5, -0.03), (13.0, 0.0)].into_iter().enumerate() {
+        for (k, (v, grade)) in [(10.0, 0.0), (11.0, 0.05), (12.5, -0.03), (13.0, 0.0)]
+            .into_iter()
+            .enumerate()
+        {
             let m = measurements(k as f64 * 0.01, v, grade);
             if k == 0 {
                 c.on_plan(&plan, &m);

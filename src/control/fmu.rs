@@ -63,7 +63,7 @@ use serde::Deserialize;
 use super::model::LongitudinalModel;
 use super::registry::{ControllerError, PreparedController, SettingsContext};
 use super::{ControlOutput, Controller};
-use crate::config::{read_toml, Checker, ConfigError};
+use crate::config::{read_toml, Checker};
 use crate::estimation::Measurements;
 use crate::plan::{Plan, PlanClock};
 use crate::types::PedalCommand;
@@ -369,7 +369,7 @@ fn read_xml_facts(xml: &str) -> Result<XmlFacts, String> {
             xmlparser::Token::Attribute { local, value, span, .. } => {
                 if let Some((element, attrs)) = current.as_mut() {
                     let key = local.as_str();
-                    let is_float_var = (element == "Float64" || element == "Float32")
+                    let is_float_var = matches!(element.as_str(), "Float64" | "Float32")
                         && stack.last().is_some_and(|p| p == "ModelVariables");
                     if is_float_var && FMI3_UNREAD_FLOAT_ATTRS.contains(&key) {
                         current_strip.push(span.range());
@@ -389,15 +389,9 @@ fn read_xml_facts(xml: &str) -> Result<XmlFacts, String> {
                         ("SimpleType", _) => {
                             owner = attr("name").map(|n| ("type".to_owned(), n));
                         }
+                        // A unit without a <BaseUnit> stays undefined (checked by its name).
                         ("Unit", _) => {
-                            if let Some(n) = attr("name") {
-                                facts.units.entry(n.clone()).or_insert(UnitDef {
-                                    dims: DIMLESS,
-                                    factor: 1.0,
-                                    offset: 0.0,
-                                });
-                                owner = Some(("unit".to_owned(), n));
-                            }
+                            owner = attr("name").map(|n| ("unit".to_owned(), n));
                         }
                         ("BaseUnit", "Unit") => {
                             if let Some((_, unit)) = owner.as_ref() {
@@ -405,21 +399,19 @@ fn read_xml_facts(xml: &str) -> Result<XmlFacts, String> {
                                 let mut dims = DIMLESS;
                                 for (d, k) in dims.iter_mut().zip(keys) {
                                     if let Some(v) = attr(k) {
-                                        *d = v
-                                            .trim()
-                                            .parse()
-                                            .map_err(|_| format!("unit `{unit}`: BaseUnit {k}=\"{v}\" is not an integer"))?;
+                                        *d = v.trim().parse().map_err(|_| {
+                                            format!("unit `{unit}`: BaseUnit {k}=\"{v}\" is not an integer")
+                                        })?;
                                     }
                                 }
                                 let number = |k: &str, default: f64| -> Result<f64, String> {
                                     match attr(k) {
                                         None => Ok(default),
-                                        Some(v) => v
-                                            .trim()
-                                            .parse::<f64>()
-                                            .ok()
-                                            .filter(|x| x.is_finite())
-                                            .ok_or_else(|| format!("unit `{unit}`: BaseUnit {k}=\"{v}\" is not a number")),
+                                        Some(v) => {
+                                            v.trim().parse::<f64>().ok().filter(|x| x.is_finite()).ok_or_else(|| {
+                                                format!("unit `{unit}`: BaseUnit {k}=\"{v}\" is not a number")
+                                            })
+                                        }
                                     }
                                 };
                                 let def = UnitDef {
@@ -493,7 +485,6 @@ struct FmuModel {
     /// The controller's name (`fmu:PATH`).
     name: String,
     import: Import,
-    version: u8,
     /// Inputs fed each step: value reference, quantity, (factor, offset) of the
     /// variable's unit.
     inputs: Vec<(u32, Quantity, UnitDef)>,
@@ -558,7 +549,9 @@ pub fn fmu_path(name: &str) -> Option<PathBuf> {
 
 /// The mapping file beside `fmu`: `NAME.mapping.toml` for `NAME.fmu`.
 pub fn mapping_path(fmu: &Path) -> PathBuf {
-    let stem = fmu.file_stem().map_or_else(String::new, |s| s.to_string_lossy().into_owned());
+    let stem = fmu
+        .file_stem()
+        .map_or_else(String::new, |s| s.to_string_lossy().into_owned());
     fmu.with_file_name(format!("{stem}{MAPPING_SUFFIX}"))
 }
 
@@ -609,7 +602,9 @@ pub fn prepare(name: &str, ctx: &SettingsContext) -> Result<PreparedController, 
     };
     let bad = |key: &str, value: &str, allowed: String| -> ControllerError {
         match &checker {
-            Some(c) => c.error(&format!("{prefix}{key}"), format!("\"{value}\""), allowed).into(),
+            Some(c) => c
+                .error(&format!("{prefix}{key}"), format!("\"{value}\""), allowed)
+                .into(),
             None => fmu_err(allowed),
         }
     };
@@ -672,12 +667,13 @@ pub fn prepare(name: &str, ctx: &SettingsContext) -> Result<PreparedController, 
             }
             let has = |r: OutputRole| outputs.iter().any(|o| o.1 == r);
             let pedals = has(OutputRole::Pedal) || has(OutputRole::Brake);
-            let count = usize::from(pedals) + usize::from(has(OutputRole::AccelMps2)) + usize::from(has(OutputRole::ForceN));
+            let count =
+                usize::from(pedals) + usize::from(has(OutputRole::AccelMps2)) + usize::from(has(OutputRole::ForceN));
             if count != 1 {
-                let shown_map = format!("{map:?}");
+                let keys: Vec<&str> = map.keys().map(String::as_str).collect();
                 return Err(bad(
                     "outputs",
-                    &shown_map,
+                    &keys.join(", "),
                     "must map either pedal (and brake), or accel_mps2, or force_n: exactly one of the three".into(),
                 ));
             }
@@ -724,8 +720,18 @@ pub fn prepare(name: &str, ctx: &SettingsContext) -> Result<PreparedController, 
                 ParamValue::Integer(i32::try_from(*i).map_err(|_| bad_p("must be a 32-bit integer".into()))?)
             }
             (VarType::Boolean, toml::Value::Boolean(b)) => ParamValue::Boolean(*b),
-            (VarType::Real, _) => return Err(bad_p(format!("`{var_name}` is Real: must be a finite number"))),
-            (VarType::Integer, _) => return Err(bad_p(format!("`{var_name}` is Integer: must be an integer"))),
+            (VarType::Real, _) => {
+                return Err(bad_p(format!(
+                    "`{var_name}` is {}: must be a finite number",
+                    var.kind.show(version)
+                )))
+            }
+            (VarType::Integer, _) => {
+                return Err(bad_p(format!(
+                    "`{var_name}` is {}: must be an integer",
+                    var.kind.show(version)
+                )))
+            }
             (VarType::Boolean, _) => return Err(bad_p(format!("`{var_name}` is Boolean: must be true or false"))),
             (VarType::Other(t), _) => {
                 return Err(bad_p(format!(
@@ -739,7 +745,6 @@ pub fn prepare(name: &str, ctx: &SettingsContext) -> Result<PreparedController, 
     let model = Arc::new(FmuModel {
         name: name.to_owned(),
         import,
-        version,
         inputs,
         outputs,
         parameters,
@@ -783,7 +788,11 @@ impl Resolver<'_> {
         format!(
             "{} has no variable `{name}` (its {causality}s: {})",
             self.fmu,
-            if of.is_empty() { "none".to_owned() } else { of.join(", ") }
+            if of.is_empty() {
+                "none".to_owned()
+            } else {
+                of.join(", ")
+            }
         )
     }
 
@@ -794,18 +803,18 @@ impl Resolver<'_> {
             .iter()
             .find(|v| v.name == name)
             .ok_or_else(|| self.missing(name, causality))?;
-        if var.causality != causality {
-            return Err(format!(
-                "variable `{name}` of {} has causality {}: must be {causality}",
-                self.fmu, var.causality
-            ));
-        }
         if var.kind != kind {
             return Err(format!(
                 "variable `{name}` of {} is {}: must be {}",
                 self.fmu,
                 var.kind.show(self.version),
                 kind.show(self.version)
+            ));
+        }
+        if var.causality != causality {
+            return Err(format!(
+                "variable `{name}` of {} has causality {}: must be {causality}",
+                self.fmu, var.causality
             ));
         }
         Ok(var)
@@ -824,7 +833,12 @@ impl Resolver<'_> {
         let si = si_name(dims);
         if let Some(def) = self.facts.units.get(unit) {
             // rad is dimensionless: a unit that leaves it out still fits an angle.
-            let same = def.dims.iter().zip(dims).enumerate().all(|(k, (&a, b))| a == b || (k == 7 && a == 0));
+            let same = def
+                .dims
+                .iter()
+                .zip(dims)
+                .enumerate()
+                .all(|(k, (&a, b))| a == b || (k == 7 && a == 0));
             if !same {
                 return Err(format!(
                     "variable `{}` of {} is in {unit}, whose <BaseUnit> is not {si}",
@@ -843,7 +857,6 @@ impl Resolver<'_> {
             "variable `{}` of {} is in `{unit}`, which is not {si} (accepted: {}; or define `{unit}` in <UnitDefinitions> with a <BaseUnit> and factor)",
             var.name,
             self.fmu,
-            si,
             usual_spellings(dims)
                 .iter()
                 .filter(|s| !s.is_empty())
@@ -1037,8 +1050,16 @@ fn check_binary(import: &Import, identifier: &str, version: u8) -> Result<(), St
             std::env::consts::ARCH,
             std::env::consts::OS,
             relative.display(),
-            if present.is_empty() { "none".to_owned() } else { present.join(", ") },
-            if sources { "; it has sources/: build it for this platform" } else { "" }
+            if present.is_empty() {
+                "none".to_owned()
+            } else {
+                present.join(", ")
+            },
+            if sources {
+                "; it has sources/: build it for this platform"
+            } else {
+                ""
+            }
         ));
     }
     let loaded = match import {
@@ -1095,9 +1116,9 @@ impl Instance {
                     };
                     r.map_err(|e| format!("setting parameter `{name}`: {}", fmi2_status("fmi2Set", e)))?;
                 }
-                i.enter_initialization_mode(None, 0.0, None)
-                    .map_err(|e| fmi2_status("fmi2EnterInitializationMode", e))?;
-                i.exit_initialization_mode()
+                FmiInstance::enter_initialization_mode(&mut i, None, 0.0, None)
+                    .map_err(|e| fmi2_status("fmi2SetupExperiment/fmi2EnterInitializationMode", e))?;
+                FmiInstance::exit_initialization_mode(&mut i)
                     .map_err(|e| fmi2_status("fmi2ExitInitializationMode", e))?;
                 Ok(Instance::V2(i))
             }
@@ -1114,9 +1135,9 @@ impl Instance {
                     };
                     r.map_err(|e| format!("setting parameter `{name}`: {}", fmi3_status("fmi3Set", e)))?;
                 }
-                i.enter_initialization_mode(None, 0.0, None)
+                FmiInstance::enter_initialization_mode(&mut i, None, 0.0, None)
                     .map_err(|e| fmi3_status("fmi3EnterInitializationMode", e))?;
-                i.exit_initialization_mode()
+                FmiInstance::exit_initialization_mode(&mut i)
                     .map_err(|e| fmi3_status("fmi3ExitInitializationMode", e))?;
                 Ok(Instance::V3(i))
             }
@@ -1124,7 +1145,15 @@ impl Instance {
     }
 
     /// Sets the inputs, steps from `t_s` over `dt_s`, reads the outputs.
-    fn step(&mut self, in_vrs: &[u32], inputs: &[f64], t_s: f64, dt_s: f64, out_vrs: &[u32], outputs: &mut [f64]) -> Result<(), String> {
+    fn step(
+        &mut self,
+        in_vrs: &[u32],
+        inputs: &[f64],
+        t_s: f64,
+        dt_s: f64,
+        out_vrs: &[u32],
+        outputs: &mut [f64],
+    ) -> Result<(), String> {
         match self {
             Instance::V2(i) => {
                 use fmi::fmi2::instance::{CoSimulation, Common};
@@ -1132,7 +1161,8 @@ impl Instance {
                     i.set_real(in_vrs, inputs).map_err(|e| fmi2_status("fmi2SetReal", e))?;
                 }
                 i.do_step(t_s, dt_s, true).map_err(|e| fmi2_status("fmi2DoStep", e))?;
-                i.get_real(out_vrs, outputs).map_err(|e| fmi2_status("fmi2GetReal", e))?;
+                i.get_real(out_vrs, outputs)
+                    .map_err(|e| fmi2_status("fmi2GetReal", e))?;
             }
             Instance::V3(i) => {
                 use fmi::fmi3::{CoSimulation, GetSet};
@@ -1159,8 +1189,12 @@ impl Instance {
     fn terminate(&mut self) {
         use fmi::traits::FmiInstance;
         match self {
-            Instance::V2(i) => drop(i.terminate()),
-            Instance::V3(i) => drop(i.terminate()),
+            Instance::V2(i) => {
+                let _ = FmiInstance::terminate(i);
+            }
+            Instance::V3(i) => {
+                let _ = FmiInstance::terminate(i);
+            }
         }
     }
 }
@@ -1306,7 +1340,14 @@ impl Controller for FmuController {
             };
         }
         let t_s = self.fmu_t_s;
-        let result = instance.step(&self.in_vrs, &self.in_values, t_s, dt_s, &self.out_vrs, &mut self.out_values);
+        let result = instance.step(
+            &self.in_vrs,
+            &self.in_values,
+            t_s,
+            dt_s,
+            &self.out_vrs,
+            &mut self.out_values,
+        );
         self.fmu_t_s += dt_s;
         let at = format!("step {k} (t = {:.3} s)", m.t_s);
         match result.and_then(|()| self.command(m)) {
@@ -1336,7 +1377,10 @@ mod tests {
         for q in Quantity::ALL {
             assert_eq!(Quantity::from_name(&q.name()), Some(q));
         }
-        assert_eq!(Quantity::from_name("wheel_speed_rr_radps"), Some(Quantity::WheelSpeedRadps(3)));
+        assert_eq!(
+            Quantity::from_name("wheel_speed_rr_radps"),
+            Some(Quantity::WheelSpeedRadps(3))
+        );
         assert_eq!(Quantity::from_name("speed"), None);
     }
 
@@ -1363,7 +1407,9 @@ mod tests {
         assert!(!f.readable_xml.contains("unit=\"km/h\"") && !f.readable_xml.contains("nominal"));
         // The Float64Type keeps its unit (the reader knows it there).
         assert!(f.readable_xml.contains(r#"<Float64Type name="Speed" unit="m/s"/>"#));
-        assert!(f.readable_xml.contains(r#"<Float64 name="v" valueReference="1" causality="input"  start="0"/>"#));
+        assert!(f
+            .readable_xml
+            .contains(r#"<Float64 name="v" valueReference="1" causality="input"  start="0"/>"#));
     }
 
     #[test]
