@@ -150,7 +150,7 @@ impl Controller for RustPi {
     fn step(&mut self, m: &Measurements, dt_s: f64) -> ControlOutput {
         let (plan, elapsed_s) = self.clock.tick(dt_s).expect("a plan before the first step");
         let e = plan.profile_mps(elapsed_s) - m.speed_mps;
-        self.integral = self.integral + e * dt_s;
+        self.integral += e * dt_s; // the C: integral = integral + e * h
         let u = self.kp * e + self.ki * self.integral;
         let pedal = if u > 0.0 { u.min(1.0) } else { 0.0 };
         let brake = if u < 0.0 { (-u).min(1.0) } else { 0.0 };

@@ -475,8 +475,8 @@ fn read_xml_facts(xml: &str) -> Result<XmlFacts, String> {
 
 /// The imported FMU, either version.
 enum Import {
-    V2(Fmi2Import),
-    V3(Fmi3Import),
+    V2(Box<Fmi2Import>),
+    V3(Box<Fmi3Import>),
 }
 
 /// An FMU unpacked and read, with its mapping checked: what every run's controller
@@ -894,11 +894,13 @@ fn unpack(path: &Path) -> Result<(Import, XmlFacts), String> {
         .map_err(|e| format!("no readable modelDescription.xml at the archive's root: {e}"))?;
     let facts = read_xml_facts(&xml)?;
     let import = if facts.fmi_version.starts_with("2.") {
-        Import::V2(Fmi2Import::new(dir, &xml).map_err(|e| format!("modelDescription.xml (FMI 2.0): {e}"))?)
+        Import::V2(Box::new(
+            Fmi2Import::new(dir, &xml).map_err(|e| format!("modelDescription.xml (FMI 2.0): {e}"))?,
+        ))
     } else if facts.fmi_version.starts_with("3.") {
-        Import::V3(
+        Import::V3(Box::new(
             Fmi3Import::new(dir, &facts.readable_xml).map_err(|e| format!("modelDescription.xml (FMI 3.0): {e}"))?,
-        )
+        ))
     } else {
         return Err(format!(
             "fmiVersion \"{}\": gradbed imports FMI 2.0 and 3.0",
@@ -1074,8 +1076,8 @@ fn check_binary(import: &Import, identifier: &str, version: u8) -> Result<(), St
 
 /// A running instance, either version.
 enum Instance {
-    V2(fmi::fmi2::instance::InstanceCS),
-    V3(fmi::fmi3::instance::InstanceCS),
+    V2(Box<fmi::fmi2::instance::InstanceCS>),
+    V3(Box<fmi::fmi3::instance::InstanceCS>),
 }
 
 /// A status other than OK or Warning, named as the FMI function returned it.
@@ -1120,7 +1122,7 @@ impl Instance {
                     .map_err(|e| fmi2_status("fmi2SetupExperiment/fmi2EnterInitializationMode", e))?;
                 FmiInstance::exit_initialization_mode(&mut i)
                     .map_err(|e| fmi2_status("fmi2ExitInitializationMode", e))?;
-                Ok(Instance::V2(i))
+                Ok(Instance::V2(Box::new(i)))
             }
             Import::V3(import) => {
                 use fmi::fmi3::{Fmi3Model, GetSet};
@@ -1139,7 +1141,7 @@ impl Instance {
                     .map_err(|e| fmi3_status("fmi3EnterInitializationMode", e))?;
                 FmiInstance::exit_initialization_mode(&mut i)
                     .map_err(|e| fmi3_status("fmi3ExitInitializationMode", e))?;
-                Ok(Instance::V3(i))
+                Ok(Instance::V3(Box::new(i)))
             }
         }
     }
@@ -1190,10 +1192,10 @@ impl Instance {
         use fmi::traits::FmiInstance;
         match self {
             Instance::V2(i) => {
-                let _ = FmiInstance::terminate(i);
+                let _ = FmiInstance::terminate(&mut **i);
             }
             Instance::V3(i) => {
-                let _ = FmiInstance::terminate(i);
+                let _ = FmiInstance::terminate(&mut **i);
             }
         }
     }
@@ -1409,7 +1411,7 @@ mod tests {
         assert!(f.readable_xml.contains(r#"<Float64Type name="Speed" unit="m/s"/>"#));
         assert!(f
             .readable_xml
-            .contains(r#"<Float64 name="v" valueReference="1" causality="input"  start="0"/>"#));
+            .contains(r#"<Float64 name="v" valueReference="1" causality="input"   start="0"/>"#));
     }
 
     #[test]

@@ -26,11 +26,11 @@ use std::sync::Arc;
 use super::external::{ExternalSettings, EXEC_PREFIX};
 use super::model::LongitudinalModel;
 use super::smooth::SMOOTH_PREFIX;
+use super::Controller;
+use crate::config::ConfigError;
 
 /// The prefix of an FMU controller's name: `fmu:PATH.fmu`.
 pub const FMU_PREFIX: &str = "fmu:";
-use super::Controller;
-use crate::config::ConfigError;
 
 /// What a controller's settings are read for: where the data files are, and which
 /// vehicle the controller will drive (e.g. the PID's gains are tuned per vehicle).
