@@ -90,7 +90,8 @@ fn the_bench_drive_matches_its_pinned_trace() {
     assert_eq!(rows.len(), 601, "a sample every 100 ms from 0 to 60 s");
     let path = reference_path();
     if std::env::var_os("GRADBED_PIN_WRITE").is_some() {
-        let mut text = format!("# {COLUMNS}\n# f64 bits in hex; written by GRADBED_PIN_WRITE=1 (tests/pinned_trace.rs)\n");
+        let mut text =
+            format!("# {COLUMNS}\n# f64 bits in hex; written by GRADBED_PIN_WRITE=1 (tests/pinned_trace.rs)\n");
         for r in &rows {
             let fields: Vec<String> = r.iter().map(|x| format!("{:016x}", x.to_bits())).collect();
             text.push_str(&fields.join(" "));

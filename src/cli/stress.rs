@@ -165,6 +165,24 @@ pub(super) fn stress(args: StressArgs, ctx: &Context) -> Result<(), CliError> {
         summary.sim_s,
         summary.sim_s / summary.wall_s.max(1e-9)
     );
+    let timings = prepared.timings();
+    if timings.run_s > 0.0 {
+        let w = timings.worlds;
+        outln!(
+            "  terrain tiles: {} built in {:.2} s ({:.1} % of the runs' {:.1} s), {} reused",
+            w.built,
+            w.build_s,
+            100.0 * w.build_s / timings.run_s,
+            timings.run_s,
+            w.reused
+        );
+        let shares: Vec<String> = timings
+            .by_controller
+            .iter()
+            .map(|(name, (runs, s))| format!("{name} {:.1} % ({runs} runs, {s:.1} s)", 100.0 * s / timings.run_s))
+            .collect();
+        outln!("  run time by controller: {}", shares.join(", "));
+    }
     if summary.interrupted {
         return Err(CliError::run_failed(anyhow!(
             "interrupted: {} of {} runs of this shard are in {}; rerun with --resume to finish",

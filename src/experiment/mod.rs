@@ -313,19 +313,32 @@ impl Experiment {
 
     /// Runs `controller` with no outputs.
     pub fn run(&self, controller: &mut dyn Controller) -> Result<Outcome, ExperimentError> {
-        self.execute(controller, None)
+        self.execute(controller, None, None)
+    }
+
+    /// [`Experiment::run`] with the road's first terrain tile taken from `cache` (or
+    /// built and kept there): see [`Simulation::with_road_reusing`], whose `road_key`
+    /// must name the road's geometry. The outcome is the same, bit for bit.
+    pub fn run_reusing(
+        &self,
+        controller: &mut dyn Controller,
+        road_key: &str,
+        cache: &mut crate::sim::WorldCache,
+    ) -> Result<Outcome, ExperimentError> {
+        self.execute(controller, None, Some((road_key, cache)))
     }
 
     /// Runs `controller`, writing the scene, every trace row and the events to `sink`
     /// (a [`crate::record::Tee`] for several), and finishing it on every exit path.
     pub fn run_with(&self, controller: &mut dyn Controller, sink: &mut dyn Sink) -> Result<Outcome, ExperimentError> {
-        self.execute(controller, Some(sink))
+        self.execute(controller, Some(sink), None)
     }
 
     fn execute(
         &self,
         controller: &mut dyn Controller,
         mut sink: Option<&mut dyn Sink>,
+        cache: Option<(&str, &mut crate::sim::WorldCache)>,
     ) -> Result<Outcome, ExperimentError> {
         let vehicle = &self.platform.vehicle;
         let duration_s = self.duration_s();
@@ -334,7 +347,12 @@ impl Experiment {
             air_density_kgpm3: self.air_density_kgpm3,
             ..SimConfig::for_duration(vehicle, duration_s, self.initial_speed_mps())
         };
-        let mut sim = Simulation::with_road(vehicle.clone(), self.terrain.clone(), &config);
+        let mut sim = match cache {
+            Some((key, cache)) => {
+                Simulation::with_road_reusing(vehicle.clone(), self.terrain.clone(), &config, key, cache)
+            }
+            None => Simulation::with_road(vehicle.clone(), self.terrain.clone(), &config),
+        };
         let mut perception = self
             .platform
             .perception(sim.dt_s(), self.seed, &sim.state())

@@ -7,13 +7,15 @@
 //! wheel spin, tire deflection, and the chassis through rapier).
 
 mod state;
+mod world_cache;
 
 pub use state::{EnergyTotals, VehicleState, WheelState};
+pub use world_cache::{WorldCache, WorldCacheStats, WORLD_CACHE_CAPACITY};
 
 use rapier3d::dynamics::RigidBodyVelocity;
 use rapier3d::math::{Pose, Real, Rotation, Vector};
 use rapier3d::parry::query::{Ray, RayCast, RayIntersection};
-use rapier3d::parry::shape::Triangle;
+use rapier3d::parry::shape::{HeightField, Triangle};
 use rapier3d::prelude::{
     Collider, ColliderBuilder, ColliderHandle, MassProperties, PhysicsWorld, RigidBodyBuilder, RigidBodyHandle,
 };
@@ -304,6 +306,32 @@ impl Simulation {
 
     /// [`Simulation::new`] on a road that is already shared.
     pub fn with_road(vehicle: VehicleParams, terrain: SharedRoad, config: &SimConfig) -> Self {
+        Self::build(vehicle, terrain, config, None)
+    }
+
+    /// [`Simulation::with_road`], taking the first terrain tile from `cache` when it
+    /// holds one built for `road_key` over the same span (and keeping the one built
+    /// otherwise). `road_key` must name the road's geometry: roads of one key have the
+    /// same heights (their friction may differ: the simulation reads it from
+    /// `terrain`). The simulation is the same, bit for bit, as one from
+    /// [`Simulation::with_road`]: its rapier world is new, around a clone of the
+    /// cached collider.
+    pub fn with_road_reusing(
+        vehicle: VehicleParams,
+        terrain: SharedRoad,
+        config: &SimConfig,
+        road_key: &str,
+        cache: &mut WorldCache,
+    ) -> Self {
+        Self::build(vehicle, terrain, config, Some((road_key, cache)))
+    }
+
+    fn build(
+        vehicle: VehicleParams,
+        terrain: SharedRoad,
+        config: &SimConfig,
+        cache: Option<(&str, &mut WorldCache)>,
+    ) -> Self {
         let s0 = terrain.start_station_m();
         let cell = terrain.cell_size_m();
         let rows = (terrain.road_width_m() / cell).ceil().max(1.0) + 1.0;
@@ -337,7 +365,10 @@ impl Simulation {
             (s0 - RUN_UP_M, s0 - RUN_UP_M + tile_length_m)
         };
         let (span, road_ends) = tile_span(&*terrain, grid_origin_m, first);
-        let (ground_collider, extent) = terrain.collider(span.0, span.1);
+        let (ground_collider, extent) = match cache {
+            Some((key, cache)) => cache.collider(key, &*terrain, span),
+            None => terrain.collider(span.0, span.1),
+        };
         let route = if route_fits { extent } else { route };
         let mut world = PhysicsWorld::new();
         world.gravity = Vector::new(0.0, 0.0, -STANDARD_GRAVITY_MPS2);
@@ -551,11 +582,13 @@ impl Simulation {
         let down = world_from_chassis.rotation * Vector::NEG_Z;
         let reach = self.vehicle.suspension.free_length_m + self.vehicle.wheel.radius_m;
         let ray = Ray::new(hardpoint, down);
+        let wheel = &mut self.wheels[i];
         let hit = cast_on_ground_cached(
             &self.world.colliders[self.ground],
             &ray,
             reach,
-            &mut self.wheels[i].ground_triangle,
+            reach - wheel.compression_m,
+            &mut wheel.ground_triangle,
         )?;
         Some(Contact {
             point: ray.point_at(hit.time_of_impact),
@@ -585,6 +618,22 @@ impl Simulation {
         self.advance_tire_deflections(&patches);
         self.update_acceleration();
         self.check()
+    }
+
+    /// The step's read phase alone: the four suspension rays cast at the current
+    /// chassis pose (with their triangle caches, as [`Simulation::step`] casts them);
+    /// each wheel's compression, m (`None`: airborne). Time does not advance. For
+    /// benchmarks of the contact query (benches/step.rs).
+    pub fn probe_wheel_contacts(&mut self) -> [Option<f64>; 4] {
+        self.contacts().map(|c| c.map(|c| c.compression_m))
+    }
+
+    /// The step's powertrain stage alone: the pedal and brake actuators advance under
+    /// `command` and the motor's speed and torque are set, as at the start of
+    /// [`Simulation::step`]; returns the drive torque at each driven wheel, N m. Time
+    /// does not advance and the chassis does not move. For benchmarks (benches/step.rs).
+    pub fn advance_powertrain_alone(&mut self, command: &PedalCommand) -> f64 {
+        self.advance_powertrain(command)
     }
 
     /// The four wheels' ray-cast contacts at the current chassis pose.
@@ -1183,29 +1232,44 @@ fn cast_on_ground(ground: &Collider, ray: &Ray, max_toi: f64) -> Option<RayInter
 /// [`cast_on_ground`] with a one-triangle cache: the ray is first cast (parry's
 /// ray-triangle query, in the collider's frame) against the triangle it hit last
 /// step; a near-vertical ray meets a single-valued surface once, so a hit there is the
-/// hit. Otherwise the whole collider is cast and the hit triangle cached: a
-/// heightfield's from the cell under the hit, a triangle mesh's by the hit's
-/// sub-shape id (other shapes cache nothing). About a
-/// quarter of the cost of a full cast when the wheel stays on a triangle.
+/// hit. Otherwise, on a heightfield, the cell under the ray (at `toi_guess` along it,
+/// the last step's hit) is found by index and its two triangles cast
+/// ([`cast_on_cell`]): a hit inside that cell is the one parry's whole-heightfield
+/// cast returns, bit for bit. Failing that, the whole collider is cast and the hit
+/// triangle cached: a heightfield's from the cell under the hit, a triangle mesh's by
+/// the hit's sub-shape id (other shapes cache nothing). About a quarter of the cost of
+/// a full cast when the wheel stays on a triangle.
 fn cast_on_ground_cached(
     ground: &Collider,
     ray: &Ray,
     max_toi: f64,
+    toi_guess: f64,
     cache: &mut Option<Triangle>,
 ) -> Option<RayIntersection> {
     let world_from_ground = ground.position();
     let local = ray.inverse_transform_by(world_from_ground);
+    // As parry's `cast_ray_and_get_normal` and `cast_on_ground`: the normal into the
+    // world frame, facing the ray's origin.
+    let to_world = |mut hit: RayIntersection| {
+        hit.normal = world_from_ground.rotation * hit.normal;
+        if hit.normal.dot(ray.dir) > 0.0 {
+            hit.normal = -hit.normal;
+        }
+        hit
+    };
     if let Some(triangle) = cache {
-        if let Some(mut hit) = triangle.cast_local_ray_and_get_normal(&local, max_toi, true) {
-            hit.normal = world_from_ground.rotation * hit.normal;
-            if hit.normal.dot(ray.dir) > 0.0 {
-                hit.normal = -hit.normal;
-            }
-            return Some(hit);
+        if let Some(hit) = triangle.cast_local_ray_and_get_normal(&local, max_toi, true) {
+            return Some(to_world(hit));
+        }
+    }
+    let shape = ground.shape();
+    if let Some(hf) = shape.as_heightfield() {
+        if let Some((hit, triangle)) = cast_on_cell(hf, &local, max_toi, toi_guess) {
+            *cache = Some(triangle);
+            return Some(to_world(hit));
         }
     }
     let hit = cast_on_ground(ground, ray, max_toi)?;
-    let shape = ground.shape();
     *cache = match shape.as_heightfield() {
         Some(hf) => {
             let point = local.point_at(hit.time_of_impact);
@@ -1221,6 +1285,39 @@ fn cast_on_ground_cached(
         None => shape.as_trimesh().map(|mesh| mesh.triangle(hit.subshape)),
     };
     Some(hit)
+}
+
+/// A hit this close to a cell's side (in the heightfield's frame) is left to the
+/// whole-heightfield cast, m.
+const CELL_MARGIN_M: f64 = 1e-9;
+
+/// The ray (in the heightfield's frame) cast on the two triangles of the one cell
+/// under its point at `toi_guess`, found by index. Returns the hit and the triangle
+/// to cache only when the hit lies inside that cell by [`CELL_MARGIN_M`]: then it is
+/// what parry's heightfield cast returns (its walk along the ray tests the cells the
+/// ray crosses, in order, with these same triangle queries, and a near-vertical ray
+/// meets the single-valued surface once), and the triangle is the one
+/// [`cast_on_ground_cached`]'s full-cast path caches (the cell's first triangle the ray
+/// meets). Else `None`: the caller casts the whole heightfield.
+fn cast_on_cell(hf: &HeightField, local: &Ray, max_toi: f64, toi_guess: f64) -> Option<(RayIntersection, Triangle)> {
+    let (i, j) = hf.cell_at_point(local.point_at(toi_guess.clamp(0.0, max_toi)))?;
+    let (a, b) = hf.triangles_at(i, j);
+    let hit_a = a.and_then(|t| t.cast_local_ray_and_get_normal(local, max_toi, true));
+    let hit_b = b.and_then(|t| t.cast_local_ray_and_get_normal(local, max_toi, true));
+    // Within a cell, parry's heightfield cast takes the first triangle's hit only
+    // when it is strictly nearer.
+    let (hit, triangle) = match (hit_a, hit_b) {
+        (Some(x), Some(y)) => (if x.time_of_impact < y.time_of_impact { x } else { y }, a?),
+        (Some(x), None) => (x, a?),
+        (None, Some(y)) => (y, b?),
+        (None, None) => return None,
+    };
+    let p = local.point_at(hit.time_of_impact);
+    let inside = p.x > hf.x_at(j) + CELL_MARGIN_M
+        && p.x < hf.x_at(j + 1) - CELL_MARGIN_M
+        && p.z > hf.z_at(i) + CELL_MARGIN_M
+        && p.z < hf.z_at(i + 1) - CELL_MARGIN_M;
+    inside.then_some((hit, triangle))
 }
 
 /// Lateral offset of the retry in [`cast_on_ground`], m.
@@ -1385,7 +1482,7 @@ mod tests {
             let dir = Vector::new(tilt.sin(), 0.0, -tilt.cos());
             let ray = Ray::new(Vector::new(x, 0.65, terrain.height_m(x, 0.0) + 0.35), dir);
             let had_cache = cache.is_some();
-            let fast = cast_on_ground_cached(&ground, &ray, 0.6, &mut cache).expect("hits");
+            let fast = cast_on_ground_cached(&ground, &ray, 0.6, 0.35, &mut cache).expect("hits");
             let full = cast_on_ground(&ground, &ray, 0.6).expect("hits");
             hits += usize::from(had_cache);
             // On a cell edge the full cast may take its 0.2 um nudge onto the triangle

@@ -32,7 +32,7 @@ use rand_distr::Distribution as _;
 use sha2::{Digest, Sha256};
 
 pub use axes::{AxisKind, AxisName, AxisSpec, CaseParams, RoadKind, AXES};
-pub use prepared::{PrepareError, PreparedSweep};
+pub use prepared::{PrepareError, PreparedSweep, SweepTimings};
 pub use sweep::{Axis, AxisValues, Distribution, Sweep, SweepOverrides};
 
 /// One run of a sweep.

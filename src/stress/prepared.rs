@@ -2,10 +2,12 @@
 //! plant with the case's road, friction, sensor noise and actuator delay, and the
 //! controller (any registered one) with the case's model errors.
 
+use std::cell::RefCell;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
-use std::sync::Arc;
+use std::sync::{Arc, Mutex};
+use std::time::Instant;
 
 use super::execute::CaseOutcome;
 use super::{AxisName, Case, RoadKind, Sweep};
@@ -15,6 +17,7 @@ use crate::control::{Controller, ControllerError, ControllerRegistry, PreparedCo
 use crate::experiment::{Experiment, ExperimentError};
 use crate::plan::{load_reference, SpeedReference, WithPlannerRate};
 use crate::platform::Platform;
+use crate::sim::{WorldCache, WorldCacheStats};
 use crate::terrain::scaled::FrictionScaled;
 use crate::terrain::{load_road_file, LoadedRoad, SharedRoad, Terrain};
 
@@ -75,6 +78,25 @@ pub struct PreparedSweep {
     /// The data files the runs read, for the fingerprint.
     data_files: Vec<(String, Vec<u8>)>,
     interrupt: Option<Arc<AtomicBool>>,
+    /// The workers' world caches' totals and the runs' times ([`PreparedSweep::timings`]).
+    timings: Mutex<SweepTimings>,
+}
+
+/// Where a sweep's run time went, summed over its workers.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct SweepTimings {
+    /// The workers' world caches' totals: `worlds.build_s` over `run_s` is the share
+    /// of the runs' time spent building terrain tiles.
+    pub worlds: WorldCacheStats,
+    /// The runs' wall time (set-up included), s.
+    pub run_s: f64,
+    /// Runs and their wall time by controller, s.
+    pub by_controller: BTreeMap<String, (u64, f64)>,
+}
+
+thread_local! {
+    /// Each sweep worker's built worlds ([`PreparedSweep::run`]).
+    static WORLDS: RefCell<WorldCache> = RefCell::new(WorldCache::new());
 }
 
 fn read_bytes(path: &Path) -> Result<Vec<u8>, PrepareError> {
@@ -169,6 +191,7 @@ impl PreparedSweep {
             controllers,
             data_files,
             interrupt: None,
+            timings: Mutex::new(SweepTimings::default()),
         })
     }
 
@@ -287,8 +310,56 @@ impl PreparedSweep {
         Ok(Arc::new(terrain))
     }
 
-    /// Runs a case with no trace or recording.
+    /// The geometry of a case's road, as a [`WorldCache`] key: the generated road's
+    /// kind, grade, wavelength, seed (a fractal road's) and the sweep's cell size, or
+    /// the road file's name (the case's friction scale changes no height).
+    pub fn road_key(&self, case: &Case) -> String {
+        let p = &case.params;
+        match p.generated_road() {
+            Some(road) => {
+                let seed = match road {
+                    RoadKind::Fractal => case.seed,
+                    RoadKind::Sine => 0,
+                };
+                format!(
+                    "generated {} grade {:?} wavelength {:?} seed {seed} cell {:?}",
+                    p.road, p.grade_amplitude_pct, p.wavelength_m, self.sweep.cell_size_m
+                )
+            }
+            None => format!("file {}", p.road),
+        }
+    }
+
+    /// What the sweep's workers' world caches did so far and where the runs' time
+    /// went ([`SweepTimings`]).
+    pub fn timings(&self) -> SweepTimings {
+        self.timings.lock().unwrap_or_else(|e| e.into_inner()).clone()
+    }
+
+    /// Runs a case with no trace or recording. The worker's [`WorldCache`] (one per
+    /// thread) supplies the road's first terrain tile when an earlier run on this
+    /// thread built it (the same result, bit for bit).
     pub fn run(&self, case: &Case) -> CaseOutcome {
+        let started = Instant::now();
+        // Taken out for the run (a run that reentered the pool would find it empty).
+        let mut cache = WORLDS.with(|w| w.take());
+        let before = cache.stats();
+        let outcome = self.run_in(case, &mut cache);
+        let after = cache.stats();
+        WORLDS.with(|w| *w.borrow_mut() = cache);
+        let run_s = started.elapsed().as_secs_f64();
+        let mut total = self.timings.lock().unwrap_or_else(|e| e.into_inner());
+        total.worlds.built += after.built - before.built;
+        total.worlds.reused += after.reused - before.reused;
+        total.worlds.build_s += after.build_s - before.build_s;
+        total.run_s += run_s;
+        let c = total.by_controller.entry(case.params.controller.clone()).or_default();
+        c.0 += 1;
+        c.1 += run_s;
+        outcome
+    }
+
+    fn run_in(&self, case: &Case, cache: &mut WorldCache) -> CaseOutcome {
         let failed = |e: &dyn std::error::Error| CaseOutcome::Done {
             metrics: Default::default(),
             error: Some(error_chain(e)),
@@ -298,7 +369,7 @@ impl PreparedSweep {
             Ok(x) => x,
             Err(e) => return failed(&e),
         };
-        match exp.run(controller.as_mut()) {
+        match exp.run_reusing(controller.as_mut(), &self.road_key(case), cache) {
             Ok(o) if o.summary.interrupted => CaseOutcome::Interrupted,
             Ok(o) => CaseOutcome::Done {
                 metrics: Box::new(o.summary.metrics),

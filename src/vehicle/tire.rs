@@ -290,7 +290,7 @@ impl TireParams {
         let alpha_y = tan_alpha + shy;
         let ey = ((self.p_ey1 + self.p_ey2 * dfz) * (1.0 - self.p_ey3 * alpha_y.signum())).min(1.0);
         let ba = by * alpha_y;
-        dy * (cy * (ba - ey * (ba - ba.atan())).atan()).sin() + svy
+        dy * sin(cy * atan(ba - ey * (ba - atan(ba)))) + svy
     }
 
     /// PAC2002's normalised change of load, `dfz = (F_z - F_z0) / F_z0`, which every
@@ -300,13 +300,16 @@ impl TireParams {
     }
 
     /// Cornering stiffness Ky = dFy/d(tan alpha) at zero slip (no shifts), N/rad:
-    /// `p_ky1 F_z0 sin(2 atan(F_z / (p_ky2 F_z0)))`.
+    /// `p_ky1 F_z0 sin(2 atan(F_z / (p_ky2 F_z0)))`, evaluated as
+    /// `p_ky1 F_z0 2 z / (1 + z^2)` with `z = F_z / (p_ky2 F_z0)` (the same value to
+    /// rounding, without the two transcendental calls).
     pub fn cornering_stiffness_n(&self, fz_n: f64) -> f64 {
         if fz_n <= 0.0 {
             return 0.0;
         }
         let fz0 = self.nominal_load_n;
-        self.p_ky1 * fz0 * (2.0 * (fz_n / (self.p_ky2 * fz0)).atan()).sin()
+        let z = fz_n / (self.p_ky2 * fz0);
+        self.p_ky1 * fz0 * (2.0 * z / (1.0 + z * z))
     }
 
     /// Lateral peak friction coefficient at load `fz_n` on the reference surface
@@ -317,23 +320,25 @@ impl TireParams {
 
     /// PAC2002's combined-slip weighting of the longitudinal force, `G_x_alpha` in
     /// (0, 1], at slip ratio `kappa` and slip-angle tangent `tan_alpha` (1 at zero side
-    /// slip).
+    /// slip): `cos(r_cx1 atan(B tan_alpha))`, `B = r_bx1 cos(atan(r_bx2 kappa))`, the
+    /// inner `cos(atan(x))` as `1 / sqrt(1 + x^2)`.
     pub fn longitudinal_weight(&self, kappa: f64, tan_alpha: f64) -> f64 {
         if tan_alpha == 0.0 {
             return 1.0;
         }
-        let b = self.r_bx1 * (self.r_bx2 * kappa).atan().cos();
-        (self.r_cx1 * (b * tan_alpha).atan()).cos()
+        let b = self.r_bx1 * cos_atan(self.r_bx2 * kappa);
+        cos(self.r_cx1 * atan(b * tan_alpha))
     }
 
     /// PAC2002's combined-slip weighting of the lateral force, `G_y_kappa` in (0, 1],
-    /// at slip ratio `kappa` and slip-angle tangent `tan_alpha` (1 at zero slip ratio).
+    /// at slip ratio `kappa` and slip-angle tangent `tan_alpha` (1 at zero slip ratio):
+    /// `cos(r_cy1 atan(B kappa))`, `B = r_by1 cos(atan(r_by2 (tan_alpha - r_by3)))`.
     pub fn lateral_weight(&self, kappa: f64, tan_alpha: f64) -> f64 {
         if kappa == 0.0 {
             return 1.0;
         }
-        let b = self.r_by1 * (self.r_by2 * (tan_alpha - self.r_by3)).atan().cos();
-        (self.r_cy1 * (b * kappa).atan()).cos()
+        let b = self.r_by1 * cos_atan(self.r_by2 * (tan_alpha - self.r_by3));
+        cos(self.r_cy1 * atan(b * kappa))
     }
 }
 
@@ -546,6 +551,51 @@ impl TireState {
             relaxation_rate_ps: rate,
         }
     }
+}
+
+/// Below this magnitude [`atan`], [`sin`] and [`cos`] take their Taylor series to the
+/// fifth power, whose next term is under 2e-19 of the value (a thousandth of an f64's
+/// rounding): the lateral terms of a car running straight (slip angles of 1e-9 and
+/// less) then cost a few multiplications instead of a transcendental call each.
+const SERIES_BOUND: f64 = 1e-3;
+
+/// `x.atan()`, by its series below [`SERIES_BOUND`].
+#[inline]
+fn atan(x: f64) -> f64 {
+    if x.abs() < SERIES_BOUND {
+        let x2 = x * x;
+        x * (1.0 - x2 * (1.0 / 3.0 - x2 * 0.2))
+    } else {
+        x.atan()
+    }
+}
+
+/// `x.sin()`, by its series below [`SERIES_BOUND`].
+#[inline]
+fn sin(x: f64) -> f64 {
+    if x.abs() < SERIES_BOUND {
+        let x2 = x * x;
+        x * (1.0 - x2 * (1.0 / 6.0 - x2 * (1.0 / 120.0)))
+    } else {
+        x.sin()
+    }
+}
+
+/// `x.cos()`, by its series below [`SERIES_BOUND`].
+#[inline]
+fn cos(x: f64) -> f64 {
+    if x.abs() < SERIES_BOUND {
+        let x2 = x * x;
+        1.0 - x2 * (0.5 - x2 * (1.0 / 24.0))
+    } else {
+        x.cos()
+    }
+}
+
+/// `cos(atan(x))`, as `1 / sqrt(1 + x^2)`.
+#[inline]
+fn cos_atan(x: f64) -> f64 {
+    1.0 / (1.0 + x * x).sqrt()
 }
 
 /// Exact solution over `dt` of `du/dt = s - (v / sigma) u` for constant `s`, `v`.
