@@ -910,6 +910,10 @@ fn unpack(path: &Path) -> Result<(Import, XmlFacts), String> {
     Ok((import, facts))
 }
 
+/// Why an FMU without a `<CoSimulation>` element is refused (FMI 2.0 and 3.0 alike).
+const MODEL_EXCHANGE_ONLY: &str =
+    "offers model exchange only (no <CoSimulation> in modelDescription.xml): gradbed steps co-simulation FMUs";
+
 /// The variables, the co-simulation model identifier and whether the FMU can be
 /// instantiated only once per process.
 fn describe(import: &Import, facts: &XmlFacts) -> Result<(Vec<Variable>, String, bool), String> {
@@ -921,10 +925,10 @@ fn describe(import: &Import, facts: &XmlFacts) -> Result<(Vec<Variable>, String,
     match import {
         Import::V2(import) => {
             let md = import.model_description();
-            let cs = md.co_simulation.as_ref().ok_or_else(|| {
-                "offers model exchange only (no <CoSimulation> in modelDescription.xml): gradbed steps co-simulation FMUs"
-                    .to_owned()
-            })?;
+            let cs = md
+                .co_simulation
+                .as_ref()
+                .ok_or_else(|| MODEL_EXCHANGE_ONLY.to_owned())?;
             use fmi::fmi2::schema::ScalarVariableElement as E;
             let vars = md
                 .model_variables
@@ -955,10 +959,10 @@ fn describe(import: &Import, facts: &XmlFacts) -> Result<(Vec<Variable>, String,
             use fmi::fmi3::schema::{AbstractVariableTrait, Causality, Variability, Variable as V};
             use fmi::schema::traits::FmiInterfaceType;
             let md = import.model_description();
-            let cs = md.co_simulation.as_ref().ok_or_else(|| {
-                "offers model exchange only (no <CoSimulation> in modelDescription.xml): gradbed steps co-simulation FMUs"
-                    .to_owned()
-            })?;
+            let cs = md
+                .co_simulation
+                .as_ref()
+                .ok_or_else(|| MODEL_EXCHANGE_ONLY.to_owned())?;
             let vars = md
                 .model_variables
                 .variables

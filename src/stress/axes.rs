@@ -487,16 +487,6 @@ impl CaseParams {
     /// did not accept reads as smooth).
     pub fn road_shape(&self) -> crate::terrain::generated::RoadShape {
         use crate::terrain::relief::roughness::RoadClass;
-        const CLASSES: [RoadClass; 8] = [
-            RoadClass::A,
-            RoadClass::B,
-            RoadClass::C,
-            RoadClass::D,
-            RoadClass::E,
-            RoadClass::F,
-            RoadClass::G,
-            RoadClass::H,
-        ];
         crate::terrain::generated::RoadShape {
             curve_radius_m: self.curve_radius_m,
             banking_pct: self.banking_pct.unwrap_or(0.0),
@@ -505,7 +495,7 @@ impl CaseParams {
                 ROUGHNESS_CLASS_NAMES[1..]
                     .iter()
                     .position(|n| *n == c)
-                    .map(|i| CLASSES[i])
+                    .map(|i| RoadClass::ALL[i])
             }),
         }
     }

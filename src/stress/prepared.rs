@@ -351,11 +351,9 @@ impl PreparedSweep {
         match p.generated_road() {
             Some(road) => {
                 let shape = p.road_shape();
-                let seed = match road {
-                    _ if shape.roughness.is_some() => case.seed,
-                    RoadKind::Fractal => case.seed,
-                    RoadKind::Sine => 0,
-                };
+                // The seed shapes a fractal road and a rough one, nothing else.
+                let seeded = road == RoadKind::Fractal || shape.roughness.is_some();
+                let seed = if seeded { case.seed } else { 0 };
                 let mut key = format!(
                     "generated {} grade {:?} wavelength {:?} seed {seed} cell {:?}",
                     p.road, p.grade_amplitude_pct, p.wavelength_m, self.sweep.cell_size_m

@@ -33,6 +33,14 @@ pub const SERPENTINE_HEADING_SWING_RAD: f64 = FRAC_PI_4;
 /// arc of the radius).
 pub const SERPENTINE_SPIRAL_SHARE: f64 = 0.5;
 
+/// The Hermite elevation's knot spacing, in cells of the collider: fine enough that
+/// the cubic's error (h^4 k^4 A / 384) is far below the collider's own chord error.
+pub const HERMITE_KNOTS_PER_CELL: f64 = 2.0;
+
+/// How far past the length asked for the serpentine's last piece reaches, m (so the
+/// line's end is never short of it by rounding).
+const SERPENTINE_OVERHANG_M: f64 = 1.0;
+
 /// What a generated road adds to its elevation profile: a curve radius, banking,
 /// cross-fall and roughness. The default is a straight, flat-across, smooth road.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
@@ -113,7 +121,7 @@ pub fn serpentine_centerline(radius_m: f64, length_m: f64) -> Result<Centerline,
     let mut pieces = vec![(2.0 * RUN_UP_M, Curve::Line)];
     let mut at_m = RUN_UP_M;
     for (len_m, k0, k1) in bends {
-        let cut_m = len_m.min((length_m - at_m).max(0.0) + 1.0);
+        let cut_m = len_m.min((length_m - at_m).max(0.0) + SERPENTINE_OVERHANG_M);
         let k1 = k0 + (k1 - k0) * cut_m / len_m;
         pieces.push((
             cut_m,
@@ -224,7 +232,12 @@ pub fn generated_road(
     );
     let mut road = CurvedRoad::new(&name, centerline);
     road.description = format!("{} on a serpentine of {radius_m} m bends", terrain.description);
-    road.elevation = hermite_elevation(&terrain.profile, lo_m, hi_m, 0.5 * terrain.cell_size_m);
+    road.elevation = hermite_elevation(
+        &terrain.profile,
+        lo_m,
+        hi_m,
+        terrain.cell_size_m / HERMITE_KNOTS_PER_CELL,
+    );
     road.superelevation = superelevation;
     road.reliefs = reliefs(shape, false, terrain.cell_size_m, seed)
         .into_iter()

@@ -54,6 +54,18 @@ pub enum RoadClass {
 }
 
 impl RoadClass {
+    /// Every class, A to H.
+    pub const ALL: [RoadClass; 8] = [
+        RoadClass::A,
+        RoadClass::B,
+        RoadClass::C,
+        RoadClass::D,
+        RoadClass::E,
+        RoadClass::F,
+        RoadClass::G,
+        RoadClass::H,
+    ];
+
     /// The class's geometric-mean displacement PSD at n0, Gd(n0), m^3 (A: 16e-6, each
     /// class 4 times the one before).
     pub fn gd_n0_m3(self) -> f64 {
