@@ -220,8 +220,8 @@ pub struct SimError {
 /// Per-wheel state carried between steps.
 #[derive(Debug, Clone, Copy, Default)]
 struct Wheel {
-    /// The ground triangle (in the ground collider's frame) the suspension ray hit last step.
-    ground_triangle: Option<Triangle>,
+    /// The ground triangle the suspension ray hit last step.
+    ground_triangle: Option<GroundTriangle>,
     omega_radps: f64,
     angle_rad: f64,
     tire: TireState,
@@ -481,9 +481,9 @@ impl Simulation {
             peak_window_accel_mps2: 0.0,
             impacts: 0,
         };
-        for i in 0..4 {
-            let contact = sim.contact(i);
-            sim.wheels[i].compression_m = contact.map_or(0.0, |c| c.compression_m);
+        let contacts = sim.contacts();
+        for (wheel, contact) in sim.wheels.iter_mut().zip(contacts) {
+            wheel.compression_m = contact.map_or(0.0, |c| c.compression_m);
         }
         sim
     }
@@ -574,18 +574,23 @@ impl Simulation {
         *self.world.bodies[self.chassis].position()
     }
 
-    /// Ray-cast contact of wheel `i` at the current chassis pose.
-    fn contact(&mut self, i: usize) -> Option<Contact> {
-        let world_from_chassis = self.world_from_chassis();
+    /// Ray-cast contact of wheel `i` at the chassis pose `world_from_chassis`, on
+    /// `ground`; `down` is the chassis' -z in the world and `local_down` the same in
+    /// the ground collider's frame (the four rays share them).
+    #[inline(always)]
+    fn contact(&mut self, i: usize, world_from_chassis: &Pose, down: Vector, local_down: Vector) -> Option<Contact> {
+        let ground = &self.world.colliders[self.ground];
         let (x, y) = self.wheel_xy_m[i];
         let hardpoint = world_from_chassis * Vector::new(x, y, self.hardpoint_z_m[i]);
-        let down = world_from_chassis.rotation * Vector::NEG_Z;
         let reach = self.vehicle.suspension.free_length_m + self.vehicle.wheel.radius_m;
         let ray = Ray::new(hardpoint, down);
+        // As `ray.inverse_transform_by(ground.position())`, the direction turned once.
+        let local = Ray::new(ground.position().inverse_transform_point(hardpoint), local_down);
         let wheel = &mut self.wheels[i];
         let hit = cast_on_ground_cached(
-            &self.world.colliders[self.ground],
+            ground,
             &ray,
+            &local,
             reach,
             reach - wheel.compression_m,
             &mut wheel.ground_triangle,
@@ -599,13 +604,13 @@ impl Simulation {
 
     /// Advances the simulation by one physics step under `command`.
     pub fn step(&mut self, command: &PedalCommand) -> Result<(), SimError> {
-        // Phase 1: read. Contacts at the start of the step.
-        let contacts = self.contacts();
+        // Phase 1: read. The chassis' frame and the contacts at the start of the step.
+        let chassis = self.chassis_frame();
+        let contacts = self.contacts_along(-chassis.up);
 
         // Phase 2: advance.
         let drive_torque_per_wheel_nm = self.advance_powertrain(command);
         self.advance_steering(command);
-        let chassis = self.chassis_frame();
         let mut patches: [Option<Patch>; 4] = [None; 4];
         for (i, patch) in patches.iter_mut().enumerate() {
             self.advance_corner(i, contacts[i], drive_torque_per_wheel_nm, &chassis, patch);
@@ -638,7 +643,17 @@ impl Simulation {
 
     /// The four wheels' ray-cast contacts at the current chassis pose.
     fn contacts(&mut self) -> [Option<Contact>; 4] {
-        [self.contact(0), self.contact(1), self.contact(2), self.contact(3)]
+        let down = self.world_from_chassis().rotation * Vector::NEG_Z;
+        self.contacts_along(down)
+    }
+
+    /// [`Simulation::contacts`], given the chassis' -z in the world (`down`: the four
+    /// rays' direction).
+    fn contacts_along(&mut self, down: Vector) -> [Option<Contact>; 4] {
+        let world_from_chassis = self.world_from_chassis();
+        let local_down = self.world.colliders[self.ground].position().rotation.inverse() * down;
+        let mut contact = |i| self.contact(i, &world_from_chassis, down, local_down);
+        [contact(0), contact(1), contact(2), contact(3)]
     }
 
     /// Advances the pedal and brake actuators under `command` and sets the motor's
@@ -1230,60 +1245,88 @@ fn cast_on_ground(ground: &Collider, ray: &Ray, max_toi: f64) -> Option<RayInter
     Some(hit)
 }
 
-/// [`cast_on_ground`] with a one-triangle cache: the ray is first cast (parry's
-/// ray-triangle query, in the collider's frame) against the triangle it hit last
-/// step; a near-vertical ray meets a single-valued surface once, so a hit there is the
-/// hit. Otherwise, on a heightfield, the cell under the ray (at `toi_guess` along it,
-/// the last step's hit) is found by index and its two triangles cast
-/// ([`cast_on_cell`]): a hit inside that cell is the one parry's whole-heightfield
-/// cast returns, bit for bit. Failing that, the whole collider is cast and the hit
-/// triangle cached: a heightfield's from the cell under the hit, a triangle mesh's by
-/// the hit's sub-shape id (other shapes cache nothing). About a quarter of the cost of
-/// a full cast when the wheel stays on a triangle.
+/// A ground triangle a suspension ray hit, in the ground collider's frame, with its
+/// face normal as the hit gave it in that frame and in the world: a later hit on it
+/// with the same (or the opposite) normal takes the world normal without turning it
+/// again (the same bits: a rotation is odd in its vector).
+#[derive(Debug, Clone, Copy)]
+struct GroundTriangle {
+    triangle: Triangle,
+    local_normal: Vector,
+    world_normal: Vector,
+}
+
+/// [`cast_on_ground`] with a one-triangle cache: the ray, given in the world (`ray`)
+/// and in the collider's frame (`local`, which is `ray.inverse_transform_by` the
+/// collider's pose), is first cast (parry's ray-triangle query, in the collider's
+/// frame) against the triangle it hit last step; a near-vertical ray meets a
+/// single-valued surface once, so a hit there is the hit. Otherwise, on a heightfield,
+/// the cell under the ray (at `toi_guess` along it, the last step's hit) is found by
+/// index and its two triangles cast ([`cast_on_cell`]): a hit inside that cell is the
+/// one parry's whole-heightfield cast returns, bit for bit. Failing that, the whole
+/// collider is cast and the hit triangle cached: a heightfield's from the cell under
+/// the hit, a triangle mesh's by the hit's sub-shape id (other shapes cache nothing).
+/// About a quarter of the cost of a full cast when the wheel stays on a triangle.
 fn cast_on_ground_cached(
     ground: &Collider,
     ray: &Ray,
+    local: &Ray,
     max_toi: f64,
     toi_guess: f64,
-    cache: &mut Option<Triangle>,
+    cache: &mut Option<GroundTriangle>,
 ) -> Option<RayIntersection> {
     let world_from_ground = ground.position();
-    let local = ray.inverse_transform_by(world_from_ground);
     // As parry's `cast_ray_and_get_normal` and `cast_on_ground`: the normal into the
     // world frame, facing the ray's origin.
-    let to_world = |mut hit: RayIntersection| {
-        hit.normal = world_from_ground.rotation * hit.normal;
-        if hit.normal.dot(ray.dir) > 0.0 {
-            hit.normal = -hit.normal;
-        }
+    let face_origin = |mut hit: RayIntersection, world_normal: Vector| {
+        hit.normal = if world_normal.dot(ray.dir) > 0.0 {
+            -world_normal
+        } else {
+            world_normal
+        };
         hit
     };
-    if let Some(triangle) = cache {
-        if let Some(hit) = triangle.cast_local_ray_and_get_normal(&local, max_toi, true) {
-            return Some(to_world(hit));
+    if let Some(cached) = cache {
+        if let Some(hit) = cached.triangle.cast_local_ray_and_get_normal(local, max_toi, true) {
+            let world_normal = if hit.normal == cached.local_normal {
+                cached.world_normal
+            } else if hit.normal == -cached.local_normal {
+                -cached.world_normal
+            } else {
+                world_from_ground.rotation * hit.normal
+            };
+            return Some(face_origin(hit, world_normal));
         }
     }
+    let remember = |triangle: Triangle, local_normal: Vector| GroundTriangle {
+        triangle,
+        local_normal,
+        world_normal: world_from_ground.rotation * local_normal,
+    };
     let shape = ground.shape();
     if let Some(hf) = shape.as_heightfield() {
-        if let Some((hit, triangle)) = cast_on_cell(hf, &local, max_toi, toi_guess) {
-            *cache = Some(triangle);
-            return Some(to_world(hit));
+        if let Some((hit, triangle)) = cast_on_cell(hf, local, max_toi, toi_guess) {
+            let entry = remember(triangle, hit.normal);
+            *cache = Some(entry);
+            return Some(face_origin(hit, entry.world_normal));
         }
     }
     let hit = cast_on_ground(ground, ray, max_toi)?;
+    // The triangle with its face normal as the triangle query gives it.
+    let hit_on = |t: Triangle| {
+        t.cast_local_ray_and_get_normal(local, max_toi, true)
+            .map(|h| remember(t, h.normal))
+    };
     *cache = match shape.as_heightfield() {
         Some(hf) => {
             let point = local.point_at(hit.time_of_impact);
             hf.cell_at_point(point).and_then(|(i, j)| {
                 let (a, b) = hf.triangles_at(i, j);
-                [a, b]
-                    .into_iter()
-                    .flatten()
-                    .find(|t| t.cast_local_ray(&local, max_toi, true).is_some())
+                [a, b].into_iter().flatten().find_map(hit_on)
             })
         }
         // A triangle mesh (a curved road's strip) names the triangle hit.
-        None => shape.as_trimesh().map(|mesh| mesh.triangle(hit.subshape)),
+        None => shape.as_trimesh().and_then(|mesh| hit_on(mesh.triangle(hit.subshape))),
     };
     Some(hit)
 }
@@ -1483,7 +1526,8 @@ mod tests {
             let dir = Vector::new(tilt.sin(), 0.0, -tilt.cos());
             let ray = Ray::new(Vector::new(x, 0.65, terrain.height_m(x, 0.0) + 0.35), dir);
             let had_cache = cache.is_some();
-            let fast = cast_on_ground_cached(&ground, &ray, 0.6, 0.35, &mut cache).expect("hits");
+            let local = ray.inverse_transform_by(ground.position());
+            let fast = cast_on_ground_cached(&ground, &ray, &local, 0.6, 0.35, &mut cache).expect("hits");
             let full = cast_on_ground(&ground, &ray, 0.6).expect("hits");
             hits += usize::from(had_cache);
             // On a cell edge the full cast may take its 0.2 um nudge onto the triangle

@@ -107,12 +107,27 @@ impl Profile {
 
     /// Elevation at station `x_m`, m.
     pub fn height_m(&self, x_m: f64) -> f64 {
-        self.eval(x_m).0
+        match self {
+            // The sines alone: the same bits as `eval`'s height (`sin_cos` is `sin` and
+            // `cos`), without the cosines.
+            Self::Sines { components, offset_m } => components.iter().fold(-offset_m, |h, c| {
+                let k = TAU / c.wavelength_m;
+                h + c.amplitude_m * (k * x_m + c.phase_rad).sin()
+            }),
+            _ => self.eval(x_m).0,
+        }
     }
 
     /// Slope dh/dx at station `x_m` (rise over run).
     pub fn slope(&self, x_m: f64) -> f64 {
-        self.eval(x_m).1
+        match self {
+            // The cosines alone, as `height_m` takes the sines.
+            Self::Sines { components, .. } => components.iter().fold(0.0, |s, c| {
+                let k = TAU / c.wavelength_m;
+                s + c.amplitude_m * k * (k * x_m + c.phase_rad).cos()
+            }),
+            _ => self.eval(x_m).1,
+        }
     }
 
     /// Road grade angle at station `x_m`: atan(dh/dx), positive uphill in +x, rad.
@@ -186,6 +201,28 @@ mod tests {
                 let fd = (p.height_m(x + e) - p.height_m(x - e)) / (2.0 * e);
                 assert!((fd - p.slope(x)).abs() < 1e-6, "{p:?} at {x}: {fd} vs {}", p.slope(x));
             }
+        }
+    }
+
+    /// A sum of sines' height alone (sines only) and slope alone (cosines only) are the
+    /// bits of their joint evaluation (`sin_cos`), over a million stations of the
+    /// undulating road's profile: the collider built from heights is unchanged.
+    #[test]
+    fn sines_height_and_slope_alone_are_the_joint_evaluations_bits() {
+        let p = Profile::sines(
+            [(0.80, 110.0, 0.0), (0.176, 47.0, 1.1), (0.04, 23.0, 2.3)]
+                .map(|(amplitude_m, wavelength_m, phase_rad)| Sine {
+                    amplitude_m,
+                    wavelength_m,
+                    phase_rad,
+                })
+                .to_vec(),
+        );
+        for i in 0..1_000_000 {
+            let x = -500.0 + 0.003_7 * i as f64;
+            let (h, s) = p.eval(x);
+            assert_eq!(p.height_m(x).to_bits(), h.to_bits(), "height at {x}");
+            assert_eq!(p.slope(x).to_bits(), s.to_bits(), "slope at {x}");
         }
     }
 

@@ -49,6 +49,36 @@ pub struct Actuator {
     /// Current position.
     pub position: f64,
     dead_time: DeadTime,
+    lag: LagFactor,
+}
+
+/// The first-order lag's step factor `1 - exp(-dt / tau)` for the last `(dt, tau)` it
+/// was asked for: the same inputs give the same bits, so a run at a fixed step takes one
+/// `exp_m1` in all instead of one a step. A cache, not state: it never makes two
+/// actuators unequal.
+#[derive(Debug, Clone, Copy, Default)]
+struct LagFactor {
+    /// `(dt_s, time_constant_s, factor)`; `None` before the first step.
+    last: Option<(f64, f64, f64)>,
+}
+
+impl LagFactor {
+    fn get(&mut self, dt_s: f64, time_constant_s: f64) -> f64 {
+        match self.last {
+            Some((dt, tau, factor)) if dt == dt_s && tau == time_constant_s => factor,
+            _ => {
+                let factor = -(-dt_s / time_constant_s).exp_m1();
+                self.last = Some((dt_s, time_constant_s, factor));
+                factor
+            }
+        }
+    }
+}
+
+impl PartialEq for LagFactor {
+    fn eq(&self, _: &Self) -> bool {
+        true
+    }
 }
 
 impl Actuator {
@@ -58,6 +88,7 @@ impl Actuator {
         Self {
             position: 0.0,
             dead_time: DeadTime::new(p.dead_time_s, dt_s),
+            lag: LagFactor::default(),
         }
     }
 
@@ -81,7 +112,7 @@ impl Actuator {
     ) {
         let command = self.dead_time.push(command).clamp(lo, hi);
         let step = if time_constant_s > 0.0 {
-            (command - self.position) * -(-dt_s / time_constant_s).exp_m1()
+            (command - self.position) * self.lag.get(dt_s, time_constant_s)
         } else {
             command - self.position
         };
@@ -95,6 +126,7 @@ impl Actuator {
         Self {
             position: 0.0,
             dead_time: DeadTime::new(dead_time_s, dt_s),
+            lag: LagFactor::default(),
         }
     }
 }
@@ -142,6 +174,27 @@ mod tests {
             a.advance(&p, 1.0, 1e-3);
         }
         assert!((a.position - (1.0 - (-1.0f64).exp())).abs() < 1e-9);
+    }
+
+    /// The lag's step factor is taken anew when the step or the time constant changes:
+    /// an actuator stepped at 1 ms, then at 2 ms, then with another lag, moves exactly
+    /// as the first-order response `(c - x) (1 - exp(-dt / tau))` says at each step.
+    #[test]
+    fn the_lag_factor_follows_the_step_and_the_time_constant() {
+        let mut a = Actuator::default();
+        let mut x = 0.0_f64;
+        for (dt, tau) in [
+            (1e-3, 0.1),
+            (1e-3, 0.1),
+            (2e-3, 0.1),
+            (2e-3, 0.1),
+            (2e-3, 0.05),
+            (1e-3, 0.1),
+        ] {
+            a.advance_within(tau, 1e3, 1.0, (0.0, 1.0), dt);
+            x += (1.0 - x) * -(-dt / tau).exp_m1();
+            assert_eq!(a.position.to_bits(), x.to_bits(), "dt {dt} tau {tau}");
+        }
     }
 
     #[test]

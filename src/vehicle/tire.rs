@@ -231,6 +231,7 @@ impl TireParams {
 
     /// PAC2002 longitudinal pure-slip force Fx0 (N) at slip ratio `kappa` and load
     /// `fz_n`, with peak friction scaled by `friction_scale` (lambda_mu_x).
+    #[inline]
     pub fn longitudinal_force_n(&self, kappa: f64, fz_n: f64, friction_scale: f64) -> f64 {
         self.longitudinal_force_and_slip_stiffness_n(kappa, fz_n, friction_scale)
             .0
@@ -238,6 +239,7 @@ impl TireParams {
 
     /// [`TireParams::longitudinal_force_n`] and, from the same evaluation, the slip
     /// stiffness [`TireParams::slip_stiffness_n`] at `fz_n` (both zero without load), N.
+    #[inline]
     fn longitudinal_force_and_slip_stiffness_n(&self, kappa: f64, fz_n: f64, friction_scale: f64) -> (f64, f64) {
         if fz_n <= 0.0 {
             return (0.0, 0.0);
@@ -261,6 +263,7 @@ impl TireParams {
     /// `fz_n` with slip stiffness `kx_n`: `K_x max(1, 1 - E)` with E the most negative
     /// curvature factor either side (the slope is `B C D` times at most `1 - E` for
     /// E < 0 and at most 1 for 0 <= E <= 1, and `B C D = K_x`).
+    #[inline]
     fn slope_bound_n(&self, fz_n: f64, kx_n: f64) -> f64 {
         let dfz = self.load_change(fz_n);
         let ex = (self.p_ex1 + self.p_ex2 * dfz + self.p_ex3 * dfz * dfz) * (1.0 + self.p_ex4.abs());
@@ -276,6 +279,7 @@ impl TireParams {
     /// PAC2002 lateral pure-slip force Fy0 (N) at slip-angle tangent `tan_alpha`
     /// (positive force for positive `tan_alpha`) and load `fz_n`, with peak friction
     /// scaled by `friction_scale` (lambda_mu_y).
+    #[inline]
     pub fn lateral_force_n(&self, tan_alpha: f64, fz_n: f64, friction_scale: f64) -> f64 {
         if fz_n <= 0.0 {
             return 0.0;
@@ -295,6 +299,7 @@ impl TireParams {
 
     /// PAC2002's normalised change of load, `dfz = (F_z - F_z0) / F_z0`, which every
     /// load-dependent coefficient takes.
+    #[inline]
     fn load_change(&self, fz_n: f64) -> f64 {
         (fz_n - self.nominal_load_n) / self.nominal_load_n
     }
@@ -303,6 +308,7 @@ impl TireParams {
     /// `p_ky1 F_z0 sin(2 atan(F_z / (p_ky2 F_z0)))`, evaluated as
     /// `p_ky1 F_z0 2 z / (1 + z^2)` with `z = F_z / (p_ky2 F_z0)` (the same value to
     /// rounding, without the two transcendental calls).
+    #[inline]
     pub fn cornering_stiffness_n(&self, fz_n: f64) -> f64 {
         if fz_n <= 0.0 {
             return 0.0;
@@ -314,6 +320,7 @@ impl TireParams {
 
     /// Lateral peak friction coefficient at load `fz_n` on the reference surface
     /// (`p_dy1 + p_dy2 dfz`, never negative).
+    #[inline]
     pub fn lateral_friction_coefficient(&self, fz_n: f64) -> f64 {
         (self.p_dy1 + self.p_dy2 * self.load_change(fz_n)).max(0.0)
     }
@@ -322,6 +329,7 @@ impl TireParams {
     /// (0, 1], at slip ratio `kappa` and slip-angle tangent `tan_alpha` (1 at zero side
     /// slip): `cos(r_cx1 atan(B tan_alpha))`, `B = r_bx1 cos(atan(r_bx2 kappa))`, the
     /// inner `cos(atan(x))` as `1 / sqrt(1 + x^2)`.
+    #[inline]
     pub fn longitudinal_weight(&self, kappa: f64, tan_alpha: f64) -> f64 {
         if tan_alpha == 0.0 {
             return 1.0;
@@ -333,6 +341,7 @@ impl TireParams {
     /// PAC2002's combined-slip weighting of the lateral force, `G_y_kappa` in (0, 1],
     /// at slip ratio `kappa` and slip-angle tangent `tan_alpha` (1 at zero slip ratio):
     /// `cos(r_cy1 atan(B kappa))`, `B = r_by1 cos(atan(r_by2 (tan_alpha - r_by3)))`.
+    #[inline]
     pub fn lateral_weight(&self, kappa: f64, tan_alpha: f64) -> f64 {
         if kappa == 0.0 {
             return 1.0;
