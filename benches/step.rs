@@ -4,9 +4,11 @@
 //! - `contact_query`: the four suspension rays against the heightfield, with their
 //!   one-triangle caches (`Simulation::probe_wheel_contacts`); the chassis does not
 //!   move, so every ray hits its cached triangle;
-//! - `tire`: one PAC2002 evaluation with combined slip and the deflections' advance,
-//!   four wheels (`TireState::forces_and_spin_bound`, `TireState::advance`), at a
-//!   drive slip with and without a small slip angle;
+//! - `tire_straight`, `tire_cornering`: the PAC2002 forces with combined slip and the
+//!   deflections' advance of four wheels at once, as the step evaluates them
+//!   (`TireState::forces_and_spin_bounds`, `TireState::advance_all`), at a drive slip
+//!   with and without a small slip angle; `..._one_by_one` the same wheel by wheel
+//!   (`TireState::forces_and_spin_bound`, `TireState::advance`);
 //! - `powertrain`: the actuators and the motor (`Simulation::advance_powertrain_alone`);
 //! - `full_step`: one `Simulation::step`.
 //!
@@ -78,7 +80,20 @@ fn step_parts(c: &mut Criterion) {
             deflection_long_m: 0.02 * p.relaxation_length_long_m,
             deflection_lat_m: tan_alpha * p.relaxation_length_lat_m,
         };
+        // The four wheels at once, as the step evaluates them.
         group.bench_function(name, |b| {
+            b.iter(|| {
+                let mut states = black_box([state; 4]);
+                let inputs = black_box([input; 4]);
+                let out = TireState::forces_and_spin_bounds(&states, p, &inputs);
+                TireState::advance_all(&mut states, p, &inputs, 1e-3);
+                (0..4)
+                    .map(|k| out[k].0.fx_n + out[k].0.fy_n + out[k].1.stiffness_bound_npm + states[k].deflection_long_m)
+                    .sum::<f64>()
+            })
+        });
+        // The same, one wheel after another.
+        group.bench_function(format!("{name}_one_by_one"), |b| {
             b.iter(|| {
                 let mut sum = 0.0;
                 for _ in 0..4 {

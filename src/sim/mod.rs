@@ -611,10 +611,7 @@ impl Simulation {
         // Phase 2: advance.
         let drive_torque_per_wheel_nm = self.advance_powertrain(command);
         self.advance_steering(command);
-        let mut patches: [Option<Patch>; 4] = [None; 4];
-        for (i, patch) in patches.iter_mut().enumerate() {
-            self.advance_corner(i, contacts[i], drive_torque_per_wheel_nm, &chassis, patch);
-        }
+        let patches = self.advance_corners(&contacts, drive_torque_per_wheel_nm, &chassis);
         self.apply_chassis_forces(&patches);
         self.advance_chassis();
         self.account_energy();
@@ -786,20 +783,50 @@ impl Simulation {
         }
     }
 
-    /// One corner over the step: the suspension's normal load, the tire's forces and
-    /// the wheel's spin under drive, brake and rolling resistance. Sets `patch` to the
-    /// loaded contact patch (with its force on the chassis); leaves it `None` when the
-    /// wheel is airborne (it spins under drive and brake only; the patch unloads).
-    // The patch is written in place (returning it costs a 160-byte copy per wheel).
+    /// The four corners over the step: each corner's load and contact frame
+    /// ([`Simulation::load_corner`]), the four tires' forces at once (so that their
+    /// libm calls overlap), then each loaded wheel's spin
+    /// ([`Simulation::advance_loaded_corner`]). Returns the loaded contact patches.
+    fn advance_corners(
+        &mut self,
+        contacts: &[Option<Contact>; 4],
+        drive_torque_per_wheel_nm: f64,
+        chassis: &ChassisFrame,
+    ) -> [Option<Patch>; 4] {
+        let mut corners: [Option<Corner>; 4] = [None; 4];
+        for (i, corner) in corners.iter_mut().enumerate() {
+            *corner = self.load_corner(i, contacts[i], drive_torque_per_wheel_nm, chassis);
+        }
+        let mut states = [TireState::default(); 4];
+        let mut inputs = [AIRBORNE_TIRE; 4];
+        for (((state, input), wheel), corner) in states.iter_mut().zip(&mut inputs).zip(&self.wheels).zip(&corners) {
+            *state = wheel.tire;
+            if let Some(corner) = corner {
+                *input = corner.input;
+            }
+        }
+        let forces = TireState::forces_and_spin_bounds(&states, &self.vehicle.tire, &inputs);
+        let mut patches: [Option<Patch>; 4] = [None; 4];
+        for (i, (corner, patch)) in corners.iter().zip(&mut patches).enumerate() {
+            if let Some(corner) = corner {
+                self.advance_loaded_corner(i, corner, forces[i], patch);
+            }
+        }
+        patches
+    }
+
+    /// One corner at the start of the step: its drive, brake capacity, and, loaded,
+    /// the suspension's normal load and the contact frame with the tire's inputs
+    /// (returned). An airborne wheel (`contact` `None`) is advanced here: it spins
+    /// under drive and brake only and its patch unloads; it returns `None`.
     #[inline(always)]
-    fn advance_corner(
+    fn load_corner(
         &mut self,
         i: usize,
         contact: Option<Contact>,
         drive_torque_per_wheel_nm: f64,
         chassis: &ChassisFrame,
-        patch: &mut Option<Patch>,
-    ) {
+    ) -> Option<Corner> {
         let dt = self.dt_s;
         let v = &self.vehicle;
         let wheel = &mut self.wheels[i];
@@ -835,7 +862,7 @@ impl Simulation {
                 steer_rad: self.steer_angles_rad[i],
                 ..WheelState::default()
             };
-            return;
+            return None;
         };
         let radius = v.wheel.radius_m;
         // The body's velocity at the contact point (rapier's `velocity_at_point`).
@@ -862,7 +889,46 @@ impl Simulation {
             friction_scale: self.terrain.friction_scale(contact.point.x, contact.point.y),
             corner_mass_kg: 0.25 * v.chassis.mass_kg,
         };
-        let (TireForces { fx_n, fy_n, slip }, bound) = wheel.tire.forces_and_spin_bound(&v.tire, &input);
+        Some(Corner {
+            contact,
+            long,
+            lat,
+            input,
+            drive,
+            drive_damping,
+            brake_capacity,
+            steer_rad,
+        })
+    }
+
+    /// A loaded corner over the step, from [`Simulation::load_corner`] and its tire's
+    /// forces: the wheel's spin under drive, brake, rolling resistance and the tire.
+    /// Sets `patch` to the loaded contact patch (with its force on the chassis).
+    // The patch is written in place (returning it costs a 160-byte copy per wheel).
+    #[inline(always)]
+    fn advance_loaded_corner(
+        &mut self,
+        i: usize,
+        corner: &Corner,
+        (TireForces { fx_n, fy_n, slip }, bound): (TireForces, SpinBound),
+        patch: &mut Option<Patch>,
+    ) {
+        let dt = self.dt_s;
+        let v = &self.vehicle;
+        let wheel = &mut self.wheels[i];
+        let j = self.wheel_inertia_kgm2[i];
+        let &Corner {
+            contact,
+            long,
+            lat,
+            input,
+            drive,
+            drive_damping,
+            brake_capacity,
+            steer_rad,
+        } = corner;
+        let radius = v.wheel.radius_m;
+        let fz = input.fz_n;
         let rolling_resistance_nm = v.wheel.rolling_resistance_coefficient * fz * radius;
         let friction_nm = brake_capacity + rolling_resistance_nm;
         let SpinBound {
@@ -991,21 +1057,34 @@ impl Simulation {
     fn advance_tire_deflections(&mut self, patches: &[Option<Patch>; 4]) {
         let dt = self.dt_s;
         let body = &self.world.bodies[self.chassis];
-        for (wheel, patch) in self.wheels.iter_mut().zip(patches) {
+        // An airborne wheel's patch was unloaded by the step (its state is the default,
+        // which the unloaded input keeps).
+        let mut inputs = [AIRBORNE_TIRE; 4];
+        for ((input, patch), wheel) in inputs.iter_mut().zip(patches).zip(&self.wheels) {
             if let Some(Patch {
                 point,
                 long,
                 lat,
-                mut input,
+                input: at_start,
                 ..
             }) = *patch
             {
                 let v_contact = body.velocity_at_point(point);
-                input.v_long_mps = v_contact.dot(long);
-                input.v_lat_mps = v_contact.dot(lat);
-                input.omega_radps = wheel.omega_radps;
-                wheel.tire.advance(&self.vehicle.tire, &input, dt);
+                *input = TireInput {
+                    v_long_mps: v_contact.dot(long),
+                    v_lat_mps: v_contact.dot(lat),
+                    omega_radps: wheel.omega_radps,
+                    ..at_start
+                };
             }
+        }
+        let mut states = [TireState::default(); 4];
+        for (state, wheel) in states.iter_mut().zip(&self.wheels) {
+            *state = wheel.tire;
+        }
+        TireState::advance_all(&mut states, &self.vehicle.tire, &inputs, dt);
+        for (wheel, state) in self.wheels.iter_mut().zip(states) {
+            wheel.tire = state;
         }
     }
 
@@ -1496,6 +1575,32 @@ struct Patch {
     lat: Vector,
     input: TireInput,
 }
+
+/// A loaded corner at the start of the step ([`Simulation::load_corner`]): its contact,
+/// the contact frame's axes, the tire's inputs, and the wheel's drive and brake.
+#[derive(Debug, Clone, Copy)]
+struct Corner {
+    contact: Contact,
+    long: Vector,
+    lat: Vector,
+    input: TireInput,
+    drive: f64,
+    drive_damping: f64,
+    brake_capacity: f64,
+    steer_rad: f64,
+}
+
+/// The tire input of an airborne wheel in a four-tire evaluation: no load, so no force
+/// (its result is not used).
+const AIRBORNE_TIRE: TireInput = TireInput {
+    omega_radps: 0.0,
+    radius_m: 0.0,
+    v_long_mps: 0.0,
+    v_lat_mps: 0.0,
+    fz_n: 0.0,
+    friction_scale: 0.0,
+    corner_mass_kg: 0.0,
+};
 
 /// A wheel's ray-cast contact with the terrain.
 #[derive(Debug, Clone, Copy)]

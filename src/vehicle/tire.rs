@@ -244,19 +244,40 @@ impl TireParams {
         if fz_n <= 0.0 {
             return (0.0, 0.0);
         }
-        let dfz = self.load_change(fz_n);
+        let (fx, kx) = self.longitudinal_forces_and_slip_stiffnesses_n([kappa], [fz_n], [friction_scale]);
+        (fx[0], kx[0])
+    }
+
+    /// [`TireParams::longitudinal_force_and_slip_stiffness_n`] of `N` tires at once
+    /// (each load positive), evaluated stage by stage across them: each stage's libm
+    /// calls are independent of one another, so the processor overlaps their
+    /// latencies. Each tire's value is the bits of its own evaluation.
+    #[inline]
+    fn longitudinal_forces_and_slip_stiffnesses_n<const N: usize>(
+        &self,
+        kappa: [f64; N],
+        fz_n: [f64; N],
+        friction_scale: [f64; N],
+    ) -> ([f64; N], [f64; N]) {
+        let dfz = lanes::<N>(|k| self.load_change(fz_n[k]));
         let cx = self.p_cx1;
-        let mu_x = (self.p_dx1 + self.p_dx2 * dfz) * friction_scale;
-        let dx = mu_x * fz_n;
-        let kx = fz_n * (self.p_kx1 + self.p_kx2 * dfz) * (self.p_kx3 * dfz).exp();
-        let bx = kx / (cx * dx);
-        let shx = self.p_hx1 + self.p_hx2 * dfz;
-        let svx = fz_n * (self.p_vx1 + self.p_vx2 * dfz) * friction_scale;
-        let kappa_x = kappa + shx;
-        let ex =
-            ((self.p_ex1 + self.p_ex2 * dfz + self.p_ex3 * dfz * dfz) * (1.0 - self.p_ex4 * kappa_x.signum())).min(1.0);
-        let bk = bx * kappa_x;
-        (dx * (cx * (bk - ex * (bk - bk.atan())).atan()).sin() + svx, kx)
+        let dx = lanes::<N>(|k| (self.p_dx1 + self.p_dx2 * dfz[k]) * friction_scale[k] * fz_n[k]);
+        let load_decay = lanes::<N>(|k| (self.p_kx3 * dfz[k]).exp());
+        let kx = lanes::<N>(|k| fz_n[k] * (self.p_kx1 + self.p_kx2 * dfz[k]) * load_decay[k]);
+        let kappa_x = lanes::<N>(|k| kappa[k] + (self.p_hx1 + self.p_hx2 * dfz[k]));
+        let bk = lanes::<N>(|k| kx[k] / (cx * dx[k]) * kappa_x[k]);
+        let atan_bk = lanes::<N>(|k| bk[k].atan());
+        let outer = lanes::<N>(|k| {
+            let d = dfz[k];
+            let ex = ((self.p_ex1 + self.p_ex2 * d + self.p_ex3 * d * d) * (1.0 - self.p_ex4 * kappa_x[k].signum()))
+                .min(1.0);
+            (bk[k] - ex * (bk[k] - atan_bk[k])).atan()
+        });
+        let fx = lanes::<N>(|k| {
+            let svx = fz_n[k] * (self.p_vx1 + self.p_vx2 * dfz[k]) * friction_scale[k];
+            dx[k] * (cx * outer[k]).sin() + svx
+        });
+        (fx, kx)
     }
 
     /// An upper bound of the Magic Formula's slope dFx/dkappa at any slip, at load
@@ -284,17 +305,32 @@ impl TireParams {
         if fz_n <= 0.0 {
             return 0.0;
         }
-        let dfz = self.load_change(fz_n);
+        self.lateral_forces_n([tan_alpha], [fz_n], [friction_scale])[0]
+    }
+
+    /// [`TireParams::lateral_force_n`] of `N` tires at once (each load positive),
+    /// stage by stage as [`TireParams::longitudinal_forces_and_slip_stiffnesses_n`].
+    #[inline]
+    fn lateral_forces_n<const N: usize>(
+        &self,
+        tan_alpha: [f64; N],
+        fz_n: [f64; N],
+        friction_scale: [f64; N],
+    ) -> [f64; N] {
+        let dfz = lanes::<N>(|k| self.load_change(fz_n[k]));
         let cy = self.p_cy1;
-        let dy = self.lateral_friction_coefficient(fz_n) * friction_scale * fz_n;
-        let ky = self.cornering_stiffness_n(fz_n);
-        let by = ky / (cy * dy);
-        let shy = self.p_hy1 + self.p_hy2 * dfz;
-        let svy = fz_n * (self.p_vy1 + self.p_vy2 * dfz) * friction_scale;
-        let alpha_y = tan_alpha + shy;
-        let ey = ((self.p_ey1 + self.p_ey2 * dfz) * (1.0 - self.p_ey3 * alpha_y.signum())).min(1.0);
-        let ba = by * alpha_y;
-        dy * sin(cy * atan(ba - ey * (ba - atan(ba)))) + svy
+        let dy = lanes::<N>(|k| self.lateral_friction_coefficient(fz_n[k]) * friction_scale[k] * fz_n[k]);
+        let alpha_y = lanes::<N>(|k| tan_alpha[k] + (self.p_hy1 + self.p_hy2 * dfz[k]));
+        let ba = lanes::<N>(|k| self.cornering_stiffness_n(fz_n[k]) / (cy * dy[k]) * alpha_y[k]);
+        let atan_ba = lanes::<N>(|k| atan(ba[k]));
+        let outer = lanes::<N>(|k| {
+            let ey = ((self.p_ey1 + self.p_ey2 * dfz[k]) * (1.0 - self.p_ey3 * alpha_y[k].signum())).min(1.0);
+            atan(ba[k] - ey * (ba[k] - atan_ba[k]))
+        });
+        lanes::<N>(|k| {
+            let svy = fz_n[k] * (self.p_vy1 + self.p_vy2 * dfz[k]) * friction_scale[k];
+            dy[k] * sin(cy * outer[k]) + svy
+        })
     }
 
     /// PAC2002's normalised change of load, `dfz = (F_z - F_z0) / F_z0`, which every
@@ -331,11 +367,23 @@ impl TireParams {
     /// inner `cos(atan(x))` as `1 / sqrt(1 + x^2)`.
     #[inline]
     pub fn longitudinal_weight(&self, kappa: f64, tan_alpha: f64) -> f64 {
-        if tan_alpha == 0.0 {
-            return 1.0;
-        }
-        let b = self.r_bx1 * cos_atan(self.r_bx2 * kappa);
-        cos(self.r_cx1 * atan(b * tan_alpha))
+        self.longitudinal_weights([kappa], [tan_alpha])[0]
+    }
+
+    /// [`TireParams::longitudinal_weight`] of `N` tires at once.
+    #[inline]
+    fn longitudinal_weights<const N: usize>(&self, kappa: [f64; N], tan_alpha: [f64; N]) -> [f64; N] {
+        let angle = lanes::<N>(|k| {
+            let b = self.r_bx1 * cos_atan(self.r_bx2 * kappa[k]);
+            atan(b * tan_alpha[k])
+        });
+        lanes::<N>(|k| {
+            if tan_alpha[k] == 0.0 {
+                1.0
+            } else {
+                cos(self.r_cx1 * angle[k])
+            }
+        })
     }
 
     /// PAC2002's combined-slip weighting of the lateral force, `G_y_kappa` in (0, 1],
@@ -343,12 +391,35 @@ impl TireParams {
     /// `cos(r_cy1 atan(B kappa))`, `B = r_by1 cos(atan(r_by2 (tan_alpha - r_by3)))`.
     #[inline]
     pub fn lateral_weight(&self, kappa: f64, tan_alpha: f64) -> f64 {
-        if kappa == 0.0 {
-            return 1.0;
-        }
-        let b = self.r_by1 * cos_atan(self.r_by2 * (tan_alpha - self.r_by3));
-        cos(self.r_cy1 * atan(b * kappa))
+        self.lateral_weights([kappa], [tan_alpha])[0]
     }
+
+    /// [`TireParams::lateral_weight`] of `N` tires at once.
+    #[inline]
+    fn lateral_weights<const N: usize>(&self, kappa: [f64; N], tan_alpha: [f64; N]) -> [f64; N] {
+        let angle = lanes::<N>(|k| {
+            let b = self.r_by1 * cos_atan(self.r_by2 * (tan_alpha[k] - self.r_by3));
+            atan(b * kappa[k])
+        });
+        lanes::<N>(|k| {
+            if kappa[k] == 0.0 {
+                1.0
+            } else {
+                cos(self.r_cy1 * angle[k])
+            }
+        })
+    }
+}
+
+/// `N` values from `f` of their index: one stage of a many-tire evaluation.
+#[inline(always)]
+fn lanes<const N: usize>(mut f: impl FnMut(usize) -> f64) -> [f64; N] {
+    // A plain loop: `std::array::from_fn`'s general machinery costs more here.
+    let mut out = [0.0; N];
+    for (k, value) in out.iter_mut().enumerate() {
+        *value = f(k);
+    }
+    out
 }
 
 /// The tire's transient state: contact-patch deflections.
@@ -400,90 +471,128 @@ impl TireState {
     /// longitudinal force answers the wheel's spin (for the wheel-spin update's
     /// stability test; no more transcendental functions than the forces need).
     pub fn forces_and_spin_bound(&self, p: &TireParams, input: &TireInput) -> (TireForces, SpinBound) {
-        if input.fz_n <= 0.0 {
-            return (TireForces::default(), SpinBound::default());
-        }
-        let slip = self.deflection_long_m / p.relaxation_length_long_m;
-        let tan_alpha = self.deflection_lat_m / p.relaxation_length_lat_m;
-        let (mut fx, slip_stiffness_n) =
-            p.longitudinal_force_and_slip_stiffness_n(slip, input.fz_n, input.friction_scale);
-        let mut bound = SpinBound {
-            stiffness_bound_npm: p.slope_bound_n(input.fz_n, slip_stiffness_n) / p.relaxation_length_long_m,
-            damping_nspm: 0.0,
-        };
+        Self::forces_and_spin_bounds(&[*self], p, &[*input])[0]
+    }
+
+    /// [`TireState::forces_and_spin_bound`] of `N` tires of the same parameters at
+    /// once (a car's four wheels), stage by stage across them so that their libm calls
+    /// overlap: each tire's result is the bits of its own evaluation.
+    pub fn forces_and_spin_bounds<const N: usize>(
+        states: &[TireState; N],
+        p: &TireParams,
+        inputs: &[TireInput; N],
+    ) -> [(TireForces, SpinBound); N] {
+        let fz = inputs.map(|i| i.fz_n);
+        let friction_scale = inputs.map(|i| i.friction_scale);
+        let slip = states.map(|s| s.deflection_long_m / p.relaxation_length_long_m);
+        let tan_alpha = states.map(|s| s.deflection_lat_m / p.relaxation_length_lat_m);
+        let (fx0, slip_stiffness_n) = p.longitudinal_forces_and_slip_stiffnesses_n(slip, fz, friction_scale);
         // Combined slip (PAC2002): each pure-slip force weighted by the other slip.
-        let mut fy = if tan_alpha == 0.0 {
-            0.0
-        } else {
-            fx *= p.longitudinal_weight(slip, tan_alpha);
-            p.lateral_force_n(tan_alpha, input.fz_n, input.friction_scale) * p.lateral_weight(slip, tan_alpha)
-        };
-        // Low-speed damper on the patch's slip velocity (Pacejka 2012, sec. 8.6).
-        let fade = (1.0 - input.v_long_mps.abs() / p.low_speed_mps).max(0.0);
-        if fade > 0.0 {
-            // The same value as `p.slip_stiffness_n(input.fz_n)`, from the formula's evaluation.
-            let kx = slip_stiffness_n / p.relaxation_length_long_m;
-            let ky = p.cornering_stiffness_n(input.fz_n) / p.relaxation_length_lat_m;
-            let cx = 2.0 * p.low_speed_damping_ratio * (kx * input.corner_mass_kg).sqrt();
-            let cy = 2.0 * p.low_speed_damping_ratio * (ky * input.corner_mass_kg).sqrt();
-            fx += fade * cx * (input.omega_radps * input.radius_m - input.v_long_mps);
-            fy += fade * cy * (-input.v_lat_mps);
-            bound.damping_nspm = fade * cx;
+        let weight_x = p.longitudinal_weights(slip, tan_alpha);
+        let fy0 = p.lateral_forces_n(tan_alpha, fz, friction_scale);
+        let weight_y = p.lateral_weights(slip, tan_alpha);
+        let mut out = [(TireForces::default(), SpinBound::default()); N];
+        for (k, (input, out)) in inputs.iter().zip(&mut out).enumerate() {
+            if input.fz_n <= 0.0 {
+                continue;
+            }
+            let mut bound = SpinBound {
+                stiffness_bound_npm: p.slope_bound_n(input.fz_n, slip_stiffness_n[k]) / p.relaxation_length_long_m,
+                damping_nspm: 0.0,
+            };
+            let (mut fx, mut fy) = if tan_alpha[k] == 0.0 {
+                (fx0[k], 0.0)
+            } else {
+                (fx0[k] * weight_x[k], fy0[k] * weight_y[k])
+            };
+            // Low-speed damper on the patch's slip velocity (Pacejka 2012, sec. 8.6).
+            let fade = (1.0 - input.v_long_mps.abs() / p.low_speed_mps).max(0.0);
+            if fade > 0.0 {
+                // The same value as `p.slip_stiffness_n(input.fz_n)`, from the formula's evaluation.
+                let kx = slip_stiffness_n[k] / p.relaxation_length_long_m;
+                let ky = p.cornering_stiffness_n(input.fz_n) / p.relaxation_length_lat_m;
+                let cx = 2.0 * p.low_speed_damping_ratio * (kx * input.corner_mass_kg).sqrt();
+                let cy = 2.0 * p.low_speed_damping_ratio * (ky * input.corner_mass_kg).sqrt();
+                fx += fade * cx * (input.omega_radps * input.radius_m - input.v_long_mps);
+                fy += fade * cy * (-input.v_lat_mps);
+                bound.damping_nspm = fade * cx;
+            }
+            // Friction ellipse: the resultant never exceeds the surface's peak friction;
+            // longitudinal force has priority (the testbed's subject).
+            let fx_max = (p.p_dx1 + p.p_dx2 * (input.fz_n - p.nominal_load_n) / p.nominal_load_n).max(0.0)
+                * input.friction_scale
+                * input.fz_n;
+            fx = fx.clamp(-fx_max, fx_max);
+            let fy_max = p.lateral_friction_coefficient(input.fz_n)
+                * input.friction_scale
+                * input.fz_n
+                * (1.0 - (fx / fx_max).powi(2)).max(0.0).sqrt();
+            fy = fy.clamp(-fy_max, fy_max);
+            *out = (
+                TireForces {
+                    fx_n: fx,
+                    fy_n: fy,
+                    slip: slip[k],
+                },
+                bound,
+            );
         }
-        // Friction ellipse: the resultant never exceeds the surface's peak friction;
-        // longitudinal force has priority (the testbed's subject).
-        let fx_max = (p.p_dx1 + p.p_dx2 * (input.fz_n - p.nominal_load_n) / p.nominal_load_n).max(0.0)
-            * input.friction_scale
-            * input.fz_n;
-        fx = fx.clamp(-fx_max, fx_max);
-        let fy_max = p.lateral_friction_coefficient(input.fz_n)
-            * input.friction_scale
-            * input.fz_n
-            * (1.0 - (fx / fx_max).powi(2)).max(0.0).sqrt();
-        fy = fy.clamp(-fy_max, fy_max);
-        (
-            TireForces {
-                fx_n: fx,
-                fy_n: fy,
-                slip,
-            },
-            bound,
-        )
+        out
     }
 
     /// Advances the deflections over `dt_s` with the wheel's new spin; the relaxation is
     /// integrated exactly for constant slip velocity, so it is stable at any speed.
     pub fn advance(&mut self, p: &TireParams, input: &TireInput, dt_s: f64) {
-        if input.fz_n <= 0.0 {
-            // Airborne: the patch unloads.
-            *self = Self::default();
-            return;
+        let mut state = [*self];
+        Self::advance_all(&mut state, p, &[*input], dt_s);
+        *self = state[0];
+    }
+
+    /// [`TireState::advance`] of `N` tires of the same parameters at once (a car's
+    /// four wheels): their relaxations' `exp_m1` calls one after another, so that
+    /// their latencies overlap; each tire's deflections are the bits of its own update.
+    pub fn advance_all<const N: usize>(
+        states: &mut [TireState; N],
+        p: &TireParams,
+        inputs: &[TireInput; N],
+        dt_s: f64,
+    ) {
+        let speed = inputs.map(|i| i.v_long_mps.abs());
+        let decay_long = lanes::<N>(|k| relax_decay_m1(speed[k], p.relaxation_length_long_m, dt_s));
+        let decay_lat = lanes::<N>(|k| relax_decay_m1(speed[k], p.relaxation_length_lat_m, dt_s));
+        for (k, (state, input)) in states.iter_mut().zip(inputs).enumerate() {
+            if input.fz_n <= 0.0 {
+                // Airborne: the patch unloads.
+                *state = Self::default();
+                continue;
+            }
+            let slip_velocity_long = input.omega_radps * input.radius_m - input.v_long_mps;
+            let slip_velocity_lat = -input.v_lat_mps;
+            state.deflection_long_m = relax(
+                state.deflection_long_m,
+                slip_velocity_long,
+                speed[k],
+                p.relaxation_length_long_m,
+                dt_s,
+                decay_long[k],
+            )
+            .clamp(
+                -MAX_ABS_SLIP * p.relaxation_length_long_m,
+                MAX_ABS_SLIP * p.relaxation_length_long_m,
+            );
+            state.deflection_lat_m = relax(
+                state.deflection_lat_m,
+                slip_velocity_lat,
+                speed[k],
+                p.relaxation_length_lat_m,
+                dt_s,
+                decay_lat[k],
+            )
+            .clamp(
+                -MAX_ABS_SLIP * p.relaxation_length_lat_m,
+                MAX_ABS_SLIP * p.relaxation_length_lat_m,
+            );
         }
-        let slip_velocity_long = input.omega_radps * input.radius_m - input.v_long_mps;
-        let slip_velocity_lat = -input.v_lat_mps;
-        let speed = input.v_long_mps.abs();
-        self.deflection_long_m = relax(
-            self.deflection_long_m,
-            slip_velocity_long,
-            speed,
-            p.relaxation_length_long_m,
-            dt_s,
-        )
-        .clamp(
-            -MAX_ABS_SLIP * p.relaxation_length_long_m,
-            MAX_ABS_SLIP * p.relaxation_length_long_m,
-        );
-        self.deflection_lat_m = relax(
-            self.deflection_lat_m,
-            slip_velocity_lat,
-            speed,
-            p.relaxation_length_lat_m,
-            dt_s,
-        )
-        .clamp(
-            -MAX_ABS_SLIP * p.relaxation_length_lat_m,
-            MAX_ABS_SLIP * p.relaxation_length_lat_m,
-        );
     }
 }
 
@@ -607,14 +716,26 @@ fn cos_atan(x: f64) -> f64 {
     1.0 / (1.0 + x * x).sqrt()
 }
 
-/// Exact solution over `dt` of `du/dt = s - (v / sigma) u` for constant `s`, `v`.
-fn relax(u: f64, s: f64, v: f64, sigma: f64, dt: f64) -> f64 {
+/// Exact solution over `dt` of `du/dt = s - (v / sigma) u` for constant `s`, `v`, given
+/// `decay_m1 = relax_decay_m1(v, sigma, dt)`.
+fn relax(u: f64, s: f64, v: f64, sigma: f64, dt: f64, decay_m1: f64) -> f64 {
     let rate = v / sigma;
     if rate * dt < 1e-9 {
         return u + s * dt;
     }
-    let decay_m1 = (-rate * dt).exp_m1();
     u * (1.0 + decay_m1) - s / rate * decay_m1
+}
+
+/// `exp(-(v / sigma) dt) - 1`, the relaxation's decay over `dt` less one ([`relax`];
+/// zero where `relax` takes its rest limit and needs none).
+#[inline]
+fn relax_decay_m1(v: f64, sigma: f64, dt: f64) -> f64 {
+    let rate = v / sigma;
+    if rate * dt < 1e-9 {
+        0.0
+    } else {
+        (-rate * dt).exp_m1()
+    }
 }
 
 #[cfg(test)]
