@@ -640,7 +640,7 @@ impl TireState {
         let sigma = p.relaxation_length_long_m;
         let rate = input.v_long_mps.abs() / sigma;
         // As `relax`: u + s dt at (near) rest, else the exact exponential response.
-        let response_s = if rate * dt_s < 1e-9 {
+        let response_s = if rate * dt_s < RELAXATION_REST_LIMIT {
             dt_s
         } else {
             -(-rate * dt_s).exp_m1() / rate
@@ -716,11 +716,16 @@ fn cos_atan(x: f64) -> f64 {
     1.0 / (1.0 + x * x).sqrt()
 }
 
+/// Below this relaxation decay over a step (`|v| dt / sigma`), the patch is taken at
+/// rest: its deflection integrates the slip velocity, `u + s dt` (the exponential's
+/// limit, without dividing by a vanishing rate).
+const RELAXATION_REST_LIMIT: f64 = 1e-9;
+
 /// Exact solution over `dt` of `du/dt = s - (v / sigma) u` for constant `s`, `v`, given
 /// `decay_m1 = relax_decay_m1(v, sigma, dt)`.
 fn relax(u: f64, s: f64, v: f64, sigma: f64, dt: f64, decay_m1: f64) -> f64 {
     let rate = v / sigma;
-    if rate * dt < 1e-9 {
+    if rate * dt < RELAXATION_REST_LIMIT {
         return u + s * dt;
     }
     u * (1.0 + decay_m1) - s / rate * decay_m1
@@ -731,7 +736,7 @@ fn relax(u: f64, s: f64, v: f64, sigma: f64, dt: f64, decay_m1: f64) -> f64 {
 #[inline]
 fn relax_decay_m1(v: f64, sigma: f64, dt: f64) -> f64 {
     let rate = v / sigma;
-    if rate * dt < 1e-9 {
+    if rate * dt < RELAXATION_REST_LIMIT {
         0.0
     } else {
         (-rate * dt).exp_m1()
