@@ -50,6 +50,9 @@ SINES = ((0.80, 110.0, 0.0), (0.176, 47.0, 1.1), (0.04, 23.0, 2.3))
 CELL_M = 0.25
 ROAD_HALF_WIDTH_M = 4.0
 START_STATION_M = -20.0
+ROAD_LENGTH_M = 1000.0  # past the 60 s drive's 773 m
+HFIELD_BASE_M = 1.0  # the height field's solid depth below its lowest point
+SPAWN_DROP_M = 0.6  # the chassis starts this far above its wheels' touching height
 
 
 def height_m(x_m):
@@ -63,12 +66,11 @@ def model_xml(road_length_m):
     xs = [x0 + CELL_M * j for j in range(ncol)]
     profile = np.array([height_m(x) for x in xs])
     lo, hi = profile.min(), profile.max()
-    base_m = 1.0
     normalized = (profile - lo) / (hi - lo)
     elevation = " ".join(f"{v:.9f}" for v in np.tile(normalized, nrow))
     half_x = 0.5 * road_length_m
     centre_x = x0 + half_x
-    spawn_z = height_m(0.0) - lo + WHEEL_RADIUS_M + 0.6
+    spawn_z = height_m(0.0) - lo + WHEEL_RADIUS_M + SPAWN_DROP_M
     corners = []
     for name, x, y in (
         ("fl", WHEELBASE_M * (1 - FRONT_LOAD_FRACTION), 0.5 * TRACK_M),
@@ -102,7 +104,7 @@ def model_xml(road_length_m):
   <option timestep="0.001" gravity="0 0 -9.81"/>
   <asset>
     <hfield name="road" nrow="{nrow}" ncol="{ncol}"
-            size="{half_x} {ROAD_HALF_WIDTH_M} {hi - lo} {base_m}" elevation="{elevation}"/>
+            size="{half_x} {ROAD_HALF_WIDTH_M} {hi - lo} {HFIELD_BASE_M}" elevation="{elevation}"/>
   </asset>
   <worldbody>
     <geom type="hfield" hfield="road" pos="{centre_x} 0 0" contype="0" conaffinity="1"/>
@@ -132,7 +134,7 @@ def main():
     results = []
     for _ in range(args.repeats):
         wall = time.perf_counter()
-        model = mujoco.MjModel.from_xml_string(model_xml(1000.0))
+        model = mujoco.MjModel.from_xml_string(model_xml(ROAD_LENGTH_M))
         data = mujoco.MjData(model)
         mujoco.mj_forward(model, data)
         spec = mujoco.mjtState.mjSTATE_FULLPHYSICS

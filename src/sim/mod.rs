@@ -224,7 +224,6 @@ struct Wheel {
     ground_triangle: Option<GroundTriangle>,
     omega_radps: f64,
     angle_rad: f64,
-    tire: TireState,
     compression_m: f64,
     last: WheelState,
 }
@@ -264,6 +263,9 @@ pub struct Simulation {
     /// Each wheel's steer angle this step (the front ones' Ackermann angles), rad.
     steer_angles_rad: [f64; 4],
     wheels: [Wheel; 4],
+    /// Each wheel's tire deflections, side by side as the four-tire evaluations take
+    /// them (`TireState::forces_and_spin_bounds`, `TireState::advance_all`).
+    tires: [TireState; 4],
     wheel_xy_m: [(f64, f64); 4],
     wheel_inertia_kgm2: [f64; 4],
     driven: [bool; 4],
@@ -464,6 +466,7 @@ impl Simulation {
                 omega_radps: omega0,
                 ..Wheel::default()
             }; 4],
+            tires: [TireState::default(); 4],
             motor_torque_nm: 0.0,
             motor_speed_radps: 0.0,
             regen_torque_nm: 0.0,
@@ -797,15 +800,13 @@ impl Simulation {
         for (i, corner) in corners.iter_mut().enumerate() {
             *corner = self.load_corner(i, contacts[i], drive_torque_per_wheel_nm, chassis);
         }
-        let mut states = [TireState::default(); 4];
         let mut inputs = [AIRBORNE_TIRE; 4];
-        for (((state, input), wheel), corner) in states.iter_mut().zip(&mut inputs).zip(&self.wheels).zip(&corners) {
-            *state = wheel.tire;
+        for (input, corner) in inputs.iter_mut().zip(&corners) {
             if let Some(corner) = corner {
                 *input = corner.input;
             }
         }
-        let forces = TireState::forces_and_spin_bounds(&states, &self.vehicle.tire, &inputs);
+        let forces = TireState::forces_and_spin_bounds(&self.tires, &self.vehicle.tire, &inputs);
         let mut patches: [Option<Patch>; 4] = [None; 4];
         for (i, (corner, patch)) in corners.iter().zip(&mut patches).enumerate() {
             if let Some(corner) = corner {
@@ -851,7 +852,7 @@ impl Simulation {
                 j + dt * drive_damping
             };
             wheel.omega_radps = spin(wheel.omega_radps, drive, brake_capacity, j_step, dt).0;
-            wheel.tire = TireState::default();
+            self.tires[i] = TireState::default();
             wheel.compression_m = 0.0;
             wheel.angle_rad += wheel.omega_radps * dt;
             wheel.last = WheelState {
@@ -958,7 +959,7 @@ impl Simulation {
                 damping_nspm,
                 response_s,
                 relaxation_rate_ps,
-            } = wheel.tire.spin_coupling(&v.tire, &input, dt);
+            } = self.tires[i].spin_coupling(&v.tire, &input, dt);
             let k_response = stiffness_npm * response_s;
             // The contact moves on during the step: the slip velocity at its end is
             // predicted with the chassis' acceleration over the last step (else a
@@ -967,7 +968,7 @@ impl Simulation {
             let contact_speed_change_mps = dt * self.accel_world_mps2.dot(long);
             let slip_velocity_mps = wheel.omega_radps * radius - input.v_long_mps;
             let deflection_force_n = k_response
-                * (slip_velocity_mps - contact_speed_change_mps - relaxation_rate_ps * wheel.tire.deflection_long_m)
+                * (slip_velocity_mps - contact_speed_change_mps - relaxation_rate_ps * self.tires[i].deflection_long_m)
                 - damping_nspm * contact_speed_change_mps;
             let effective_j = j + dt * (drive_damping + r2 * (k_response + damping_nspm));
             spin(
@@ -1001,7 +1002,7 @@ impl Simulation {
             drive_torque_nm: drive,
             brake_torque_capacity_nm: brake_capacity,
             steer_rad,
-            slip_angle_tan: wheel.tire.deflection_lat_m / v.tire.relaxation_length_lat_m,
+            slip_angle_tan: self.tires[i].deflection_lat_m / v.tire.relaxation_length_lat_m,
         };
         // Every patch force acts on the body at the contact point, whose velocity
         // drives it (the damper, the slip): collocated, so the coupling is passive.
@@ -1078,14 +1079,7 @@ impl Simulation {
                 };
             }
         }
-        let mut states = [TireState::default(); 4];
-        for (state, wheel) in states.iter_mut().zip(&self.wheels) {
-            *state = wheel.tire;
-        }
-        TireState::advance_all(&mut states, &self.vehicle.tire, &inputs, dt);
-        for (wheel, state) in self.wheels.iter_mut().zip(states) {
-            wheel.tire = state;
-        }
+        TireState::advance_all(&mut self.tires, &self.vehicle.tire, &inputs, dt);
     }
 
     /// The chassis acceleration over the step, from the change in its velocity.

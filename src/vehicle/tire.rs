@@ -259,21 +259,21 @@ impl TireParams {
         fz_n: [f64; N],
         friction_scale: [f64; N],
     ) -> ([f64; N], [f64; N]) {
-        let dfz = lanes::<N>(|k| self.load_change(fz_n[k]));
+        let dfz = lanes::<N, _>(|k| self.load_change(fz_n[k]));
         let cx = self.p_cx1;
-        let dx = lanes::<N>(|k| (self.p_dx1 + self.p_dx2 * dfz[k]) * friction_scale[k] * fz_n[k]);
-        let load_decay = lanes::<N>(|k| (self.p_kx3 * dfz[k]).exp());
-        let kx = lanes::<N>(|k| fz_n[k] * (self.p_kx1 + self.p_kx2 * dfz[k]) * load_decay[k]);
-        let kappa_x = lanes::<N>(|k| kappa[k] + (self.p_hx1 + self.p_hx2 * dfz[k]));
-        let bk = lanes::<N>(|k| kx[k] / (cx * dx[k]) * kappa_x[k]);
-        let atan_bk = lanes::<N>(|k| bk[k].atan());
-        let outer = lanes::<N>(|k| {
+        let dx = lanes::<N, _>(|k| (self.p_dx1 + self.p_dx2 * dfz[k]) * friction_scale[k] * fz_n[k]);
+        let load_decay = lanes::<N, _>(|k| (self.p_kx3 * dfz[k]).exp());
+        let kx = lanes::<N, _>(|k| fz_n[k] * (self.p_kx1 + self.p_kx2 * dfz[k]) * load_decay[k]);
+        let kappa_x = lanes::<N, _>(|k| kappa[k] + (self.p_hx1 + self.p_hx2 * dfz[k]));
+        let bk = lanes::<N, _>(|k| kx[k] / (cx * dx[k]) * kappa_x[k]);
+        let atan_bk = lanes::<N, _>(|k| bk[k].atan());
+        let outer = lanes::<N, _>(|k| {
             let d = dfz[k];
             let ex = ((self.p_ex1 + self.p_ex2 * d + self.p_ex3 * d * d) * (1.0 - self.p_ex4 * kappa_x[k].signum()))
                 .min(1.0);
             (bk[k] - ex * (bk[k] - atan_bk[k])).atan()
         });
-        let fx = lanes::<N>(|k| {
+        let fx = lanes::<N, _>(|k| {
             let svx = fz_n[k] * (self.p_vx1 + self.p_vx2 * dfz[k]) * friction_scale[k];
             dx[k] * (cx * outer[k]).sin() + svx
         });
@@ -317,17 +317,17 @@ impl TireParams {
         fz_n: [f64; N],
         friction_scale: [f64; N],
     ) -> [f64; N] {
-        let dfz = lanes::<N>(|k| self.load_change(fz_n[k]));
+        let dfz = lanes::<N, _>(|k| self.load_change(fz_n[k]));
         let cy = self.p_cy1;
-        let dy = lanes::<N>(|k| self.lateral_friction_coefficient(fz_n[k]) * friction_scale[k] * fz_n[k]);
-        let alpha_y = lanes::<N>(|k| tan_alpha[k] + (self.p_hy1 + self.p_hy2 * dfz[k]));
-        let ba = lanes::<N>(|k| self.cornering_stiffness_n(fz_n[k]) / (cy * dy[k]) * alpha_y[k]);
-        let atan_ba = lanes::<N>(|k| atan(ba[k]));
-        let outer = lanes::<N>(|k| {
+        let dy = lanes::<N, _>(|k| self.lateral_friction_coefficient(fz_n[k]) * friction_scale[k] * fz_n[k]);
+        let alpha_y = lanes::<N, _>(|k| tan_alpha[k] + (self.p_hy1 + self.p_hy2 * dfz[k]));
+        let ba = lanes::<N, _>(|k| self.cornering_stiffness_n(fz_n[k]) / (cy * dy[k]) * alpha_y[k]);
+        let atan_ba = lanes::<N, _>(|k| atan(ba[k]));
+        let outer = lanes::<N, _>(|k| {
             let ey = ((self.p_ey1 + self.p_ey2 * dfz[k]) * (1.0 - self.p_ey3 * alpha_y[k].signum())).min(1.0);
             atan(ba[k] - ey * (ba[k] - atan_ba[k]))
         });
-        lanes::<N>(|k| {
+        lanes::<N, _>(|k| {
             let svy = fz_n[k] * (self.p_vy1 + self.p_vy2 * dfz[k]) * friction_scale[k];
             dy[k] * sin(cy * outer[k]) + svy
         })
@@ -373,11 +373,11 @@ impl TireParams {
     /// [`TireParams::longitudinal_weight`] of `N` tires at once.
     #[inline]
     fn longitudinal_weights<const N: usize>(&self, kappa: [f64; N], tan_alpha: [f64; N]) -> [f64; N] {
-        let angle = lanes::<N>(|k| {
+        let angle = lanes::<N, _>(|k| {
             let b = self.r_bx1 * cos_atan(self.r_bx2 * kappa[k]);
             atan(b * tan_alpha[k])
         });
-        lanes::<N>(|k| {
+        lanes::<N, _>(|k| {
             if tan_alpha[k] == 0.0 {
                 1.0
             } else {
@@ -397,11 +397,11 @@ impl TireParams {
     /// [`TireParams::lateral_weight`] of `N` tires at once.
     #[inline]
     fn lateral_weights<const N: usize>(&self, kappa: [f64; N], tan_alpha: [f64; N]) -> [f64; N] {
-        let angle = lanes::<N>(|k| {
+        let angle = lanes::<N, _>(|k| {
             let b = self.r_by1 * cos_atan(self.r_by2 * (tan_alpha[k] - self.r_by3));
             atan(b * kappa[k])
         });
-        lanes::<N>(|k| {
+        lanes::<N, _>(|k| {
             if kappa[k] == 0.0 {
                 1.0
             } else {
@@ -413,9 +413,9 @@ impl TireParams {
 
 /// `N` values from `f` of their index: one stage of a many-tire evaluation.
 #[inline(always)]
-fn lanes<const N: usize>(mut f: impl FnMut(usize) -> f64) -> [f64; N] {
+fn lanes<const N: usize, T: Copy + Default>(mut f: impl FnMut(usize) -> T) -> [T; N] {
     // A plain loop: `std::array::from_fn`'s general machinery costs more here.
-    let mut out = [0.0; N];
+    let mut out = [T::default(); N];
     for (k, value) in out.iter_mut().enumerate() {
         *value = f(k);
     }
@@ -558,8 +558,13 @@ impl TireState {
         dt_s: f64,
     ) {
         let speed = inputs.map(|i| i.v_long_mps.abs());
-        let decay_long = lanes::<N>(|k| relax_decay_m1(speed[k], p.relaxation_length_long_m, dt_s));
-        let decay_lat = lanes::<N>(|k| relax_decay_m1(speed[k], p.relaxation_length_lat_m, dt_s));
+        let long = lanes::<N, _>(|k| Relaxation::over(speed[k], p.relaxation_length_long_m, dt_s));
+        let lat = lanes::<N, _>(|k| Relaxation::over(speed[k], p.relaxation_length_lat_m, dt_s));
+        // The new deflection, within MAX_ABS_SLIP of the relaxation length.
+        let relax = |u: f64, s: f64, r: Relaxation, sigma_m: f64| {
+            r.relax(u, s, dt_s)
+                .clamp(-MAX_ABS_SLIP * sigma_m, MAX_ABS_SLIP * sigma_m)
+        };
         for (k, (state, input)) in states.iter_mut().zip(inputs).enumerate() {
             if input.fz_n <= 0.0 {
                 // Airborne: the patch unloads.
@@ -567,30 +572,17 @@ impl TireState {
                 continue;
             }
             let slip_velocity_long = input.omega_radps * input.radius_m - input.v_long_mps;
-            let slip_velocity_lat = -input.v_lat_mps;
             state.deflection_long_m = relax(
                 state.deflection_long_m,
                 slip_velocity_long,
-                speed[k],
+                long[k],
                 p.relaxation_length_long_m,
-                dt_s,
-                decay_long[k],
-            )
-            .clamp(
-                -MAX_ABS_SLIP * p.relaxation_length_long_m,
-                MAX_ABS_SLIP * p.relaxation_length_long_m,
             );
             state.deflection_lat_m = relax(
                 state.deflection_lat_m,
-                slip_velocity_lat,
-                speed[k],
+                -input.v_lat_mps,
+                lat[k],
                 p.relaxation_length_lat_m,
-                dt_s,
-                decay_lat[k],
-            )
-            .clamp(
-                -MAX_ABS_SLIP * p.relaxation_length_lat_m,
-                MAX_ABS_SLIP * p.relaxation_length_lat_m,
             );
         }
     }
@@ -638,13 +630,8 @@ impl TireState {
             return SpinCoupling::default();
         }
         let sigma = p.relaxation_length_long_m;
-        let rate = input.v_long_mps.abs() / sigma;
-        // As `relax`: u + s dt at (near) rest, else the exact exponential response.
-        let response_s = if rate * dt_s < RELAXATION_REST_LIMIT {
-            dt_s
-        } else {
-            -(-rate * dt_s).exp_m1() / rate
-        };
+        // The same relaxation as `advance` takes.
+        let relaxation = Relaxation::over(input.v_long_mps.abs(), sigma, dt_s);
         let slip = self.deflection_long_m / sigma;
         let (fx, slip_stiffness_n) = p.longitudinal_force_and_slip_stiffness_n(slip, input.fz_n, input.friction_scale);
         const DKAPPA: f64 = 1e-6;
@@ -665,8 +652,8 @@ impl TireState {
         SpinCoupling {
             stiffness_npm: if saturated { 0.0 } else { slope_n.max(0.0) / sigma },
             damping_nspm: if saturated { 0.0 } else { damping_nspm },
-            response_s,
-            relaxation_rate_ps: rate,
+            response_s: relaxation.response_s(dt_s),
+            relaxation_rate_ps: relaxation.rate_ps,
         }
     }
 }
@@ -721,25 +708,47 @@ fn cos_atan(x: f64) -> f64 {
 /// limit, without dividing by a vanishing rate).
 const RELAXATION_REST_LIMIT: f64 = 1e-9;
 
-/// Exact solution over `dt` of `du/dt = s - (v / sigma) u` for constant `s`, `v`, given
-/// `decay_m1 = relax_decay_m1(v, sigma, dt)`.
-fn relax(u: f64, s: f64, v: f64, sigma: f64, dt: f64, decay_m1: f64) -> f64 {
-    let rate = v / sigma;
-    if rate * dt < RELAXATION_REST_LIMIT {
-        return u + s * dt;
-    }
-    u * (1.0 + decay_m1) - s / rate * decay_m1
+/// The patch's relaxation `du/dt = s - rate u` (`rate = |v_x| / sigma`) over one step
+/// of `dt`: its rate and, away from rest ([`RELAXATION_REST_LIMIT`]), the decay
+/// `exp(-rate dt) - 1`. One evaluation serves the deflection's update
+/// ([`Relaxation::relax`]) and the spin coupling's response
+/// ([`Relaxation::response_s`]).
+#[derive(Debug, Clone, Copy, Default)]
+struct Relaxation {
+    rate_ps: f64,
+    /// `None` at (near) rest.
+    decay_m1: Option<f64>,
 }
 
-/// `exp(-(v / sigma) dt) - 1`, the relaxation's decay over `dt` less one ([`relax`];
-/// zero where `relax` takes its rest limit and needs none).
-#[inline]
-fn relax_decay_m1(v: f64, sigma: f64, dt: f64) -> f64 {
-    let rate = v / sigma;
-    if rate * dt < RELAXATION_REST_LIMIT {
-        0.0
-    } else {
-        (-rate * dt).exp_m1()
+impl Relaxation {
+    #[inline]
+    fn over(speed_mps: f64, sigma_m: f64, dt_s: f64) -> Self {
+        let rate_ps = speed_mps / sigma_m;
+        let at_rest = rate_ps * dt_s < RELAXATION_REST_LIMIT;
+        Self {
+            rate_ps,
+            decay_m1: (!at_rest).then(|| (-rate_ps * dt_s).exp_m1()),
+        }
+    }
+
+    /// The deflection after the step from `u` under slip velocity `s`, exact for
+    /// constant `s` (at rest, `u + s dt`).
+    #[inline]
+    fn relax(self, u: f64, s: f64, dt_s: f64) -> f64 {
+        match self.decay_m1 {
+            None => u + s * dt_s,
+            Some(decay_m1) => u * (1.0 + decay_m1) - s / self.rate_ps * decay_m1,
+        }
+    }
+
+    /// The deflection's response over the step to the slip velocity, s: `dt` at rest,
+    /// else `(1 - exp(-rate dt)) / rate`.
+    #[inline]
+    fn response_s(self, dt_s: f64) -> f64 {
+        match self.decay_m1 {
+            None => dt_s,
+            Some(decay_m1) => -decay_m1 / self.rate_ps,
+        }
     }
 }
 
