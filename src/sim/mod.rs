@@ -266,6 +266,15 @@ pub struct Simulation {
     /// Each wheel's tire deflections, side by side as the four-tire evaluations take
     /// them (`TireState::forces_and_spin_bounds`, `TireState::advance_all`).
     tires: [TireState; 4],
+    /// The step's corners, written by [`Simulation::load_corner`] (`None`: airborne)
+    /// and read through the step in place.
+    corners: [Option<Corner>; 4],
+    /// The step's tire inputs, side by side for the four-tire evaluations (an airborne
+    /// wheel's is [`AIRBORNE_TIRE`]); after the chassis step, the deflections' inputs.
+    tire_inputs: [TireInput; 4],
+    /// Each loaded patch's force on the chassis this step (the normal load and the tire
+    /// forces), at its contact point, N.
+    patch_forces_n: [Vector; 4],
     wheel_xy_m: [(f64, f64); 4],
     wheel_inertia_kgm2: [f64; 4],
     driven: [bool; 4],
@@ -467,6 +476,9 @@ impl Simulation {
                 ..Wheel::default()
             }; 4],
             tires: [TireState::default(); 4],
+            corners: [None; 4],
+            tire_inputs: [AIRBORNE_TIRE; 4],
+            patch_forces_n: [Vector::ZERO; 4],
             motor_torque_nm: 0.0,
             motor_speed_radps: 0.0,
             regen_torque_nm: 0.0,
@@ -614,13 +626,13 @@ impl Simulation {
         // Phase 2: advance.
         let drive_torque_per_wheel_nm = self.advance_powertrain(command);
         self.advance_steering(command);
-        let patches = self.advance_corners(&contacts, drive_torque_per_wheel_nm, &chassis);
-        self.apply_chassis_forces(&patches);
+        self.advance_corners(&contacts, drive_torque_per_wheel_nm, &chassis);
+        self.apply_chassis_forces();
         self.advance_chassis();
         self.account_energy();
 
         // Post-step updates.
-        self.advance_tire_deflections(&patches);
+        self.advance_tire_deflections();
         self.update_acceleration();
         self.check()
     }
@@ -789,37 +801,30 @@ impl Simulation {
     /// The four corners over the step: each corner's load and contact frame
     /// ([`Simulation::load_corner`]), the four tires' forces at once (so that their
     /// libm calls overlap), then each loaded wheel's spin
-    /// ([`Simulation::advance_loaded_corner`]). Returns the loaded contact patches.
+    /// ([`Simulation::advance_loaded_corner`]). Leaves the corners, their tire inputs
+    /// and their patch forces on the simulation for the rest of the step.
     fn advance_corners(
         &mut self,
         contacts: &[Option<Contact>; 4],
         drive_torque_per_wheel_nm: f64,
         chassis: &ChassisFrame,
-    ) -> [Option<Patch>; 4] {
-        let mut corners: [Option<Corner>; 4] = [None; 4];
-        for (i, corner) in corners.iter_mut().enumerate() {
-            *corner = self.load_corner(i, contacts[i], drive_torque_per_wheel_nm, chassis);
+    ) {
+        for (i, contact) in contacts.iter().enumerate() {
+            self.load_corner(i, *contact, drive_torque_per_wheel_nm, chassis);
         }
-        let mut inputs = [AIRBORNE_TIRE; 4];
-        for (input, corner) in inputs.iter_mut().zip(&corners) {
-            if let Some(corner) = corner {
-                *input = corner.input;
+        let forces = TireState::forces_and_spin_bounds(&self.tires, &self.vehicle.tire, &self.tire_inputs);
+        for (i, forces) in forces.into_iter().enumerate() {
+            if self.corners[i].is_some() {
+                self.advance_loaded_corner(i, forces);
             }
         }
-        let forces = TireState::forces_and_spin_bounds(&self.tires, &self.vehicle.tire, &inputs);
-        let mut patches: [Option<Patch>; 4] = [None; 4];
-        for (i, (corner, patch)) in corners.iter().zip(&mut patches).enumerate() {
-            if let Some(corner) = corner {
-                self.advance_loaded_corner(i, corner, forces[i], patch);
-            }
-        }
-        patches
     }
 
     /// One corner at the start of the step: its drive, brake capacity, and, loaded,
-    /// the suspension's normal load and the contact frame with the tire's inputs
-    /// (returned). An airborne wheel (`contact` `None`) is advanced here: it spins
-    /// under drive and brake only and its patch unloads; it returns `None`.
+    /// the suspension's normal load and the contact frame (`corners[i]`) with the
+    /// tire's inputs (`tire_inputs[i]`). An airborne wheel (`contact` `None`) is
+    /// advanced here: it spins under drive and brake only and its patch unloads; its
+    /// corner is `None`.
     #[inline(always)]
     fn load_corner(
         &mut self,
@@ -827,7 +832,7 @@ impl Simulation {
         contact: Option<Contact>,
         drive_torque_per_wheel_nm: f64,
         chassis: &ChassisFrame,
-    ) -> Option<Corner> {
+    ) {
         let dt = self.dt_s;
         let v = &self.vehicle;
         let wheel = &mut self.wheels[i];
@@ -863,7 +868,9 @@ impl Simulation {
                 steer_rad: self.steer_angles_rad[i],
                 ..WheelState::default()
             };
-            return None;
+            self.corners[i] = None;
+            self.tire_inputs[i] = AIRBORNE_TIRE;
+            return;
         };
         let radius = v.wheel.radius_m;
         // The body's velocity at the contact point (rapier's `velocity_at_point`).
@@ -881,7 +888,7 @@ impl Simulation {
         };
         let long = (heading - contact.normal * heading.dot(contact.normal)).normalize();
         let lat = contact.normal.cross(long);
-        let input = TireInput {
+        self.tire_inputs[i] = TireInput {
             omega_radps: wheel.omega_radps,
             radius_m: radius,
             v_long_mps: v_contact.dot(long),
@@ -890,44 +897,39 @@ impl Simulation {
             friction_scale: self.terrain.friction_scale(contact.point.x, contact.point.y),
             corner_mass_kg: 0.25 * v.chassis.mass_kg,
         };
-        Some(Corner {
+        self.corners[i] = Some(Corner {
             contact,
             long,
             lat,
-            input,
             drive,
             drive_damping,
             brake_capacity,
             steer_rad,
-        })
+        });
     }
 
-    /// A loaded corner over the step, from [`Simulation::load_corner`] and its tire's
+    /// Loaded corner `i` over the step, from [`Simulation::load_corner`] and its tire's
     /// forces: the wheel's spin under drive, brake, rolling resistance and the tire.
-    /// Sets `patch` to the loaded contact patch (with its force on the chassis).
-    // The patch is written in place (returning it costs a 160-byte copy per wheel).
+    /// Sets the patch's force on the chassis (`patch_forces_n[i]`).
     #[inline(always)]
-    fn advance_loaded_corner(
-        &mut self,
-        i: usize,
-        corner: &Corner,
-        (TireForces { fx_n, fy_n, slip }, bound): (TireForces, SpinBound),
-        patch: &mut Option<Patch>,
-    ) {
+    fn advance_loaded_corner(&mut self, i: usize, (TireForces { fx_n, fy_n, slip }, bound): (TireForces, SpinBound)) {
         let dt = self.dt_s;
         let v = &self.vehicle;
         let wheel = &mut self.wheels[i];
         let j = self.wheel_inertia_kgm2[i];
-        let &Corner {
+        let Some(Corner {
             contact,
             long,
             lat,
-            input,
             drive,
             drive_damping,
             brake_capacity,
             steer_rad,
-        } = corner;
+        }) = self.corners[i]
+        else {
+            return;
+        };
+        let input = self.tire_inputs[i];
         let radius = v.wheel.radius_m;
         let fz = input.fz_n;
         let rolling_resistance_nm = v.wheel.rolling_resistance_coefficient * fz * radius;
@@ -1008,26 +1010,22 @@ impl Simulation {
         // drives it (the damper, the slip): collocated, so the coupling is passive.
         // Applied at the ground, the tire's tangential force carries the drive and
         // brake torque reactions with it, so the body gets no separate reaction torque.
-        *patch = Some(Patch {
-            point: contact.point,
-            force: contact.normal * fz + long * fx_n + lat * fy_n,
-            long,
-            lat,
-            input,
-        });
+        self.patch_forces_n[i] = contact.normal * fz + long * fx_n + lat * fy_n;
     }
 
     /// Sets the forces on the chassis for the step: every loaded patch's force at its
     /// contact point and the aerodynamic drag at the centre of mass (rapier keeps user
     /// forces and torques until cleared: both are cleared first).
-    fn apply_chassis_forces(&mut self, patches: &[Option<Patch>; 4]) {
+    fn apply_chassis_forces(&mut self) {
         let ch = &self.vehicle.chassis;
         let body = &mut self.world.bodies[self.chassis];
         body.reset_forces(false);
         body.reset_torques(false);
-        for patch in patches.iter().flatten() {
-            if patch.force != Vector::ZERO {
-                body.add_force_at_point(patch.force, patch.point, true);
+        for (corner, &force) in self.corners.iter().zip(&self.patch_forces_n) {
+            if let Some(corner) = corner {
+                if force != Vector::ZERO {
+                    body.add_force_at_point(force, corner.contact.point, true);
+                }
             }
         }
         let velocity = body.linvel();
@@ -1055,31 +1053,26 @@ impl Simulation {
     /// The patch deflections advance with the velocities *after* the step (the
     /// wheels' spin was updated before it): a symplectic update of the tire springs,
     /// which an explicit one would make grow at standstill.
-    fn advance_tire_deflections(&mut self, patches: &[Option<Patch>; 4]) {
+    fn advance_tire_deflections(&mut self) {
         let dt = self.dt_s;
         let body = &self.world.bodies[self.chassis];
         // An airborne wheel's patch was unloaded by the step (its state is the default,
         // which the unloaded input keeps).
-        let mut inputs = [AIRBORNE_TIRE; 4];
-        for ((input, patch), wheel) in inputs.iter_mut().zip(patches).zip(&self.wheels) {
-            if let Some(Patch {
-                point,
+        for ((input, corner), wheel) in self.tire_inputs.iter_mut().zip(&self.corners).zip(&self.wheels) {
+            if let Some(Corner {
+                contact: Contact { point, .. },
                 long,
                 lat,
-                input: at_start,
                 ..
-            }) = *patch
+            }) = *corner
             {
                 let v_contact = body.velocity_at_point(point);
-                *input = TireInput {
-                    v_long_mps: v_contact.dot(long),
-                    v_lat_mps: v_contact.dot(lat),
-                    omega_radps: wheel.omega_radps,
-                    ..at_start
-                };
+                input.v_long_mps = v_contact.dot(long);
+                input.v_lat_mps = v_contact.dot(lat);
+                input.omega_radps = wheel.omega_radps;
             }
         }
-        TireState::advance_all(&mut self.tires, &self.vehicle.tire, &inputs, dt);
+        TireState::advance_all(&mut self.tires, &self.vehicle.tire, &self.tire_inputs, dt);
     }
 
     /// The chassis acceleration over the step, from the change in its velocity.
@@ -1559,25 +1552,14 @@ struct ChassisFrame {
     world_com: Vector,
 }
 
-/// A loaded contact patch's frame, force and inputs, kept across the chassis step.
-#[derive(Debug, Clone, Copy)]
-struct Patch {
-    point: Vector,
-    /// The patch's force on the chassis (normal load and tire forces), at `point`.
-    force: Vector,
-    long: Vector,
-    lat: Vector,
-    input: TireInput,
-}
-
 /// A loaded corner at the start of the step ([`Simulation::load_corner`]): its contact,
-/// the contact frame's axes, the tire's inputs, and the wheel's drive and brake.
+/// the contact frame's axes, and the wheel's drive and brake (its tire's inputs are
+/// kept beside the others', in `Simulation::tire_inputs`).
 #[derive(Debug, Clone, Copy)]
 struct Corner {
     contact: Contact,
     long: Vector,
     lat: Vector,
-    input: TireInput,
     drive: f64,
     drive_damping: f64,
     brake_capacity: f64,
