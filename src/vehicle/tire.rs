@@ -262,20 +262,20 @@ impl TireParams {
         let dfz = lanes::<N, _>(|k| self.load_change(fz_n[k]));
         let cx = self.p_cx1;
         let dx = lanes::<N, _>(|k| (self.p_dx1 + self.p_dx2 * dfz[k]) * friction_scale[k] * fz_n[k]);
-        let load_decay = lanes::<N, _>(|k| (self.p_kx3 * dfz[k]).exp());
+        let load_decay = lanes::<N, _>(|k| libm::exp(self.p_kx3 * dfz[k]));
         let kx = lanes::<N, _>(|k| fz_n[k] * (self.p_kx1 + self.p_kx2 * dfz[k]) * load_decay[k]);
         let kappa_x = lanes::<N, _>(|k| kappa[k] + (self.p_hx1 + self.p_hx2 * dfz[k]));
         let bk = lanes::<N, _>(|k| kx[k] / (cx * dx[k]) * kappa_x[k]);
-        let atan_bk = lanes::<N, _>(|k| bk[k].atan());
+        let atan_bk = lanes::<N, _>(|k| libm::atan(bk[k]));
         let outer = lanes::<N, _>(|k| {
             let d = dfz[k];
             let ex = ((self.p_ex1 + self.p_ex2 * d + self.p_ex3 * d * d) * (1.0 - self.p_ex4 * kappa_x[k].signum()))
                 .min(1.0);
-            (bk[k] - ex * (bk[k] - atan_bk[k])).atan()
+            libm::atan(bk[k] - ex * (bk[k] - atan_bk[k]))
         });
         let fx = lanes::<N, _>(|k| {
             let svx = fz_n[k] * (self.p_vx1 + self.p_vx2 * dfz[k]) * friction_scale[k];
-            dx[k] * (cx * outer[k]).sin() + svx
+            dx[k] * libm::sin(cx * outer[k]) + svx
         });
         (fx, kx)
     }
@@ -658,42 +658,47 @@ impl TireState {
     }
 }
 
+// The tire's transcendental functions are the `libm` crate's (Rust's port of musl's),
+// not the platform's: within an ulp like glibc's, without glibc's save and restore of
+// the rounding mode around each call (a fifth of its instructions), and the same bits on
+// every machine rather than glibc's choice of code by processor.
+
 /// Below this magnitude [`atan`], [`sin`] and [`cos`] take their Taylor series to the
 /// fifth power, whose next term is under 2e-19 of the value (a thousandth of an f64's
 /// rounding): the lateral terms of a car running straight (slip angles of 1e-9 and
 /// less) then cost a few multiplications instead of a transcendental call each.
 const SERIES_BOUND: f64 = 1e-3;
 
-/// `x.atan()`, by its series below [`SERIES_BOUND`].
+/// `atan(x)` (the `libm` crate's), by its series below [`SERIES_BOUND`].
 #[inline]
 fn atan(x: f64) -> f64 {
     if x.abs() < SERIES_BOUND {
         let x2 = x * x;
         x * (1.0 - x2 * (1.0 / 3.0 - x2 * 0.2))
     } else {
-        x.atan()
+        libm::atan(x)
     }
 }
 
-/// `x.sin()`, by its series below [`SERIES_BOUND`].
+/// `sin(x)` (the `libm` crate's), by its series below [`SERIES_BOUND`].
 #[inline]
 fn sin(x: f64) -> f64 {
     if x.abs() < SERIES_BOUND {
         let x2 = x * x;
         x * (1.0 - x2 * (1.0 / 6.0 - x2 * (1.0 / 120.0)))
     } else {
-        x.sin()
+        libm::sin(x)
     }
 }
 
-/// `x.cos()`, by its series below [`SERIES_BOUND`].
+/// `cos(x)` (the `libm` crate's), by its series below [`SERIES_BOUND`].
 #[inline]
 fn cos(x: f64) -> f64 {
     if x.abs() < SERIES_BOUND {
         let x2 = x * x;
         1.0 - x2 * (0.5 - x2 * (1.0 / 24.0))
     } else {
-        x.cos()
+        libm::cos(x)
     }
 }
 
@@ -727,7 +732,7 @@ impl Relaxation {
         let at_rest = rate_ps * dt_s < RELAXATION_REST_LIMIT;
         Self {
             rate_ps,
-            decay_m1: (!at_rest).then(|| (-rate_ps * dt_s).exp_m1()),
+            decay_m1: (!at_rest).then(|| libm::expm1(-rate_ps * dt_s)),
         }
     }
 
