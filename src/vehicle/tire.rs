@@ -244,22 +244,28 @@ impl TireParams {
         if fz_n <= 0.0 {
             return (0.0, 0.0);
         }
-        let (fx, kx) = self.longitudinal_forces_and_slip_stiffnesses_n([kappa], [fz_n], [friction_scale]);
+        let (fx, kx) = self.longitudinal_forces_and_slip_stiffnesses_n(
+            [kappa],
+            [fz_n],
+            [self.load_change(fz_n)],
+            [friction_scale],
+        );
         (fx[0], kx[0])
     }
 
     /// [`TireParams::longitudinal_force_and_slip_stiffness_n`] of `N` tires at once
-    /// (each load positive), evaluated stage by stage across them: each stage's libm
-    /// calls are independent of one another, so the processor overlaps their
-    /// latencies. Each tire's value is the bits of its own evaluation.
+    /// (each load positive, `dfz` its [`TireParams::load_change`]), evaluated stage by
+    /// stage across them: each stage's libm calls are independent of one another, so
+    /// the processor overlaps their latencies. Each tire's value is the bits of its own
+    /// evaluation.
     #[inline]
     fn longitudinal_forces_and_slip_stiffnesses_n<const N: usize>(
         &self,
         kappa: [f64; N],
         fz_n: [f64; N],
+        dfz: [f64; N],
         friction_scale: [f64; N],
     ) -> ([f64; N], [f64; N]) {
-        let dfz = lanes::<N, _>(|k| self.load_change(fz_n[k]));
         let cx = self.p_cx1;
         let dx = lanes::<N, _>(|k| (self.p_dx1 + self.p_dx2 * dfz[k]) * friction_scale[k] * fz_n[k]);
         let load_decay = lanes::<N, _>(|k| libm::exp(self.p_kx3 * dfz[k]));
@@ -281,12 +287,12 @@ impl TireParams {
     }
 
     /// An upper bound of the Magic Formula's slope dFx/dkappa at any slip, at load
-    /// `fz_n` with slip stiffness `kx_n`: `K_x max(1, 1 - E)` with E the most negative
-    /// curvature factor either side (the slope is `B C D` times at most `1 - E` for
-    /// E < 0 and at most 1 for 0 <= E <= 1, and `B C D = K_x`).
+    /// change `dfz` ([`TireParams::load_change`]) with slip stiffness `kx_n`:
+    /// `K_x max(1, 1 - E)` with E the most negative curvature factor either side (the
+    /// slope is `B C D` times at most `1 - E` for E < 0 and at most 1 for
+    /// 0 <= E <= 1, and `B C D = K_x`).
     #[inline]
-    fn slope_bound_n(&self, fz_n: f64, kx_n: f64) -> f64 {
-        let dfz = self.load_change(fz_n);
+    fn slope_bound_n(&self, dfz: f64, kx_n: f64) -> f64 {
         let ex = (self.p_ex1 + self.p_ex2 * dfz + self.p_ex3 * dfz * dfz) * (1.0 + self.p_ex4.abs());
         kx_n.max(0.0) * (1.0 - ex.min(0.0))
     }
@@ -305,21 +311,22 @@ impl TireParams {
         if fz_n <= 0.0 {
             return 0.0;
         }
-        self.lateral_forces_n([tan_alpha], [fz_n], [friction_scale])[0]
+        self.lateral_forces_n([tan_alpha], [fz_n], [self.load_change(fz_n)], [friction_scale])[0]
     }
 
-    /// [`TireParams::lateral_force_n`] of `N` tires at once (each load positive),
-    /// stage by stage as [`TireParams::longitudinal_forces_and_slip_stiffnesses_n`].
+    /// [`TireParams::lateral_force_n`] of `N` tires at once (each load positive, `dfz`
+    /// its [`TireParams::load_change`]), stage by stage as
+    /// [`TireParams::longitudinal_forces_and_slip_stiffnesses_n`].
     #[inline]
     fn lateral_forces_n<const N: usize>(
         &self,
         tan_alpha: [f64; N],
         fz_n: [f64; N],
+        dfz: [f64; N],
         friction_scale: [f64; N],
     ) -> [f64; N] {
-        let dfz = lanes::<N, _>(|k| self.load_change(fz_n[k]));
         let cy = self.p_cy1;
-        let dy = lanes::<N, _>(|k| self.lateral_friction_coefficient(fz_n[k]) * friction_scale[k] * fz_n[k]);
+        let dy = lanes::<N, _>(|k| self.lateral_friction_coefficient_at(dfz[k]) * friction_scale[k] * fz_n[k]);
         let alpha_y = lanes::<N, _>(|k| tan_alpha[k] + (self.p_hy1 + self.p_hy2 * dfz[k]));
         let ba = lanes::<N, _>(|k| self.cornering_stiffness_n(fz_n[k]) / (cy * dy[k]) * alpha_y[k]);
         let atan_ba = lanes::<N, _>(|k| atan(ba[k]));
@@ -358,7 +365,20 @@ impl TireParams {
     /// (`p_dy1 + p_dy2 dfz`, never negative).
     #[inline]
     pub fn lateral_friction_coefficient(&self, fz_n: f64) -> f64 {
-        (self.p_dy1 + self.p_dy2 * self.load_change(fz_n)).max(0.0)
+        self.lateral_friction_coefficient_at(self.load_change(fz_n))
+    }
+
+    /// [`TireParams::lateral_friction_coefficient`] at load change `dfz`.
+    #[inline]
+    fn lateral_friction_coefficient_at(&self, dfz: f64) -> f64 {
+        (self.p_dy1 + self.p_dy2 * dfz).max(0.0)
+    }
+
+    /// Longitudinal peak friction coefficient at load change `dfz` on the reference
+    /// surface (`p_dx1 + p_dx2 dfz`, never negative): the friction limit's.
+    #[inline]
+    fn longitudinal_friction_coefficient_at(&self, dfz: f64) -> f64 {
+        (self.p_dx1 + self.p_dx2 * dfz).max(0.0)
     }
 
     /// PAC2002's combined-slip weighting of the longitudinal force, `G_x_alpha` in
@@ -482,14 +502,21 @@ impl TireState {
         p: &TireParams,
         inputs: &[TireInput; N],
     ) -> [(TireForces, SpinBound); N] {
+        // Divisions by the parameters are multiplications by their reciprocals, taken
+        // once for the N tires.
+        let per_sigma_long = 1.0 / p.relaxation_length_long_m;
+        let per_sigma_lat = 1.0 / p.relaxation_length_lat_m;
+        let per_low_speed = 1.0 / p.low_speed_mps;
         let fz = inputs.map(|i| i.fz_n);
+        // The load change that every load-dependent coefficient takes, once a tire.
+        let dfz = fz.map(|fz| p.load_change(fz));
         let friction_scale = inputs.map(|i| i.friction_scale);
-        let slip = states.map(|s| s.deflection_long_m / p.relaxation_length_long_m);
-        let tan_alpha = states.map(|s| s.deflection_lat_m / p.relaxation_length_lat_m);
-        let (fx0, slip_stiffness_n) = p.longitudinal_forces_and_slip_stiffnesses_n(slip, fz, friction_scale);
+        let slip = states.map(|s| s.deflection_long_m * per_sigma_long);
+        let tan_alpha = states.map(|s| s.deflection_lat_m * per_sigma_lat);
+        let (fx0, slip_stiffness_n) = p.longitudinal_forces_and_slip_stiffnesses_n(slip, fz, dfz, friction_scale);
         // Combined slip (PAC2002): each pure-slip force weighted by the other slip.
         let weight_x = p.longitudinal_weights(slip, tan_alpha);
-        let fy0 = p.lateral_forces_n(tan_alpha, fz, friction_scale);
+        let fy0 = p.lateral_forces_n(tan_alpha, fz, dfz, friction_scale);
         let weight_y = p.lateral_weights(slip, tan_alpha);
         let mut out = [(TireForces::default(), SpinBound::default()); N];
         for (k, (input, out)) in inputs.iter().zip(&mut out).enumerate() {
@@ -497,7 +524,7 @@ impl TireState {
                 continue;
             }
             let mut bound = SpinBound {
-                stiffness_bound_npm: p.slope_bound_n(input.fz_n, slip_stiffness_n[k]) / p.relaxation_length_long_m,
+                stiffness_bound_npm: p.slope_bound_n(dfz[k], slip_stiffness_n[k]) * per_sigma_long,
                 damping_nspm: 0.0,
             };
             let (mut fx, mut fy) = if tan_alpha[k] == 0.0 {
@@ -506,11 +533,11 @@ impl TireState {
                 (fx0[k] * weight_x[k], fy0[k] * weight_y[k])
             };
             // Low-speed damper on the patch's slip velocity (Pacejka 2012, sec. 8.6).
-            let fade = (1.0 - input.v_long_mps.abs() / p.low_speed_mps).max(0.0);
+            let fade = (1.0 - input.v_long_mps.abs() * per_low_speed).max(0.0);
             if fade > 0.0 {
                 // The same value as `p.slip_stiffness_n(input.fz_n)`, from the formula's evaluation.
-                let kx = slip_stiffness_n[k] / p.relaxation_length_long_m;
-                let ky = p.cornering_stiffness_n(input.fz_n) / p.relaxation_length_lat_m;
+                let kx = slip_stiffness_n[k] * per_sigma_long;
+                let ky = p.cornering_stiffness_n(input.fz_n) * per_sigma_lat;
                 let cx = 2.0 * p.low_speed_damping_ratio * (kx * input.corner_mass_kg).sqrt();
                 let cy = 2.0 * p.low_speed_damping_ratio * (ky * input.corner_mass_kg).sqrt();
                 fx += fade * cx * (input.omega_radps * input.radius_m - input.v_long_mps);
@@ -519,11 +546,9 @@ impl TireState {
             }
             // Friction ellipse: the resultant never exceeds the surface's peak friction;
             // longitudinal force has priority (the testbed's subject).
-            let fx_max = (p.p_dx1 + p.p_dx2 * (input.fz_n - p.nominal_load_n) / p.nominal_load_n).max(0.0)
-                * input.friction_scale
-                * input.fz_n;
+            let fx_max = p.longitudinal_friction_coefficient_at(dfz[k]) * input.friction_scale * input.fz_n;
             fx = fx.clamp(-fx_max, fx_max);
-            let fy_max = p.lateral_friction_coefficient(input.fz_n)
+            let fy_max = p.lateral_friction_coefficient_at(dfz[k])
                 * input.friction_scale
                 * input.fz_n
                 * (1.0 - (fx / fx_max).powi(2)).max(0.0).sqrt();
@@ -558,8 +583,9 @@ impl TireState {
         dt_s: f64,
     ) {
         let speed = inputs.map(|i| i.v_long_mps.abs());
-        let long = lanes::<N, _>(|k| Relaxation::over(speed[k], p.relaxation_length_long_m, dt_s));
-        let lat = lanes::<N, _>(|k| Relaxation::over(speed[k], p.relaxation_length_lat_m, dt_s));
+        let (per_sigma_long, per_sigma_lat) = (1.0 / p.relaxation_length_long_m, 1.0 / p.relaxation_length_lat_m);
+        let long = lanes::<N, _>(|k| Relaxation::over(speed[k], per_sigma_long, dt_s));
+        let lat = lanes::<N, _>(|k| Relaxation::over(speed[k], per_sigma_lat, dt_s));
         // The new deflection, within MAX_ABS_SLIP of the relaxation length.
         let relax = |u: f64, s: f64, r: Relaxation, sigma_m: f64| {
             r.relax(u, s, dt_s)
@@ -630,27 +656,27 @@ impl TireState {
             return SpinCoupling::default();
         }
         let sigma = p.relaxation_length_long_m;
-        // The same relaxation as `advance` takes.
-        let relaxation = Relaxation::over(input.v_long_mps.abs(), sigma, dt_s);
-        let slip = self.deflection_long_m / sigma;
+        let per_sigma = 1.0 / sigma;
+        // The same relaxation, slip and damper as `advance` and the forces take.
+        let relaxation = Relaxation::over(input.v_long_mps.abs(), per_sigma, dt_s);
+        let slip = self.deflection_long_m * per_sigma;
         let (fx, slip_stiffness_n) = p.longitudinal_force_and_slip_stiffness_n(slip, input.fz_n, input.friction_scale);
         const DKAPPA: f64 = 1e-6;
         let slope_n = (p.longitudinal_force_n(slip + DKAPPA, input.fz_n, input.friction_scale)
             - p.longitudinal_force_n(slip - DKAPPA, input.fz_n, input.friction_scale))
             / (2.0 * DKAPPA);
-        let fade = (1.0 - input.v_long_mps.abs() / p.low_speed_mps).max(0.0);
+        let fade = (1.0 - input.v_long_mps.abs() * (1.0 / p.low_speed_mps)).max(0.0);
         let damping_nspm = if fade > 0.0 {
-            fade * 2.0 * p.low_speed_damping_ratio * (slip_stiffness_n / sigma * input.corner_mass_kg).sqrt()
+            fade * 2.0 * p.low_speed_damping_ratio * (slip_stiffness_n * per_sigma * input.corner_mass_kg).sqrt()
         } else {
             0.0
         };
         let unclamped_n = fx + damping_nspm * (input.omega_radps * input.radius_m - input.v_long_mps);
-        let fx_max_n = (p.p_dx1 + p.p_dx2 * (input.fz_n - p.nominal_load_n) / p.nominal_load_n).max(0.0)
-            * input.friction_scale
-            * input.fz_n;
+        let fx_max_n =
+            p.longitudinal_friction_coefficient_at(p.load_change(input.fz_n)) * input.friction_scale * input.fz_n;
         let saturated = unclamped_n.abs() >= fx_max_n;
         SpinCoupling {
-            stiffness_npm: if saturated { 0.0 } else { slope_n.max(0.0) / sigma },
+            stiffness_npm: if saturated { 0.0 } else { slope_n.max(0.0) * per_sigma },
             damping_nspm: if saturated { 0.0 } else { damping_nspm },
             response_s: relaxation.response_s(dt_s),
             relaxation_rate_ps: relaxation.rate_ps,
@@ -726,9 +752,10 @@ struct Relaxation {
 }
 
 impl Relaxation {
+    /// At contact speed `speed_mps` (not negative) and relaxation length `1 / per_sigma_pm`.
     #[inline]
-    fn over(speed_mps: f64, sigma_m: f64, dt_s: f64) -> Self {
-        let rate_ps = speed_mps / sigma_m;
+    fn over(speed_mps: f64, per_sigma_pm: f64, dt_s: f64) -> Self {
+        let rate_ps = speed_mps * per_sigma_pm;
         let at_rest = rate_ps * dt_s < RELAXATION_REST_LIMIT;
         Self {
             rate_ps,
