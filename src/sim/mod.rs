@@ -1333,9 +1333,6 @@ struct GroundTriangle {
 /// collider is cast and the hit triangle cached: a heightfield's from the cell under
 /// the hit, a triangle mesh's by the hit's sub-shape id (other shapes cache nothing).
 /// About a quarter of the cost of a full cast when the wheel stays on a triangle.
-// Inlined into the four contacts: the cached hit is the common path (about 11 rays in
-// 12 over the bench drive); the misses take `cast_on_ground_uncached`, out of line.
-#[inline(always)]
 fn cast_on_ground_cached(
     ground: &Collider,
     ray: &Ray,
@@ -1345,6 +1342,16 @@ fn cast_on_ground_cached(
     cache: &mut Option<GroundTriangle>,
 ) -> Option<RayIntersection> {
     let world_from_ground = ground.position();
+    // As parry's `cast_ray_and_get_normal` and `cast_on_ground`: the normal into the
+    // world frame, facing the ray's origin.
+    let face_origin = |mut hit: RayIntersection, world_normal: Vector| {
+        hit.normal = if world_normal.dot(ray.dir) > 0.0 {
+            -world_normal
+        } else {
+            world_normal
+        };
+        hit
+    };
     if let Some(cached) = cache {
         if let Some(hit) = cached.triangle.cast_local_ray_and_get_normal(local, max_toi, true) {
             let world_normal = if hit.normal == cached.local_normal {
@@ -1354,24 +1361,9 @@ fn cast_on_ground_cached(
             } else {
                 world_from_ground.rotation * hit.normal
             };
-            return Some(facing_origin(hit, world_normal, ray.dir));
+            return Some(face_origin(hit, world_normal));
         }
     }
-    cast_on_ground_uncached(ground, ray, local, max_toi, toi_guess, cache)
-}
-
-/// [`cast_on_ground_cached`] past its cached triangle: the cell under the ray, else the
-/// whole collider, the hit triangle cached.
-#[inline(never)]
-fn cast_on_ground_uncached(
-    ground: &Collider,
-    ray: &Ray,
-    local: &Ray,
-    max_toi: f64,
-    toi_guess: f64,
-    cache: &mut Option<GroundTriangle>,
-) -> Option<RayIntersection> {
-    let world_from_ground = ground.position();
     let remember = |triangle: Triangle, local_normal: Vector| GroundTriangle {
         triangle,
         local_normal,
@@ -1382,7 +1374,7 @@ fn cast_on_ground_uncached(
         if let Some((hit, triangle)) = cast_on_cell(hf, local, max_toi, toi_guess) {
             let entry = remember(triangle, hit.normal);
             *cache = Some(entry);
-            return Some(facing_origin(hit, entry.world_normal, ray.dir));
+            return Some(face_origin(hit, entry.world_normal));
         }
     }
     let hit = cast_on_ground(ground, ray, max_toi)?;
@@ -1403,19 +1395,6 @@ fn cast_on_ground_uncached(
         None => shape.as_trimesh().and_then(|mesh| hit_on(mesh.triangle(hit.subshape))),
     };
     Some(hit)
-}
-
-/// `hit` with its normal `world_normal` (the hit's, in the world frame) turned to face
-/// the origin of a ray along `dir`, as parry's `cast_ray_and_get_normal` and
-/// [`cast_on_ground`] give it.
-#[inline(always)]
-fn facing_origin(mut hit: RayIntersection, world_normal: Vector, dir: Vector) -> RayIntersection {
-    hit.normal = if world_normal.dot(dir) > 0.0 {
-        -world_normal
-    } else {
-        world_normal
-    };
-    hit
 }
 
 /// A hit this close to a cell's side (in the heightfield's frame) is left to the
