@@ -132,10 +132,21 @@ fn step_time(
     on_sample(&state, perception.as_deref().map(Perception::measurements));
     let fail = |t_s: f64| move |kind: SimErrorKind| SimError { t_s, kind };
     let mut command = driver(&state, perception.as_deref().map(Perception::measurements)).map_err(fail(state.t_s))?;
+    // Countdowns to the next sample and control step (`k % every == 0` without a
+    // division each step).
+    let (mut to_sample, mut to_control) = (sample_every, control_every);
     for k in 1..=steps {
         sim.step(&command)?;
-        let sample = k % sample_every == 0;
-        let control = k % control_every == 0 && k < steps;
+        to_sample -= 1;
+        to_control -= 1;
+        let sample = to_sample == 0;
+        let control = to_control == 0 && k < steps;
+        if sample {
+            to_sample = sample_every;
+        }
+        if to_control == 0 {
+            to_control = control_every;
+        }
         let sense = perception.as_deref().is_some_and(|p| p.due(k));
         if sample || control || sense {
             let state = sim.state();

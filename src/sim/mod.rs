@@ -299,6 +299,8 @@ pub struct Simulation {
     accel_world_mps2: Vector,
     /// Steps in an [`IMPACT_WINDOW_S`] window; the velocity at the window's start.
     impact_window_steps: u64,
+    /// Steps left in the current window (a countdown: no division a step).
+    window_steps_left: u64,
     window_linvel: Vector,
     /// The last whole window's mean acceleration magnitude, and the run's largest, m/s^2.
     window_accel_mps2: f64,
@@ -445,6 +447,7 @@ impl Simulation {
         let brake = Actuator::new(&vehicle.actuators.brake, dt_s);
         let steering = SteeringActuator::new(&vehicle.steering, dt_s);
         let battery = vehicle.battery.as_ref().map(BatteryState::new);
+        let impact_window_steps = ((IMPACT_WINDOW_S / dt_s).round() as u64).max(1);
         let mut sim = Self {
             wheel_xy_m: vehicle.wheel_xy_m(),
             wheel_inertia_kgm2: std::array::from_fn(|i| vehicle.effective_wheel_inertia_kgm2(i)),
@@ -490,7 +493,8 @@ impl Simulation {
             wheel_spin_bound_radps,
             prev_linvel: forward * config.initial_speed_mps,
             accel_world_mps2: Vector::ZERO,
-            impact_window_steps: ((IMPACT_WINDOW_S / dt_s).round() as u64).max(1),
+            impact_window_steps,
+            window_steps_left: impact_window_steps,
             window_linvel: forward * config.initial_speed_mps,
             window_accel_mps2: 0.0,
             peak_window_accel_mps2: 0.0,
@@ -1080,7 +1084,9 @@ impl Simulation {
         let linvel = self.world.bodies[self.chassis].linvel();
         self.accel_world_mps2 = (linvel - self.prev_linvel) / self.dt_s;
         self.prev_linvel = linvel;
-        if self.step_index.is_multiple_of(self.impact_window_steps) {
+        self.window_steps_left -= 1;
+        if self.window_steps_left == 0 {
+            self.window_steps_left = self.impact_window_steps;
             let window_s = self.impact_window_steps as f64 * self.dt_s;
             let accel_mps2 = (linvel - self.window_linvel).length() / window_s;
             if accel_mps2 > IMPACT_WARNING_MPS2 && self.window_accel_mps2 <= IMPACT_WARNING_MPS2 {
