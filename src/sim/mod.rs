@@ -13,7 +13,7 @@ pub use state::{EnergyTotals, VehicleState, WheelState};
 pub use world_cache::{WorldCache, WorldCacheStats, WORLD_CACHE_CAPACITY};
 
 use rapier3d::dynamics::RigidBodyVelocity;
-use rapier3d::math::{Pose, Real, Rotation, Vector};
+use rapier3d::math::{Matrix, Pose, Real, Rotation, Vector};
 use rapier3d::parry::query::{Ray, RayCast, RayIntersection};
 use rapier3d::parry::shape::{HeightField, Triangle};
 use rapier3d::prelude::{
@@ -593,18 +593,21 @@ impl Simulation {
         *self.world.bodies[self.chassis].position()
     }
 
-    /// Ray-cast contact of wheel `i` at the chassis pose `world_from_chassis`, on
-    /// `ground`; `down` is the chassis' -z in the world and `local_down` the same in
-    /// the ground collider's frame (the four rays share them).
+    /// Ray-cast contact of wheel `i` with the chassis and ground collider frames
+    /// `frames` (the four rays share them).
     #[inline(always)]
-    fn contact(&mut self, i: usize, world_from_chassis: &Pose, down: Vector, local_down: Vector) -> Option<Contact> {
+    fn contact(&mut self, i: usize, frames: &RayFrames) -> Option<Contact> {
         let ground = &self.world.colliders[self.ground];
         let (x, y) = self.wheel_xy_m[i];
-        let hardpoint = world_from_chassis * Vector::new(x, y, self.hardpoint_z_m[i]);
+        let hardpoint =
+            frames.world_from_chassis_rotation * Vector::new(x, y, self.hardpoint_z_m[i]) + frames.chassis_origin;
         let reach = self.vehicle.suspension.free_length_m + self.vehicle.wheel.radius_m;
-        let ray = Ray::new(hardpoint, down);
+        let ray = Ray::new(hardpoint, frames.down);
         // As `ray.inverse_transform_by(ground.position())`, the direction turned once.
-        let local = Ray::new(ground.position().inverse_transform_point(hardpoint), local_down);
+        let local = Ray::new(
+            frames.ground_from_world_rotation * (hardpoint - frames.ground_origin),
+            frames.local_down,
+        );
         let wheel = &mut self.wheels[i];
         let hit = cast_on_ground_cached(
             ground,
@@ -667,8 +670,19 @@ impl Simulation {
     /// rays' direction).
     fn contacts_along(&mut self, down: Vector) -> [Option<Contact>; 4] {
         let world_from_chassis = self.world_from_chassis();
-        let local_down = self.world.colliders[self.ground].position().rotation.inverse() * down;
-        let mut contact = |i| self.contact(i, &world_from_chassis, down, local_down);
+        let world_from_ground = self.world.colliders[self.ground].position();
+        // The two rotations as matrices, once a step: a matrix turns a vector in 15
+        // operations, a quaternion in about 40.
+        let ground_from_world_rotation = Matrix::from_quat(world_from_ground.rotation.inverse());
+        let frames = RayFrames {
+            world_from_chassis_rotation: Matrix::from_quat(world_from_chassis.rotation),
+            chassis_origin: world_from_chassis.translation,
+            ground_from_world_rotation,
+            ground_origin: world_from_ground.translation,
+            down,
+            local_down: ground_from_world_rotation * down,
+        };
+        let mut contact = |i| self.contact(i, &frames);
         [contact(0), contact(1), contact(2), contact(3)]
     }
 
@@ -1329,13 +1343,13 @@ struct GroundTriangle {
 }
 
 /// [`cast_on_ground`] with a one-triangle cache: the ray, given in the world (`ray`)
-/// and in the collider's frame (`local`, which is `ray.inverse_transform_by` the
-/// collider's pose), is first cast (parry's ray-triangle query, in the collider's
+/// and in the collider's frame (`local`: `ray.inverse_transform_by` the collider's
+/// pose, or the same to rounding), is first cast (parry's ray-triangle query, in the collider's
 /// frame) against the triangle it hit last step; a near-vertical ray meets a
 /// single-valued surface once, so a hit there is the hit. Otherwise, on a heightfield,
 /// the cell under the ray (at `toi_guess` along it, the last step's hit) is found by
 /// index and its two triangles cast ([`cast_on_cell`]): a hit inside that cell is the
-/// one parry's whole-heightfield cast returns, bit for bit. Failing that, the whole
+/// one parry's whole-heightfield cast returns (bit for bit, given parry's own `local`). Failing that, the whole
 /// collider is cast and the hit triangle cached: a heightfield's from the cell under
 /// the hit, a triangle mesh's by the hit's sub-shape id (other shapes cache nothing).
 /// About a quarter of the cost of a full cast when the wheel stays on a triangle.
@@ -1556,6 +1570,19 @@ struct ChassisFrame {
     vels: RigidBodyVelocity<Real>,
     /// World position of the centre of mass.
     world_com: Vector,
+}
+
+/// The frames the four suspension rays of a step share ([`Simulation::contacts_along`]).
+struct RayFrames {
+    world_from_chassis_rotation: Matrix,
+    /// The chassis' origin in the world.
+    chassis_origin: Vector,
+    ground_from_world_rotation: Matrix,
+    /// The ground collider's origin in the world.
+    ground_origin: Vector,
+    /// The rays' direction (the chassis' -z) in the world and in the ground's frame.
+    down: Vector,
+    local_down: Vector,
 }
 
 /// A loaded corner at the start of the step ([`Simulation::load_corner`]): its contact,
