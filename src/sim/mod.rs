@@ -628,7 +628,7 @@ impl Simulation {
     pub fn step(&mut self, command: &PedalCommand) -> Result<(), SimError> {
         // Phase 1: read. The chassis' frame and the contacts at the start of the step.
         let chassis = self.chassis_frame();
-        let contacts = self.contacts_along(-chassis.up);
+        let contacts = self.contacts_along(&chassis.axes);
 
         // Phase 2: advance.
         let drive_torque_per_wheel_nm = self.advance_powertrain(command);
@@ -662,20 +662,21 @@ impl Simulation {
 
     /// The four wheels' ray-cast contacts at the current chassis pose.
     fn contacts(&mut self) -> [Option<Contact>; 4] {
-        let down = self.world_from_chassis().rotation * Vector::NEG_Z;
-        self.contacts_along(down)
+        let axes = Matrix::from_quat(self.world_from_chassis().rotation);
+        self.contacts_along(&axes)
     }
 
-    /// [`Simulation::contacts`], given the chassis' -z in the world (`down`: the four
-    /// rays' direction).
-    fn contacts_along(&mut self, down: Vector) -> [Option<Contact>; 4] {
+    /// [`Simulation::contacts`], given the chassis' rotation as a matrix (`axes`, its
+    /// columns the chassis' axes in the world: the rays run down the third).
+    fn contacts_along(&mut self, axes: &Matrix) -> [Option<Contact>; 4] {
         let world_from_chassis = self.world_from_chassis();
         let world_from_ground = self.world.colliders[self.ground].position();
-        // The two rotations as matrices, once a step: a matrix turns a vector in 15
+        // The rotations as matrices, once a step: a matrix turns a vector in 15
         // operations, a quaternion in about 40.
         let ground_from_world_rotation = Matrix::from_quat(world_from_ground.rotation.inverse());
+        let down = -axes.z_axis;
         let frames = RayFrames {
-            world_from_chassis_rotation: Matrix::from_quat(world_from_chassis.rotation),
+            world_from_chassis_rotation: *axes,
             chassis_origin: world_from_chassis.translation,
             ground_from_world_rotation,
             ground_origin: world_from_ground.translation,
@@ -806,11 +807,13 @@ impl Simulation {
     /// The chassis' axes and velocities at the start of the step.
     fn chassis_frame(&self) -> ChassisFrame {
         let body = &self.world.bodies[self.chassis];
-        let rotation = body.position().rotation;
+        // The rotation as a matrix: its columns are the axes.
+        let axes = Matrix::from_quat(body.position().rotation);
         ChassisFrame {
-            heading: rotation * Vector::X,
-            left: rotation * Vector::Y,
-            up: rotation * Vector::Z,
+            axes,
+            heading: axes.x_axis,
+            left: axes.y_axis,
+            up: axes.z_axis,
             vels: *body.vels(),
             world_com: body.center_of_mass(),
         }
@@ -1216,7 +1219,10 @@ impl Simulation {
                 bound_mps: bound_radps * self.vehicle.wheel.radius_m,
             });
         }
-        let up = body.rotation() * Vector::Z;
+        // The chassis' z in the world, its vertical part alone: `1 - 2 (x^2 + y^2)` of
+        // the unit quaternion.
+        let q = body.rotation();
+        let up_z = 1.0 - 2.0 * (q.x * q.x + q.y * q.y);
         if self.window_accel_mps2 > IMPACT_FAILURE_MPS2 {
             let (station_m, _) = self.terrain.road_coordinates_m(p.x, p.y);
             return fail(SimErrorKind::Impact {
@@ -1224,9 +1230,9 @@ impl Simulation {
                 station_m,
             });
         }
-        if up.z < MIN_UPRIGHT_COS {
+        if up_z < MIN_UPRIGHT_COS {
             return fail(SimErrorKind::Flipped {
-                tilt_deg: up.z.clamp(-1.0, 1.0).acos().to_degrees(),
+                tilt_deg: up_z.clamp(-1.0, 1.0).acos().to_degrees(),
             });
         }
         let half = 0.5 * self.vehicle.chassis.body_length_m + TERRAIN_END_MARGIN_M;
@@ -1560,6 +1566,8 @@ fn suspension_load_n(s: &SuspensionParams, contact: &Contact, v_contact: Vector,
 /// The chassis at the start of a step: its axes in the world frame and its velocities.
 #[derive(Debug, Clone, Copy)]
 struct ChassisFrame {
+    /// The chassis' rotation in the world, as a matrix (columns: the three axes below).
+    axes: Matrix,
     /// Chassis x (forward).
     heading: Vector,
     /// Chassis y (left).
