@@ -877,7 +877,7 @@ impl Simulation {
             } else {
                 j + dt * drive_damping
             };
-            wheel.omega_radps = spin(wheel.omega_radps, drive, brake_capacity, j_step, dt).0;
+            wheel.omega_radps = spin(wheel.omega_radps, drive, brake_capacity, j_step, dt);
             self.tires[i] = TireState::default();
             wheel.compression_m = 0.0;
             wheel.angle_rad += wheel.omega_radps * dt;
@@ -972,7 +972,7 @@ impl Simulation {
             response_bound_s,
         );
         let omega = if stability <= EXPLICIT_SPIN_STABILITY_LIMIT {
-            spin(wheel.omega_radps, drive - fx_n * radius, friction_nm, j, dt).0
+            spin(wheel.omega_radps, drive - fx_n * radius, friction_nm, j, dt)
         } else {
             // Linearly implicit (backward Euler) in the spin, the patch deflection
             // through the relaxation's response, the low-speed damper and the motor's
@@ -1001,7 +1001,6 @@ impl Simulation {
                 effective_j,
                 dt,
             )
-            .0
         };
         wheel.omega_radps = omega;
         wheel.compression_m = contact.compression_m;
@@ -1462,17 +1461,17 @@ const EDGE_NUDGE_M: f64 = 1e-7;
 /// Spin update with Coulomb friction torques (brake, rolling resistance): the free
 /// update under `torque_nm`, then up to `friction_nm` opposing the spin; a wheel that
 /// the friction can stop within the step stops (and holds) instead of reversing.
-/// Returns the new spin and the friction torque actually applied (signed, about the
-/// spin axis).
-fn spin(omega_radps: f64, torque_nm: f64, friction_nm: f64, inertia_kgm2: f64, dt_s: f64) -> (f64, f64) {
-    let free = omega_radps + dt_s * torque_nm / inertia_kgm2;
-    let friction_dw = dt_s * friction_nm / inertia_kgm2;
-    let omega = if free.abs() <= friction_dw {
+/// Returns the new spin.
+fn spin(omega_radps: f64, torque_nm: f64, friction_nm: f64, inertia_kgm2: f64, dt_s: f64) -> f64 {
+    // One division for both torques.
+    let dt_per_inertia = dt_s / inertia_kgm2;
+    let free = omega_radps + torque_nm * dt_per_inertia;
+    let friction_dw = friction_nm * dt_per_inertia;
+    if free.abs() <= friction_dw {
         0.0
     } else {
         free - friction_dw * free.signum()
-    };
-    (omega, (omega - free) * inertia_kgm2 / dt_s)
+    }
 }
 
 /// The tire coupling's numbers at a vehicle's heaviest static corner, as
