@@ -300,7 +300,7 @@ impl TireParams {
     /// Longitudinal slip stiffness Kx = dFx/dkappa at zero slip (N per unit slip).
     pub fn slip_stiffness_n(&self, fz_n: f64) -> f64 {
         let dfz = self.load_change(fz_n);
-        fz_n * (self.p_kx1 + self.p_kx2 * dfz) * (self.p_kx3 * dfz).exp()
+        fz_n * (self.p_kx1 + self.p_kx2 * dfz) * libm::exp(self.p_kx3 * dfz)
     }
 
     /// PAC2002 lateral pure-slip force Fy0 (N) at slip-angle tangent `tan_alpha`
