@@ -1493,7 +1493,7 @@ impl TireCoupling {
         let fz_n = vehicle.static_corner_loads_n().into_iter().fold(0.0, f64::max);
         let corner_mass_kg = 0.25 * vehicle.chassis.mass_kg;
         let stiffness_npm = tire.slip_stiffness_n(fz_n).max(0.0) / tire.relaxation_length_long_m;
-        let damping_nspm = 2.0 * tire.low_speed_damping_ratio * (stiffness_npm * corner_mass_kg).sqrt();
+        let damping_nspm = tire.low_speed_damping_nspm(stiffness_npm, corner_mass_kg);
         Self {
             stiffness_npm,
             damping_nspm,

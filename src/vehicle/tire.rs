@@ -254,10 +254,8 @@ impl TireParams {
     }
 
     /// [`TireParams::longitudinal_force_and_slip_stiffness_n`] of `N` tires at once
-    /// (each load positive, `dfz` its [`TireParams::load_change`]), evaluated stage by
-    /// stage across them: each stage's libm calls are independent of one another, so
-    /// the processor overlaps their latencies. Each tire's value is the bits of its own
-    /// evaluation.
+    /// (each load positive, `dfz` its [`TireParams::load_change`]), stage by stage
+    /// across them ([`magic_formula_n`]).
     #[inline]
     fn longitudinal_forces_and_slip_stiffnesses_n<const N: usize>(
         &self,
@@ -272,18 +270,12 @@ impl TireParams {
         let kx = lanes::<N, _>(|k| fz_n[k] * (self.p_kx1 + self.p_kx2 * dfz[k]) * load_decay[k]);
         let kappa_x = lanes::<N, _>(|k| kappa[k] + (self.p_hx1 + self.p_hx2 * dfz[k]));
         let bk = lanes::<N, _>(|k| kx[k] / (cx * dx[k]) * kappa_x[k]);
-        let atan_bk = lanes::<N, _>(|k| libm::atan(bk[k]));
-        let outer = lanes::<N, _>(|k| {
+        let ex = lanes::<N, _>(|k| {
             let d = dfz[k];
-            let ex = ((self.p_ex1 + self.p_ex2 * d + self.p_ex3 * d * d) * (1.0 - self.p_ex4 * kappa_x[k].signum()))
-                .min(1.0);
-            libm::atan(bk[k] - ex * (bk[k] - atan_bk[k]))
+            ((self.p_ex1 + self.p_ex2 * d + self.p_ex3 * d * d) * (1.0 - self.p_ex4 * kappa_x[k].signum())).min(1.0)
         });
-        let fx = lanes::<N, _>(|k| {
-            let svx = fz_n[k] * (self.p_vx1 + self.p_vx2 * dfz[k]) * friction_scale[k];
-            dx[k] * libm::sin(cx * outer[k]) + svx
-        });
-        (fx, kx)
+        let svx = lanes::<N, _>(|k| fz_n[k] * (self.p_vx1 + self.p_vx2 * dfz[k]) * friction_scale[k]);
+        (magic_formula_n(bk, cx, ex, dx, svx, libm::atan, libm::sin), kx)
     }
 
     /// An upper bound of the Magic Formula's slope dFx/dkappa at any slip, at load
@@ -315,8 +307,8 @@ impl TireParams {
     }
 
     /// [`TireParams::lateral_force_n`] of `N` tires at once (each load positive, `dfz`
-    /// its [`TireParams::load_change`]), stage by stage as
-    /// [`TireParams::longitudinal_forces_and_slip_stiffnesses_n`].
+    /// its [`TireParams::load_change`]), stage by stage across them
+    /// ([`magic_formula_n`]).
     #[inline]
     fn lateral_forces_n<const N: usize>(
         &self,
@@ -329,15 +321,10 @@ impl TireParams {
         let dy = lanes::<N, _>(|k| self.lateral_friction_coefficient_at(dfz[k]) * friction_scale[k] * fz_n[k]);
         let alpha_y = lanes::<N, _>(|k| tan_alpha[k] + (self.p_hy1 + self.p_hy2 * dfz[k]));
         let ba = lanes::<N, _>(|k| self.cornering_stiffness_n(fz_n[k]) / (cy * dy[k]) * alpha_y[k]);
-        let atan_ba = lanes::<N, _>(|k| atan(ba[k]));
-        let outer = lanes::<N, _>(|k| {
-            let ey = ((self.p_ey1 + self.p_ey2 * dfz[k]) * (1.0 - self.p_ey3 * alpha_y[k].signum())).min(1.0);
-            atan(ba[k] - ey * (ba[k] - atan_ba[k]))
-        });
-        lanes::<N, _>(|k| {
-            let svy = fz_n[k] * (self.p_vy1 + self.p_vy2 * dfz[k]) * friction_scale[k];
-            dy[k] * sin(cy * outer[k]) + svy
-        })
+        let ey =
+            lanes::<N, _>(|k| ((self.p_ey1 + self.p_ey2 * dfz[k]) * (1.0 - self.p_ey3 * alpha_y[k].signum())).min(1.0));
+        let svy = lanes::<N, _>(|k| fz_n[k] * (self.p_vy1 + self.p_vy2 * dfz[k]) * friction_scale[k]);
+        magic_formula_n(ba, cy, ey, dy, svy, atan, sin)
     }
 
     /// PAC2002's normalised change of load, `dfz = (F_z - F_z0) / F_z0`, which every
@@ -374,11 +361,27 @@ impl TireParams {
         (self.p_dy1 + self.p_dy2 * dfz).max(0.0)
     }
 
-    /// Longitudinal peak friction coefficient at load change `dfz` on the reference
-    /// surface (`p_dx1 + p_dx2 dfz`, never negative): the friction limit's.
+    /// The friction ellipse's longitudinal limit at load `fz_n` (load change `dfz`) on
+    /// a surface of friction scale `friction_scale`: the peak friction coefficient
+    /// `p_dx1 + p_dx2 dfz` (never negative) times the scale and the load, N.
     #[inline]
-    fn longitudinal_friction_coefficient_at(&self, dfz: f64) -> f64 {
-        (self.p_dx1 + self.p_dx2 * dfz).max(0.0)
+    fn longitudinal_friction_limit_n(&self, dfz: f64, fz_n: f64, friction_scale: f64) -> f64 {
+        (self.p_dx1 + self.p_dx2 * dfz).max(0.0) * friction_scale * fz_n
+    }
+
+    /// How much of the low-speed damper acts at contact speed `v_long_mps`: 1 at rest,
+    /// falling linearly to 0 at `low_speed_mps` and above.
+    #[inline]
+    fn low_speed_fade(&self, v_long_mps: f64) -> f64 {
+        (1.0 - v_long_mps.abs() * (1.0 / self.low_speed_mps)).max(0.0)
+    }
+
+    /// The low-speed damper's full coefficient on a patch of stiffness `stiffness_npm`
+    /// against `corner_mass_kg`: `2 zeta sqrt(k m)` (`zeta` = `low_speed_damping_ratio`),
+    /// N s/m.
+    #[inline]
+    pub fn low_speed_damping_nspm(&self, stiffness_npm: f64, corner_mass_kg: f64) -> f64 {
+        2.0 * self.low_speed_damping_ratio * (stiffness_npm * corner_mass_kg).sqrt()
     }
 
     /// PAC2002's combined-slip weighting of the longitudinal force, `G_x_alpha` in
@@ -429,6 +432,29 @@ impl TireParams {
             }
         })
     }
+}
+
+/// The Magic Formula `D sin(C atan(Bx - E (Bx - atan(Bx)))) + S_V` of `N` tires, from
+/// each one's `Bx` (`b_x`), curvature `E`, peak `D` and vertical shift `S_V`, with the
+/// shape factor `C` they share: stage by stage across the tires, so that each stage's
+/// libm calls are independent of one another and the processor overlaps their
+/// latencies (each tire's value is the bits of its own evaluation). The longitudinal and
+/// the lateral pure-slip forces both take it, each with its own `atan` and `sin`: the
+/// lateral one's arguments are tiny on a straight run, where the series of [`atan`]
+/// and [`sin`] pay; the longitudinal one's seldom are, so it calls libm directly.
+#[inline(always)]
+fn magic_formula_n<const N: usize>(
+    b_x: [f64; N],
+    c: f64,
+    e: [f64; N],
+    d: [f64; N],
+    s_v: [f64; N],
+    atan: fn(f64) -> f64,
+    sin: fn(f64) -> f64,
+) -> [f64; N] {
+    let atan_bx = lanes::<N, _>(|k| atan(b_x[k]));
+    let outer = lanes::<N, _>(|k| atan(b_x[k] - e[k] * (b_x[k] - atan_bx[k])));
+    lanes::<N, _>(|k| d[k] * sin(c * outer[k]) + s_v[k])
 }
 
 /// `N` values from `f` of their index: one stage of a many-tire evaluation.
@@ -506,7 +532,6 @@ impl TireState {
         // once for the N tires.
         let per_sigma_long = 1.0 / p.relaxation_length_long_m;
         let per_sigma_lat = 1.0 / p.relaxation_length_lat_m;
-        let per_low_speed = 1.0 / p.low_speed_mps;
         let fz = inputs.map(|i| i.fz_n);
         // The load change that every load-dependent coefficient takes, once a tire.
         let dfz = fz.map(|fz| p.load_change(fz));
@@ -533,20 +558,20 @@ impl TireState {
                 (fx0[k] * weight_x[k], fy0[k] * weight_y[k])
             };
             // Low-speed damper on the patch's slip velocity (Pacejka 2012, sec. 8.6).
-            let fade = (1.0 - input.v_long_mps.abs() * per_low_speed).max(0.0);
+            let fade = p.low_speed_fade(input.v_long_mps);
             if fade > 0.0 {
                 // The same value as `p.slip_stiffness_n(input.fz_n)`, from the formula's evaluation.
                 let kx = slip_stiffness_n[k] * per_sigma_long;
                 let ky = p.cornering_stiffness_n(input.fz_n) * per_sigma_lat;
-                let cx = 2.0 * p.low_speed_damping_ratio * (kx * input.corner_mass_kg).sqrt();
-                let cy = 2.0 * p.low_speed_damping_ratio * (ky * input.corner_mass_kg).sqrt();
+                let cx = p.low_speed_damping_nspm(kx, input.corner_mass_kg);
+                let cy = p.low_speed_damping_nspm(ky, input.corner_mass_kg);
                 fx += fade * cx * (input.omega_radps * input.radius_m - input.v_long_mps);
                 fy += fade * cy * (-input.v_lat_mps);
                 bound.damping_nspm = fade * cx;
             }
             // Friction ellipse: the resultant never exceeds the surface's peak friction;
             // longitudinal force has priority (the testbed's subject).
-            let fx_max = p.longitudinal_friction_coefficient_at(dfz[k]) * input.friction_scale * input.fz_n;
+            let fx_max = p.longitudinal_friction_limit_n(dfz[k], input.fz_n, input.friction_scale);
             fx = fx.clamp(-fx_max, fx_max);
             let fy_max = p.lateral_friction_coefficient_at(dfz[k])
                 * input.friction_scale
@@ -665,15 +690,14 @@ impl TireState {
         let slope_n = (p.longitudinal_force_n(slip + DKAPPA, input.fz_n, input.friction_scale)
             - p.longitudinal_force_n(slip - DKAPPA, input.fz_n, input.friction_scale))
             / (2.0 * DKAPPA);
-        let fade = (1.0 - input.v_long_mps.abs() * (1.0 / p.low_speed_mps)).max(0.0);
+        let fade = p.low_speed_fade(input.v_long_mps);
         let damping_nspm = if fade > 0.0 {
-            fade * 2.0 * p.low_speed_damping_ratio * (slip_stiffness_n * per_sigma * input.corner_mass_kg).sqrt()
+            fade * p.low_speed_damping_nspm(slip_stiffness_n * per_sigma, input.corner_mass_kg)
         } else {
             0.0
         };
         let unclamped_n = fx + damping_nspm * (input.omega_radps * input.radius_m - input.v_long_mps);
-        let fx_max_n =
-            p.longitudinal_friction_coefficient_at(p.load_change(input.fz_n)) * input.friction_scale * input.fz_n;
+        let fx_max_n = p.longitudinal_friction_limit_n(p.load_change(input.fz_n), input.fz_n, input.friction_scale);
         let saturated = unclamped_n.abs() >= fx_max_n;
         SpinCoupling {
             stiffness_npm: if saturated { 0.0 } else { slope_n.max(0.0) * per_sigma },
