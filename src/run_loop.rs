@@ -6,7 +6,7 @@ use crate::estimation::{Measurements, Perception};
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use crate::sim::{SimError, SimErrorKind, Simulation, VehicleState};
-use crate::types::{PedalCommand, TRACE_PERIOD_S};
+use crate::types::{EveryNthStep, PedalCommand, TRACE_PERIOD_S};
 
 /// How often the driver is asked and the state is sampled.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -132,21 +132,11 @@ fn step_time(
     on_sample(&state, perception.as_deref().map(Perception::measurements));
     let fail = |t_s: f64| move |kind: SimErrorKind| SimError { t_s, kind };
     let mut command = driver(&state, perception.as_deref().map(Perception::measurements)).map_err(fail(state.t_s))?;
-    // Countdowns to the next sample and control step (`k % every == 0` without a
-    // division each step).
-    let (mut to_sample, mut to_control) = (sample_every, control_every);
+    let (mut sample_steps, mut control_steps) = (EveryNthStep::new(sample_every), EveryNthStep::new(control_every));
     for k in 1..=steps {
         sim.step(&command)?;
-        to_sample -= 1;
-        to_control -= 1;
-        let sample = to_sample == 0;
-        let control = to_control == 0 && k < steps;
-        if sample {
-            to_sample = sample_every;
-        }
-        if to_control == 0 {
-            to_control = control_every;
-        }
+        let sample = sample_steps.tick();
+        let control = control_steps.tick() && k < steps;
         let sense = perception.as_deref().is_some_and(|p| p.due(k));
         if sample || control || sense {
             let state = sim.state();

@@ -1,5 +1,5 @@
 //! Small types every layer shares: wheel ids, the pedal command, the actuator mode, the
-//! trace period. A leaf module: it imports nothing from the rest of the crate, so any
+//! trace period, the every-n-th-step countdown. A leaf module: it imports nothing from the rest of the crate, so any
 //! module may use it without forming a cycle.
 
 use serde::de::{self, Deserializer};
@@ -115,6 +115,17 @@ impl Mode {
 mod tests {
     use super::*;
 
+    /// The countdown ticks exactly where the step number is a multiple of its period.
+    #[test]
+    fn every_nth_step_ticks_at_the_multiples() {
+        for n in 1..8 {
+            let mut every = EveryNthStep::new(n);
+            for k in 1..200_u64 {
+                assert_eq!(every.tick(), k % n == 0, "n {n} k {k}");
+            }
+        }
+    }
+
     #[test]
     fn wheel_ids_follow_the_names() {
         for (i, w) in WheelId::ALL.into_iter().enumerate() {
@@ -131,5 +142,39 @@ mod tests {
             err.contains(r#"invalid value: string "front-left", expected one of fl, fr, rl, rr"#),
             "{err}"
         );
+    }
+}
+
+/// Every `n`-th of a run of steps, counted down: [`EveryNthStep::tick`] at steps 1, 2,
+/// 3, ... is true at steps n, 2n, 3n, ..., as `k % n == 0` is, without a division a
+/// step (a 64-bit division costs tens of cycles, a fair share of a physics step).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct EveryNthStep {
+    every: u64,
+    left: u64,
+}
+
+impl EveryNthStep {
+    /// Every `every` steps (at least 1: 0 is taken as 1).
+    pub fn new(every: u64) -> Self {
+        let every = every.max(1);
+        Self { every, left: every }
+    }
+
+    /// The period, steps.
+    pub fn every(&self) -> u64 {
+        self.every
+    }
+
+    /// Counts one step; true when it is a multiple of the period.
+    #[inline]
+    pub fn tick(&mut self) -> bool {
+        self.left -= 1;
+        if self.left == 0 {
+            self.left = self.every;
+            true
+        } else {
+            false
+        }
     }
 }

@@ -23,7 +23,7 @@ use rapier3d::prelude::{
 use std::sync::Arc;
 
 use crate::terrain::{Road, SharedRoad, TerrainExtent, RUN_UP_M};
-use crate::types::PedalCommand;
+use crate::types::{EveryNthStep, PedalCommand};
 use crate::vehicle::actuator::Actuator;
 use crate::vehicle::electric::BatteryState;
 use crate::vehicle::steering::{ackermann_angles_rad, SteeringActuator};
@@ -297,10 +297,8 @@ pub struct Simulation {
     wheel_spin_bound_radps: f64,
     prev_linvel: Vector,
     accel_world_mps2: Vector,
-    /// Steps in an [`IMPACT_WINDOW_S`] window; the velocity at the window's start.
-    impact_window_steps: u64,
-    /// Steps left in the current window (a countdown: no division a step).
-    window_steps_left: u64,
+    /// The steps of an [`IMPACT_WINDOW_S`] window; the velocity at the window's start.
+    impact_window: EveryNthStep,
     window_linvel: Vector,
     /// The last whole window's mean acceleration magnitude, and the run's largest, m/s^2.
     window_accel_mps2: f64,
@@ -447,7 +445,6 @@ impl Simulation {
         let brake = Actuator::new(&vehicle.actuators.brake, dt_s);
         let steering = SteeringActuator::new(&vehicle.steering, dt_s);
         let battery = vehicle.battery.as_ref().map(BatteryState::new);
-        let impact_window_steps = ((IMPACT_WINDOW_S / dt_s).round() as u64).max(1);
         let mut sim = Self {
             wheel_xy_m: vehicle.wheel_xy_m(),
             wheel_inertia_kgm2: std::array::from_fn(|i| vehicle.effective_wheel_inertia_kgm2(i)),
@@ -493,8 +490,7 @@ impl Simulation {
             wheel_spin_bound_radps,
             prev_linvel: forward * config.initial_speed_mps,
             accel_world_mps2: Vector::ZERO,
-            impact_window_steps,
-            window_steps_left: impact_window_steps,
+            impact_window: EveryNthStep::new((IMPACT_WINDOW_S / dt_s).round() as u64),
             window_linvel: forward * config.initial_speed_mps,
             window_accel_mps2: 0.0,
             peak_window_accel_mps2: 0.0,
@@ -811,9 +807,6 @@ impl Simulation {
         let axes = Matrix::from_quat(body.position().rotation);
         ChassisFrame {
             axes,
-            heading: axes.x_axis,
-            left: axes.y_axis,
-            up: axes.z_axis,
             vels: *body.vels(),
             world_com: body.center_of_mass(),
         }
@@ -835,8 +828,8 @@ impl Simulation {
         }
         let forces = TireState::forces_and_spin_bounds(&self.tires, &self.vehicle.tire, &self.tire_inputs);
         for (i, forces) in forces.into_iter().enumerate() {
-            if self.corners[i].is_some() {
-                self.advance_loaded_corner(i, forces);
+            if let Some(corner) = self.corners[i] {
+                self.advance_loaded_corner(i, &corner, forces);
             }
         }
     }
@@ -896,16 +889,16 @@ impl Simulation {
         let radius = v.wheel.radius_m;
         // The body's velocity at the contact point (rapier's `velocity_at_point`).
         let v_contact = chassis.vels.velocity_at_point(contact.point, chassis.world_com);
-        let fz = suspension_load_n(&v.suspension, &contact, v_contact, chassis.up);
+        let fz = suspension_load_n(&v.suspension, &contact, v_contact, chassis.up());
         // The wheel's heading: the chassis' x turned by its steer angle about the
         // chassis' z (the kingpin's axis, idealised), then onto the contact plane; the
         // wheel's lateral axis about the contact normal from it.
         let steer_rad = self.steer_angles_rad[i];
         let heading = if steer_rad == 0.0 {
-            chassis.heading
+            chassis.heading()
         } else {
             let (sin, cos) = steer_rad.sin_cos();
-            chassis.heading * cos + chassis.left * sin
+            chassis.heading() * cos + chassis.left() * sin
         };
         let long = (heading - contact.normal * heading.dot(contact.normal)).normalize();
         let lat = contact.normal.cross(long);
@@ -933,12 +926,17 @@ impl Simulation {
     /// forces: the wheel's spin under drive, brake, rolling resistance and the tire.
     /// Sets the patch's force on the chassis (`patch_forces_n[i]`).
     #[inline(always)]
-    fn advance_loaded_corner(&mut self, i: usize, (TireForces { fx_n, fy_n, slip }, bound): (TireForces, SpinBound)) {
+    fn advance_loaded_corner(
+        &mut self,
+        i: usize,
+        corner: &Corner,
+        (TireForces { fx_n, fy_n, slip }, bound): (TireForces, SpinBound),
+    ) {
         let dt = self.dt_s;
         let v = &self.vehicle;
         let wheel = &mut self.wheels[i];
         let j = self.wheel_inertia_kgm2[i];
-        let Some(Corner {
+        let &Corner {
             contact,
             long,
             lat,
@@ -946,10 +944,7 @@ impl Simulation {
             drive_damping,
             brake_capacity,
             steer_rad,
-        }) = self.corners[i]
-        else {
-            return;
-        };
+        } = corner;
         let input = self.tire_inputs[i];
         let radius = v.wheel.radius_m;
         let fz = input.fz_n;
@@ -1100,10 +1095,8 @@ impl Simulation {
         let linvel = self.world.bodies[self.chassis].linvel();
         self.accel_world_mps2 = (linvel - self.prev_linvel) / self.dt_s;
         self.prev_linvel = linvel;
-        self.window_steps_left -= 1;
-        if self.window_steps_left == 0 {
-            self.window_steps_left = self.impact_window_steps;
-            let window_s = self.impact_window_steps as f64 * self.dt_s;
+        if self.impact_window.tick() {
+            let window_s = self.impact_window.every() as f64 * self.dt_s;
             let accel_mps2 = (linvel - self.window_linvel).length() / window_s;
             if accel_mps2 > IMPACT_WARNING_MPS2 && self.window_accel_mps2 <= IMPACT_WARNING_MPS2 {
                 self.impacts += 1;
@@ -1349,15 +1342,16 @@ struct GroundTriangle {
 
 /// [`cast_on_ground`] with a one-triangle cache: the ray, given in the world (`ray`)
 /// and in the collider's frame (`local`: `ray.inverse_transform_by` the collider's
-/// pose, or the same to rounding), is first cast (parry's ray-triangle query, in the collider's
-/// frame) against the triangle it hit last step; a near-vertical ray meets a
-/// single-valued surface once, so a hit there is the hit. Otherwise, on a heightfield,
-/// the cell under the ray (at `toi_guess` along it, the last step's hit) is found by
-/// index and its two triangles cast ([`cast_on_cell`]): a hit inside that cell is the
-/// one parry's whole-heightfield cast returns (bit for bit, given parry's own `local`). Failing that, the whole
-/// collider is cast and the hit triangle cached: a heightfield's from the cell under
-/// the hit, a triangle mesh's by the hit's sub-shape id (other shapes cache nothing).
-/// About a quarter of the cost of a full cast when the wheel stays on a triangle.
+/// pose, or the same to rounding), is first cast (parry's ray-triangle query, in the
+/// collider's frame) against the triangle it hit last step; a near-vertical ray meets
+/// a single-valued surface once, so a hit there is the hit. Otherwise, on a
+/// heightfield, the cell under the ray (at `toi_guess` along it, the last step's hit) is
+/// found by index and its two triangles cast ([`cast_on_cell`]): a hit inside that cell
+/// is the one parry's whole-heightfield cast returns (bit for bit, given parry's own
+/// `local`). Failing that, the whole collider is cast and the hit triangle cached: a
+/// heightfield's from the cell under the hit, a triangle mesh's by the hit's sub-shape
+/// id (other shapes cache nothing). About a quarter of the cost of a full cast when the
+/// wheel stays on a triangle.
 fn cast_on_ground_cached(
     ground: &Collider,
     ray: &Ray,
@@ -1565,18 +1559,30 @@ fn suspension_load_n(s: &SuspensionParams, contact: &Contact, v_contact: Vector,
 /// The chassis at the start of a step: its axes in the world frame and its velocities.
 #[derive(Debug, Clone, Copy)]
 struct ChassisFrame {
-    /// The chassis' rotation in the world, as a matrix (columns: the three axes below).
+    /// The chassis' rotation in the world, as a matrix: its columns are the chassis'
+    /// axes ([`ChassisFrame::heading`], [`ChassisFrame::left`], [`ChassisFrame::up`]).
     axes: Matrix,
-    /// Chassis x (forward).
-    heading: Vector,
-    /// Chassis y (left).
-    left: Vector,
-    /// Chassis z (up), the struts' axis.
-    up: Vector,
     /// Linear and angular velocity.
     vels: RigidBodyVelocity<Real>,
     /// World position of the centre of mass.
     world_com: Vector,
+}
+
+impl ChassisFrame {
+    /// Chassis x (forward).
+    fn heading(&self) -> Vector {
+        self.axes.x_axis
+    }
+
+    /// Chassis y (left).
+    fn left(&self) -> Vector {
+        self.axes.y_axis
+    }
+
+    /// Chassis z (up), the struts' axis.
+    fn up(&self) -> Vector {
+        self.axes.z_axis
+    }
 }
 
 /// The frames the four suspension rays of a step share ([`Simulation::contacts_along`]).
