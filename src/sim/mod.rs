@@ -1071,6 +1071,9 @@ impl Simulation {
     fn advance_tire_deflections(&mut self) {
         let dt = self.dt_s;
         let body = &self.world.bodies[self.chassis];
+        // The body's velocities and centre of mass, read once for the four contacts
+        // (rapier's `velocity_at_point` of each, without its four calls).
+        let (vels, world_com) = (*body.vels(), body.center_of_mass());
         // An airborne wheel's patch was unloaded by the step (its state is the default,
         // which the unloaded input keeps).
         for ((input, corner), wheel) in self.tire_inputs.iter_mut().zip(&self.corners).zip(&self.wheels) {
@@ -1081,7 +1084,7 @@ impl Simulation {
                 ..
             }) = *corner
             {
-                let v_contact = body.velocity_at_point(point);
+                let v_contact = vels.velocity_at_point(point, world_com);
                 input.v_long_mps = v_contact.dot(long);
                 input.v_lat_mps = v_contact.dot(lat);
                 input.omega_radps = wheel.omega_radps;
