@@ -589,42 +589,11 @@ impl Simulation {
         *self.world.bodies[self.chassis].position()
     }
 
-    /// Ray-cast contact of wheel `i` with the chassis and ground collider frames
-    /// `frames` (the four rays share them).
-    #[inline(always)]
-    fn contact(&mut self, i: usize, frames: &RayFrames) -> Option<Contact> {
-        let ground = &self.world.colliders[self.ground];
-        let (x, y) = self.wheel_xy_m[i];
-        let hardpoint =
-            frames.world_from_chassis_rotation * Vector::new(x, y, self.hardpoint_z_m[i]) + frames.chassis_origin;
-        let reach = self.vehicle.suspension.free_length_m + self.vehicle.wheel.radius_m;
-        let ray = Ray::new(hardpoint, frames.down);
-        // As `ray.inverse_transform_by(ground.position())`, the direction turned once.
-        let local = Ray::new(
-            frames.ground_from_world_rotation * (hardpoint - frames.ground_origin),
-            frames.local_down,
-        );
-        let wheel = &mut self.wheels[i];
-        let hit = cast_on_ground_cached(
-            ground,
-            &ray,
-            &local,
-            reach,
-            reach - wheel.compression_m,
-            &mut wheel.ground_triangle,
-        )?;
-        Some(Contact {
-            point: ray.point_at(hit.time_of_impact),
-            normal: hit.normal,
-            compression_m: reach - hit.time_of_impact,
-        })
-    }
-
     /// Advances the simulation by one physics step under `command`.
     pub fn step(&mut self, command: &PedalCommand) -> Result<(), SimError> {
         // Phase 1: read. The chassis' frame and the contacts at the start of the step.
         let chassis = self.chassis_frame();
-        let contacts = self.contacts_along(&chassis.axes);
+        let contacts = self.contacts_along(&chassis.axes, chassis.origin);
 
         // Phase 2: advance.
         let drive_torque_per_wheel_nm = self.advance_powertrain(command);
@@ -658,28 +627,49 @@ impl Simulation {
 
     /// The four wheels' ray-cast contacts at the current chassis pose.
     fn contacts(&mut self) -> [Option<Contact>; 4] {
-        let axes = Matrix::from_quat(self.world_from_chassis().rotation);
-        self.contacts_along(&axes)
+        let world_from_chassis = self.world_from_chassis();
+        self.contacts_along(
+            &Matrix::from_quat(world_from_chassis.rotation),
+            world_from_chassis.translation,
+        )
     }
 
     /// [`Simulation::contacts`], given the chassis' rotation as a matrix (`axes`, its
-    /// columns the chassis' axes in the world: the rays run down the third).
-    fn contacts_along(&mut self, axes: &Matrix) -> [Option<Contact>; 4] {
-        let world_from_chassis = self.world_from_chassis();
-        let world_from_ground = self.world.colliders[self.ground].position();
+    /// columns the chassis' axes in the world: the rays run down the third) and its
+    /// origin in the world (`chassis_origin`).
+    fn contacts_along(&mut self, axes: &Matrix, chassis_origin: Vector) -> [Option<Contact>; 4] {
+        // The ground collider and its frame, looked up once for the four rays.
+        let ground = &self.world.colliders[self.ground];
+        let world_from_ground = ground.position();
         // The rotations as matrices, once a step: a matrix turns a vector in 15
         // operations, a quaternion in about 40.
         let ground_from_world_rotation = Matrix::from_quat(world_from_ground.rotation.inverse());
+        let ground_origin = world_from_ground.translation;
         let down = -axes.z_axis;
-        let frames = RayFrames {
-            world_from_chassis_rotation: *axes,
-            chassis_origin: world_from_chassis.translation,
-            ground_from_world_rotation,
-            ground_origin: world_from_ground.translation,
-            down,
-            local_down: ground_from_world_rotation * down,
+        let local_down = ground_from_world_rotation * down;
+        let reach = self.vehicle.suspension.free_length_m + self.vehicle.wheel.radius_m;
+        // Wheel `i`'s ray-cast contact.
+        let mut contact = |i: usize| {
+            let (x, y) = self.wheel_xy_m[i];
+            let hardpoint = *axes * Vector::new(x, y, self.hardpoint_z_m[i]) + chassis_origin;
+            let ray = Ray::new(hardpoint, down);
+            // As `ray.inverse_transform_by(ground.position())`, the direction turned once.
+            let local = Ray::new(ground_from_world_rotation * (hardpoint - ground_origin), local_down);
+            let wheel = &mut self.wheels[i];
+            let hit = cast_on_ground_cached(
+                ground,
+                &ray,
+                &local,
+                reach,
+                reach - wheel.compression_m,
+                &mut wheel.ground_triangle,
+            )?;
+            Some(Contact {
+                point: ray.point_at(hit.time_of_impact),
+                normal: hit.normal,
+                compression_m: reach - hit.time_of_impact,
+            })
         };
-        let mut contact = |i| self.contact(i, &frames);
         [contact(0), contact(1), contact(2), contact(3)]
     }
 
@@ -807,6 +797,7 @@ impl Simulation {
         let axes = Matrix::from_quat(body.position().rotation);
         ChassisFrame {
             axes,
+            origin: body.translation(),
             vels: *body.vels(),
             world_com: body.center_of_mass(),
         }
@@ -1565,6 +1556,8 @@ struct ChassisFrame {
     /// The chassis' rotation in the world, as a matrix: its columns are the chassis'
     /// axes ([`ChassisFrame::heading`], [`ChassisFrame::left`], [`ChassisFrame::up`]).
     axes: Matrix,
+    /// The chassis' origin in the world.
+    origin: Vector,
     /// Linear and angular velocity.
     vels: RigidBodyVelocity<Real>,
     /// World position of the centre of mass.
@@ -1586,19 +1579,6 @@ impl ChassisFrame {
     fn up(&self) -> Vector {
         self.axes.z_axis
     }
-}
-
-/// The frames the four suspension rays of a step share ([`Simulation::contacts_along`]).
-struct RayFrames {
-    world_from_chassis_rotation: Matrix,
-    /// The chassis' origin in the world.
-    chassis_origin: Vector,
-    ground_from_world_rotation: Matrix,
-    /// The ground collider's origin in the world.
-    ground_origin: Vector,
-    /// The rays' direction (the chassis' -z) in the world and in the ground's frame.
-    down: Vector,
-    local_down: Vector,
 }
 
 /// A loaded corner at the start of the step ([`Simulation::load_corner`]): its contact,
