@@ -814,8 +814,16 @@ impl Simulation {
         drive_torque_per_wheel_nm: f64,
         chassis: &ChassisFrame,
     ) {
-        for (i, contact) in contacts.iter().enumerate() {
-            self.load_corner(i, *contact, drive_torque_per_wheel_nm, chassis);
+        // The four contact frames' headings first: their normalisations (a square root
+        // and a division each) are independent, so they overlap.
+        let mut longs = [Vector::ZERO; 4];
+        for (i, (contact, long)) in contacts.iter().zip(&mut longs).enumerate() {
+            if let Some(contact) = contact {
+                *long = self.contact_heading(i, contact, chassis);
+            }
+        }
+        for (i, (contact, long)) in contacts.iter().zip(longs).enumerate() {
+            self.load_corner(i, *contact, long, drive_torque_per_wheel_nm, chassis);
         }
         let forces = TireState::forces_and_spin_bounds(&self.tires, &self.vehicle.tire, &self.tire_inputs);
         for (i, forces) in forces.into_iter().enumerate() {
@@ -835,6 +843,7 @@ impl Simulation {
         &mut self,
         i: usize,
         contact: Option<Contact>,
+        long: Vector,
         drive_torque_per_wheel_nm: f64,
         chassis: &ChassisFrame,
     ) {
@@ -881,17 +890,8 @@ impl Simulation {
         // The body's velocity at the contact point (rapier's `velocity_at_point`).
         let v_contact = chassis.vels.velocity_at_point(contact.point, chassis.world_com);
         let fz = suspension_load_n(&v.suspension, &contact, v_contact, chassis.up());
-        // The wheel's heading: the chassis' x turned by its steer angle about the
-        // chassis' z (the kingpin's axis, idealised), then onto the contact plane; the
-        // wheel's lateral axis about the contact normal from it.
         let steer_rad = self.steer_angles_rad[i];
-        let heading = if steer_rad == 0.0 {
-            chassis.heading()
-        } else {
-            let (sin, cos) = steer_rad.sin_cos();
-            chassis.heading() * cos + chassis.left() * sin
-        };
-        let long = (heading - contact.normal * heading.dot(contact.normal)).normalize();
+        // The wheel's lateral axis: about the contact normal from its heading.
         let lat = contact.normal.cross(long);
         self.tire_inputs[i] = TireInput {
             omega_radps: wheel.omega_radps,
@@ -911,6 +911,21 @@ impl Simulation {
             brake_capacity,
             steer_rad,
         });
+    }
+
+    /// Wheel `i`'s heading on its contact: the chassis' x turned by the wheel's steer
+    /// angle about the chassis' z (the kingpin's axis, idealised), then onto the
+    /// contact plane (unit).
+    #[inline(always)]
+    fn contact_heading(&self, i: usize, contact: &Contact, chassis: &ChassisFrame) -> Vector {
+        let steer_rad = self.steer_angles_rad[i];
+        let heading = if steer_rad == 0.0 {
+            chassis.heading()
+        } else {
+            let (sin, cos) = steer_rad.sin_cos();
+            chassis.heading() * cos + chassis.left() * sin
+        };
+        (heading - contact.normal * heading.dot(contact.normal)).normalize()
     }
 
     /// Loaded corner `i` over the step, from [`Simulation::load_corner`] and its tire's
