@@ -285,6 +285,10 @@ pub struct Simulation {
     /// positive) and the fraction of the map's torque left to the friction brakes.
     regen_torque_nm: f64,
     friction_share: f64,
+    /// The brake map's torque at each wheel for the step (at its spin at the step's
+    /// start), N m: the regen's demand and, times `friction_share`, the friction
+    /// brakes' capacity.
+    brake_map_torques_nm: [f64; 4],
     battery: Option<BatteryState>,
     energy: EnergyTotals,
     /// The power at the wheels summed over the step's corners, W.
@@ -483,6 +487,7 @@ impl Simulation {
             motor_speed_radps: 0.0,
             regen_torque_nm: 0.0,
             friction_share: 1.0,
+            brake_map_torques_nm: [0.0; 4],
             battery,
             energy: EnergyTotals::default(),
             step_wheel_power_w: 0.0,
@@ -709,18 +714,18 @@ impl Simulation {
         // Brake blending: the motor generates what it can of the map's demand.
         self.regen_torque_nm = 0.0;
         self.friction_share = 1.0;
+        // The map's torque at each wheel, once a step (the corners take it too).
+        for (i, torque_nm) in self.brake_map_torques_nm.iter_mut().enumerate() {
+            let w = self.wheels[i].omega_radps;
+            *torque_nm = if i < 2 {
+                v.brake.front_torque_nm(w, self.brake.position)
+            } else {
+                v.brake.rear_torque_nm(w, self.brake.position)
+            };
+        }
         let mut regen_axle_nm = 0.0;
         if let (Some(r), true) = (&v.regen, self.brake.position > 0.0) {
-            let demand_nm: f64 = (0..4)
-                .map(|i| {
-                    let w = self.wheels[i].omega_radps;
-                    if i < 2 {
-                        v.brake.front_torque_nm(w, self.brake.position)
-                    } else {
-                        v.brake.rear_torque_nm(w, self.brake.position)
-                    }
-                })
-                .sum();
+            let demand_nm: f64 = self.brake_map_torques_nm.iter().sum();
             let wheel_speed_mps = mean_driven_omega * v.wheel.radius_m;
             let mut shaft_limit_nm = r.limit_nm(omega_m, wheel_speed_mps);
             if omega_m > 0.0 {
@@ -856,12 +861,7 @@ impl Simulation {
         } else {
             (0.0, 0.0)
         };
-        let brake_capacity = self.friction_share
-            * if i < 2 {
-                v.brake.front_torque_nm(wheel.omega_radps, self.brake.position)
-            } else {
-                v.brake.rear_torque_nm(wheel.omega_radps, self.brake.position)
-            };
+        let brake_capacity = self.friction_share * self.brake_map_torques_nm[i];
         let Some(contact) = contact else {
             // Past the explicit bound, the motor's slope is taken implicitly (as inertia).
             let stability = spin_stability_number(dt, j, drive_damping, 0.0, 0.0);
