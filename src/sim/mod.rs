@@ -715,14 +715,9 @@ impl Simulation {
         self.regen_torque_nm = 0.0;
         self.friction_share = 1.0;
         // The map's torque at each wheel, once a step (the corners take it too).
-        for (i, torque_nm) in self.brake_map_torques_nm.iter_mut().enumerate() {
-            let w = self.wheels[i].omega_radps;
-            *torque_nm = if i < 2 {
-                v.brake.front_torque_nm(w, self.brake.position)
-            } else {
-                v.brake.rear_torque_nm(w, self.brake.position)
-            };
-        }
+        self.brake_map_torques_nm = v
+            .brake
+            .wheel_torques_nm(self.wheels.map(|w| w.omega_radps), self.brake.position);
         let mut regen_axle_nm = 0.0;
         if let (Some(r), true) = (&v.regen, self.brake.position > 0.0) {
             let demand_nm: f64 = self.brake_map_torques_nm.iter().sum();

@@ -107,6 +107,28 @@ impl BrakeParams {
         self.front_torque_nm(wheel_speed_radps, pedal) * self.rear_force_scale
     }
 
+    /// Brake torque capacity on four wheels (front left, front right, rear left, rear
+    /// right; N m) at their wheel speeds and one pedal: each wheel's
+    /// [`BrakeParams::front_torque_nm`] or [`BrakeParams::rear_torque_nm`] (the same
+    /// values), with the pedal's place in the map found once.
+    pub fn wheel_torques_nm(&self, wheel_speeds_radps: [f64; 4], pedal: f64) -> [f64; 4] {
+        if pedal <= 0.0 {
+            return [0.0; 4];
+        }
+        let pedal_at = bracket(&self.map_pedal, pedal.clamp(0.0, 1.0));
+        let mut torques_nm = [0.0; 4];
+        for (i, (torque_nm, speed)) in torques_nm.iter_mut().zip(wheel_speeds_radps).enumerate() {
+            let front_nm =
+                self.pad_force_at(bracket(&self.map_wheel_speed_radps, speed.abs()), pedal_at) * self.brake_radius_m;
+            *torque_nm = if i < 2 {
+                front_nm
+            } else {
+                front_nm * self.rear_force_scale
+            };
+        }
+        torques_nm
+    }
+
     /// The largest total brake torque on all four wheels at standstill, N m.
     pub fn max_total_torque_nm(&self) -> f64 {
         2.0 * (1.0 + self.rear_force_scale) * self.front_torque_nm(0.0, 1.0)
@@ -139,8 +161,15 @@ impl BrakeParams {
 
     /// Bilinear interpolation in the map, clamped at its edges.
     fn pad_force_n(&self, speed: f64, pedal: f64) -> f64 {
-        let (i, ti) = bracket(&self.map_wheel_speed_radps, speed);
-        let (j, tj) = bracket(&self.map_pedal, pedal);
+        self.pad_force_at(
+            bracket(&self.map_wheel_speed_radps, speed),
+            bracket(&self.map_pedal, pedal),
+        )
+    }
+
+    /// [`BrakeParams::pad_force_n`] at the speed's and the pedal's places in the map
+    /// (their [`bracket`]s).
+    fn pad_force_at(&self, (i, ti): (usize, f64), (j, tj): (usize, f64)) -> f64 {
         let m = &self.map_pad_force_n;
         let at = |r: usize, col: usize| m[r.min(m.len() - 1)][col.min(m[0].len() - 1)];
         let lo = at(i, j) * (1.0 - tj) + at(i, j + 1) * tj;
@@ -204,5 +233,40 @@ mod tests {
         assert!((b.front_torque_nm(5.0, 1.0) - 90.0).abs() < 1e-9);
         assert!((b.front_torque_nm(-50.0, 1.0) - 80.0).abs() < 1e-9);
         assert!((b.rear_torque_nm(0.0, 1.0) - 50.0).abs() < 1e-9);
+    }
+
+    /// The four wheels' torques at once are each wheel's own front or rear torque,
+    /// bit for bit, across the map, past its edges and at a released pedal.
+    #[test]
+    fn four_wheel_torques_are_the_single_wheel_ones() {
+        let b = BrakeParams {
+            brake_radius_m: 0.14,
+            rear_force_scale: 0.6,
+            map_wheel_speed_radps: vec![0.0, 10.0, 40.0],
+            map_pedal: vec![0.0, 0.25, 0.5, 1.0],
+            map_pad_force_n: vec![
+                vec![0.0, 900.0, 2500.0, 5900.0],
+                vec![0.0, 880.0, 2400.0, 5800.0],
+                vec![0.0, 800.0, 2300.0, 5500.0],
+            ],
+        };
+        for pedal in [-0.1, 0.0, 0.1, 0.25, 0.37, 0.5, 0.99, 1.0, 1.3] {
+            for base in [-60.0, -3.0, 0.0, 2.5, 9.99, 10.0, 17.0, 40.0, 55.0] {
+                let speeds = [base, base + 0.3, -base, base * 1.7];
+                let torques = b.wheel_torques_nm(speeds, pedal);
+                for (i, (&torque, &speed)) in torques.iter().zip(&speeds).enumerate() {
+                    let single = if i < 2 {
+                        b.front_torque_nm(speed, pedal)
+                    } else {
+                        b.rear_torque_nm(speed, pedal)
+                    };
+                    assert_eq!(
+                        torque.to_bits(),
+                        single.to_bits(),
+                        "wheel {i}, speed {speed}, pedal {pedal}"
+                    );
+                }
+            }
+        }
     }
 }
