@@ -275,7 +275,7 @@ impl TireParams {
             ((self.p_ex1 + self.p_ex2 * d + self.p_ex3 * d * d) * (1.0 - self.p_ex4 * kappa_x[k].signum())).min(1.0)
         });
         let svx = lanes::<N, _>(|k| fz_n[k] * (self.p_vx1 + self.p_vx2 * dfz[k]) * friction_scale[k]);
-        (magic_formula_n(bk, cx, ex, dx, svx, libm::atan, libm::sin), kx)
+        (magic_formula_n(bk, cx, ex, dx, svx), kx)
     }
 
     /// An upper bound of the Magic Formula's slope dFx/dkappa at any slip, at load
@@ -324,7 +324,7 @@ impl TireParams {
         let ey =
             lanes::<N, _>(|k| ((self.p_ey1 + self.p_ey2 * dfz[k]) * (1.0 - self.p_ey3 * alpha_y[k].signum())).min(1.0));
         let svy = lanes::<N, _>(|k| fz_n[k] * (self.p_vy1 + self.p_vy2 * dfz[k]) * friction_scale[k]);
-        magic_formula_n(ba, cy, ey, dy, svy, atan, sin)
+        magic_formula_n(ba, cy, ey, dy, svy)
     }
 
     /// PAC2002's normalised change of load, `dfz = (F_z - F_z0) / F_z0`, which every
@@ -439,19 +439,11 @@ impl TireParams {
 /// shape factor `C` they share: stage by stage across the tires, so that each stage's
 /// libm calls are independent of one another and the processor overlaps their
 /// latencies (each tire's value is the bits of its own evaluation). The longitudinal and
-/// the lateral pure-slip forces both take it, each with its own `atan` and `sin`: the
-/// lateral one's arguments are tiny on a straight run, where the series of [`atan`]
-/// and [`sin`] pay; the longitudinal one's seldom are, so it calls libm directly.
+/// the lateral pure-slip forces both take it, with [`atan`] and [`sin`] (their series
+/// below [`SERIES_BOUND`]: a straight run's lateral arguments, an undriven wheel's
+/// longitudinal ones).
 #[inline(always)]
-fn magic_formula_n<const N: usize>(
-    b_x: [f64; N],
-    c: f64,
-    e: [f64; N],
-    d: [f64; N],
-    s_v: [f64; N],
-    atan: fn(f64) -> f64,
-    sin: fn(f64) -> f64,
-) -> [f64; N] {
+fn magic_formula_n<const N: usize>(b_x: [f64; N], c: f64, e: [f64; N], d: [f64; N], s_v: [f64; N]) -> [f64; N] {
     let atan_bx = lanes::<N, _>(|k| atan(b_x[k]));
     let outer = lanes::<N, _>(|k| atan(b_x[k] - e[k] * (b_x[k] - atan_bx[k])));
     lanes::<N, _>(|k| d[k] * sin(c * outer[k]) + s_v[k])
@@ -713,18 +705,23 @@ impl TireState {
 // the rounding mode around each call (a fifth of its instructions), and the same bits on
 // every machine rather than glibc's choice of code by processor.
 
-/// Below this magnitude [`atan`], [`sin`] and [`cos`] take their Taylor series to the
-/// fifth power, whose next term is under 2e-19 of the value (a thousandth of an f64's
-/// rounding): the lateral terms of a car running straight (slip angles of 1e-9 and
-/// less) then cost a few multiplications instead of a transcendental call each.
-const SERIES_BOUND: f64 = 1e-3;
+/// Below this magnitude [`atan`], [`sin`] and [`cos`] take their Taylor series (to
+/// x^13, x^9 and x^8), whose first term left out is under 1e-18 of the value (a
+/// hundredth of an f64's rounding): the same value as libm's to rounding, within an ulp
+/// (a unit test checks), in a dozen multiplications instead of a call. The lateral
+/// terms of a car running straight (slip angles of 1e-9 and less) and an undriven
+/// wheel's longitudinal ones (slip ratios near 1e-3) take them.
+const SERIES_BOUND: f64 = 1.0 / 16.0;
 
 /// `atan(x)` (the `libm` crate's), by its series below [`SERIES_BOUND`].
 #[inline]
 fn atan(x: f64) -> f64 {
     if x.abs() < SERIES_BOUND {
         let x2 = x * x;
-        x * (1.0 - x2 * (1.0 / 3.0 - x2 * 0.2))
+        let tail = x2
+            * (1.0 / 3.0
+                - x2 * (1.0 / 5.0 - x2 * (1.0 / 7.0 - x2 * (1.0 / 9.0 - x2 * (1.0 / 11.0 - x2 * (1.0 / 13.0))))));
+        x - x * tail
     } else {
         libm::atan(x)
     }
@@ -735,7 +732,8 @@ fn atan(x: f64) -> f64 {
 fn sin(x: f64) -> f64 {
     if x.abs() < SERIES_BOUND {
         let x2 = x * x;
-        x * (1.0 - x2 * (1.0 / 6.0 - x2 * (1.0 / 120.0)))
+        let tail = x2 * (1.0 / 6.0 - x2 * (1.0 / 120.0 - x2 * (1.0 / 5040.0 - x2 * (1.0 / 362_880.0))));
+        x - x * tail
     } else {
         libm::sin(x)
     }
@@ -746,7 +744,7 @@ fn sin(x: f64) -> f64 {
 fn cos(x: f64) -> f64 {
     if x.abs() < SERIES_BOUND {
         let x2 = x * x;
-        1.0 - x2 * (0.5 - x2 * (1.0 / 24.0))
+        1.0 - x2 * (0.5 - x2 * (1.0 / 24.0 - x2 * (1.0 / 720.0 - x2 * (1.0 / 40_320.0))))
     } else {
         libm::cos(x)
     }
@@ -953,6 +951,23 @@ mod tests {
     }
 
     /// In steady rolling at speed the transient slip converges to the slip ratio.
+    /// The series of `atan`, `sin` and `cos` below SERIES_BOUND are libm's values to
+    /// rounding: within one ulp at every one of 200,001 points across the bound.
+    #[test]
+    fn series_match_libm_within_an_ulp() {
+        let ulps = |a: f64, b: f64| (a.to_bits() as i64 - b.to_bits() as i64).abs();
+        let n = 100_000;
+        for k in -n..=n {
+            // Up to just under the bound, and the tiny arguments of a straight run.
+            let x = SERIES_BOUND * (k as f64 / (n as f64 + 1.0));
+            for x in [x, x * 1e-7] {
+                assert!(ulps(atan(x), libm::atan(x)) <= 1, "atan({x})");
+                assert!(ulps(sin(x), libm::sin(x)) <= 1, "sin({x})");
+                assert!(ulps(cos(x), libm::cos(x)) <= 1, "cos({x})");
+            }
+        }
+    }
+
     #[test]
     fn transient_slip_converges_to_slip_ratio() {
         let p = params();
