@@ -750,6 +750,39 @@ fn cos(x: f64) -> f64 {
     }
 }
 
+/// Below this magnitude [`expm1`] takes its Taylor series (to x^11), whose first term
+/// left out is under 1e-18 of the value: a relaxation's decay over a step up to
+/// `|v| dt / sigma = 1/8` (a 0.25 m relaxation length at 31 m/s and 1 kHz).
+const EXPM1_SERIES_BOUND: f64 = 1.0 / 8.0;
+
+/// `exp(x) - 1` (the `libm` crate's), by its series below [`EXPM1_SERIES_BOUND`]: the
+/// same value to rounding, within an ulp (a unit test checks).
+#[inline]
+fn expm1(x: f64) -> f64 {
+    if x.abs() < EXPM1_SERIES_BOUND {
+        // x + x (x/2 + x^2/6 + ... + x^10/11!), by Horner.
+        const C: [f64; 10] = [
+            1.0 / 2.0,
+            1.0 / 6.0,
+            1.0 / 24.0,
+            1.0 / 120.0,
+            1.0 / 720.0,
+            1.0 / 5040.0,
+            1.0 / 40_320.0,
+            1.0 / 362_880.0,
+            1.0 / 3_628_800.0,
+            1.0 / 39_916_800.0,
+        ];
+        let mut p = C[9];
+        for &c in C[..9].iter().rev() {
+            p = c + x * p;
+        }
+        x + x * (x * p)
+    } else {
+        libm::expm1(x)
+    }
+}
+
 /// `cos(atan(x))`, as `1 / sqrt(1 + x^2)`.
 #[inline]
 fn cos_atan(x: f64) -> f64 {
@@ -781,7 +814,7 @@ impl Relaxation {
         let at_rest = rate_ps * dt_s < RELAXATION_REST_LIMIT;
         Self {
             rate_ps,
-            decay_m1: (!at_rest).then(|| libm::expm1(-rate_ps * dt_s)),
+            decay_m1: (!at_rest).then(|| expm1(-rate_ps * dt_s)),
         }
     }
 
@@ -951,8 +984,9 @@ mod tests {
     }
 
     /// In steady rolling at speed the transient slip converges to the slip ratio.
-    /// The series of `atan`, `sin` and `cos` below SERIES_BOUND are libm's values to
-    /// rounding: within one ulp at every one of 200,001 points across the bound.
+    /// The series of `atan`, `sin` and `cos` below SERIES_BOUND and of `expm1` below
+    /// EXPM1_SERIES_BOUND are libm's values to rounding: within one ulp at every one
+    /// of 400,002 points across each bound.
     #[test]
     fn series_match_libm_within_an_ulp() {
         let ulps = |a: f64, b: f64| (a.to_bits() as i64 - b.to_bits() as i64).abs();
@@ -964,6 +998,8 @@ mod tests {
                 assert!(ulps(atan(x), libm::atan(x)) <= 1, "atan({x})");
                 assert!(ulps(sin(x), libm::sin(x)) <= 1, "sin({x})");
                 assert!(ulps(cos(x), libm::cos(x)) <= 1, "cos({x})");
+                let y = x * (EXPM1_SERIES_BOUND / SERIES_BOUND);
+                assert!(ulps(expm1(y), libm::expm1(y)) <= 1, "expm1({y})");
             }
         }
     }
