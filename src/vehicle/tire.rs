@@ -266,7 +266,7 @@ impl TireParams {
     ) -> ([f64; N], [f64; N]) {
         let cx = self.p_cx1;
         let dx = lanes::<N, _>(|k| (self.p_dx1 + self.p_dx2 * dfz[k]) * friction_scale[k] * fz_n[k]);
-        let load_decay = lanes::<N, _>(|k| libm::exp(self.p_kx3 * dfz[k]));
+        let load_decay = lanes::<N, _>(|k| exp(self.p_kx3 * dfz[k]));
         let kx = lanes::<N, _>(|k| fz_n[k] * (self.p_kx1 + self.p_kx2 * dfz[k]) * load_decay[k]);
         let kappa_x = lanes::<N, _>(|k| kappa[k] + (self.p_hx1 + self.p_hx2 * dfz[k]));
         let bk = lanes::<N, _>(|k| kx[k] / (cx * dx[k]) * kappa_x[k]);
@@ -292,7 +292,7 @@ impl TireParams {
     /// Longitudinal slip stiffness Kx = dFx/dkappa at zero slip (N per unit slip).
     pub fn slip_stiffness_n(&self, fz_n: f64) -> f64 {
         let dfz = self.load_change(fz_n);
-        fz_n * (self.p_kx1 + self.p_kx2 * dfz) * libm::exp(self.p_kx3 * dfz)
+        fz_n * (self.p_kx1 + self.p_kx2 * dfz) * exp(self.p_kx3 * dfz)
     }
 
     /// PAC2002 lateral pure-slip force Fy0 (N) at slip-angle tangent `tan_alpha`
@@ -783,6 +783,17 @@ fn expm1(x: f64) -> f64 {
     }
 }
 
+/// `exp(x)` (the `libm` crate's), as `1 + expm1(x)` by [`expm1`]'s series below
+/// [`EXPM1_SERIES_BOUND`] (the load decay of the slip stiffness near the nominal load).
+#[inline]
+fn exp(x: f64) -> f64 {
+    if x.abs() < EXPM1_SERIES_BOUND {
+        1.0 + expm1(x)
+    } else {
+        libm::exp(x)
+    }
+}
+
 /// `cos(atan(x))`, as `1 / sqrt(1 + x^2)`.
 #[inline]
 fn cos_atan(x: f64) -> f64 {
@@ -984,8 +995,8 @@ mod tests {
     }
 
     /// In steady rolling at speed the transient slip converges to the slip ratio.
-    /// The series of `atan`, `sin` and `cos` below SERIES_BOUND and of `expm1` below
-    /// EXPM1_SERIES_BOUND are libm's values to rounding: within one ulp at every one
+    /// The series of `atan`, `sin` and `cos` below SERIES_BOUND and of `expm1` and
+    /// `exp` below EXPM1_SERIES_BOUND are libm's values to rounding: within one ulp at every one
     /// of 400,002 points across each bound.
     #[test]
     fn series_match_libm_within_an_ulp() {
@@ -1000,6 +1011,7 @@ mod tests {
                 assert!(ulps(cos(x), libm::cos(x)) <= 1, "cos({x})");
                 let y = x * (EXPM1_SERIES_BOUND / SERIES_BOUND);
                 assert!(ulps(expm1(y), libm::expm1(y)) <= 1, "expm1({y})");
+                assert!(ulps(exp(y), libm::exp(y)) <= 1, "exp({y})");
             }
         }
     }
