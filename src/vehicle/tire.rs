@@ -713,41 +713,51 @@ impl TireState {
 /// wheel's longitudinal ones (slip ratios near 1e-3) take them.
 const SERIES_BOUND: f64 = 1.0 / 16.0;
 
+/// Below this magnitude the series stop at x^5 (x^4 for [`cos`]), their first term
+/// left out again under 1e-18 of the value: a straight run's lateral terms.
+const SHORT_SERIES_BOUND: f64 = 1e-3;
+
 /// `atan(x)` (the `libm` crate's), by its series below [`SERIES_BOUND`].
 #[inline]
 fn atan(x: f64) -> f64 {
-    if x.abs() < SERIES_BOUND {
-        let x2 = x * x;
-        let tail = x2
-            * (1.0 / 3.0
-                - x2 * (1.0 / 5.0 - x2 * (1.0 / 7.0 - x2 * (1.0 / 9.0 - x2 * (1.0 / 11.0 - x2 * (1.0 / 13.0))))));
-        x - x * tail
+    let x2 = x * x;
+    let tail = if x.abs() < SHORT_SERIES_BOUND {
+        x2 * (1.0 / 3.0 - x2 * (1.0 / 5.0))
+    } else if x.abs() < SERIES_BOUND {
+        x2 * (1.0 / 3.0
+            - x2 * (1.0 / 5.0 - x2 * (1.0 / 7.0 - x2 * (1.0 / 9.0 - x2 * (1.0 / 11.0 - x2 * (1.0 / 13.0))))))
     } else {
-        libm::atan(x)
-    }
+        return libm::atan(x);
+    };
+    x - x * tail
 }
 
 /// `sin(x)` (the `libm` crate's), by its series below [`SERIES_BOUND`].
 #[inline]
 fn sin(x: f64) -> f64 {
-    if x.abs() < SERIES_BOUND {
-        let x2 = x * x;
-        let tail = x2 * (1.0 / 6.0 - x2 * (1.0 / 120.0 - x2 * (1.0 / 5040.0 - x2 * (1.0 / 362_880.0))));
-        x - x * tail
+    let x2 = x * x;
+    let tail = if x.abs() < SHORT_SERIES_BOUND {
+        x2 * (1.0 / 6.0 - x2 * (1.0 / 120.0))
+    } else if x.abs() < SERIES_BOUND {
+        x2 * (1.0 / 6.0 - x2 * (1.0 / 120.0 - x2 * (1.0 / 5040.0 - x2 * (1.0 / 362_880.0))))
     } else {
-        libm::sin(x)
-    }
+        return libm::sin(x);
+    };
+    x - x * tail
 }
 
 /// `cos(x)` (the `libm` crate's), by its series below [`SERIES_BOUND`].
 #[inline]
 fn cos(x: f64) -> f64 {
-    if x.abs() < SERIES_BOUND {
-        let x2 = x * x;
-        1.0 - x2 * (0.5 - x2 * (1.0 / 24.0 - x2 * (1.0 / 720.0 - x2 * (1.0 / 40_320.0))))
+    let x2 = x * x;
+    let tail = if x.abs() < SHORT_SERIES_BOUND {
+        x2 * (0.5 - x2 * (1.0 / 24.0))
+    } else if x.abs() < SERIES_BOUND {
+        x2 * (0.5 - x2 * (1.0 / 24.0 - x2 * (1.0 / 720.0 - x2 * (1.0 / 40_320.0))))
     } else {
-        libm::cos(x)
-    }
+        return libm::cos(x);
+    };
+    1.0 - tail
 }
 
 /// Below this magnitude [`expm1`] takes its Taylor series (to x^11), whose first term
@@ -997,7 +1007,7 @@ mod tests {
     /// In steady rolling at speed the transient slip converges to the slip ratio.
     /// The series of `atan`, `sin` and `cos` below SERIES_BOUND and of `expm1` and
     /// `exp` below EXPM1_SERIES_BOUND are libm's values to rounding: within one ulp at every one
-    /// of 400,002 points across each bound.
+    /// of 600,003 points across each bound.
     #[test]
     fn series_match_libm_within_an_ulp() {
         let ulps = |a: f64, b: f64| (a.to_bits() as i64 - b.to_bits() as i64).abs();
@@ -1005,7 +1015,7 @@ mod tests {
         for k in -n..=n {
             // Up to just under the bound, and the tiny arguments of a straight run.
             let x = SERIES_BOUND * (k as f64 / (n as f64 + 1.0));
-            for x in [x, x * 1e-7] {
+            for x in [x, x * (2.0 * SHORT_SERIES_BOUND / SERIES_BOUND), x * 1e-7] {
                 assert!(ulps(atan(x), libm::atan(x)) <= 1, "atan({x})");
                 assert!(ulps(sin(x), libm::sin(x)) <= 1, "sin({x})");
                 assert!(ulps(cos(x), libm::cos(x)) <= 1, "cos({x})");
