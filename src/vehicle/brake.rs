@@ -195,10 +195,9 @@ fn bracket(axis: &[f64], x: f64) -> (usize, f64) {
 mod tests {
     use super::*;
 
-    /// The brake map's inverse returns the pedal that reproduces a torque.
-    #[test]
-    fn inverse_reproduces_torque() {
-        let b = BrakeParams {
+    /// A map of three wheel speeds by four pedal positions.
+    fn three_speed_map() -> BrakeParams {
+        BrakeParams {
             brake_radius_m: 0.14,
             rear_force_scale: 0.6,
             map_wheel_speed_radps: vec![0.0, 10.0, 40.0],
@@ -208,7 +207,13 @@ mod tests {
                 vec![0.0, 880.0, 2400.0, 5800.0],
                 vec![0.0, 800.0, 2300.0, 5500.0],
             ],
-        };
+        }
+    }
+
+    /// The brake map's inverse returns the pedal that reproduces a torque.
+    #[test]
+    fn inverse_reproduces_torque() {
+        let b = three_speed_map();
         for speed in [0.0, 5.0, 25.0, 60.0] {
             for k in 1..20 {
                 let pedal = k as f64 / 20.0;
@@ -239,17 +244,7 @@ mod tests {
     /// bit for bit, across the map, past its edges and at a released pedal.
     #[test]
     fn four_wheel_torques_are_the_single_wheel_ones() {
-        let b = BrakeParams {
-            brake_radius_m: 0.14,
-            rear_force_scale: 0.6,
-            map_wheel_speed_radps: vec![0.0, 10.0, 40.0],
-            map_pedal: vec![0.0, 0.25, 0.5, 1.0],
-            map_pad_force_n: vec![
-                vec![0.0, 900.0, 2500.0, 5900.0],
-                vec![0.0, 880.0, 2400.0, 5800.0],
-                vec![0.0, 800.0, 2300.0, 5500.0],
-            ],
-        };
+        let b = three_speed_map();
         for pedal in [-0.1, 0.0, 0.1, 0.25, 0.37, 0.5, 0.99, 1.0, 1.3] {
             for base in [-60.0, -3.0, 0.0, 2.5, 9.99, 10.0, 17.0, 40.0, 55.0] {
                 let speeds = [base, base + 0.3, -base, base * 1.7];
