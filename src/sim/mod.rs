@@ -834,8 +834,9 @@ impl Simulation {
     }
 
     /// One corner at the start of the step: its drive, brake capacity, and, loaded,
-    /// the suspension's normal load and the contact frame (`corners[i]`) with the
-    /// tire's inputs (`tire_inputs[i]`). An airborne wheel (`contact` `None`) is
+    /// the suspension's normal load and the contact frame (`corners[i]`, about `long`,
+    /// the wheel's [`Simulation::contact_heading`]) with the tire's inputs
+    /// (`tire_inputs[i]`). An airborne wheel (`contact` `None`; `long` unused) is
     /// advanced here: it spins under drive and brake only and its patch unloads; its
     /// corner is `None`.
     #[inline(always)]
