@@ -713,51 +713,68 @@ impl TireState {
 /// wheel's longitudinal ones (slip ratios near 1e-3) take them.
 const SERIES_BOUND: f64 = 1.0 / 16.0;
 
-/// Below this magnitude the series stop at x^5 (x^4 for [`cos`]), their first term
-/// left out again under 1e-18 of the value: a straight run's lateral terms.
+/// Below this magnitude the series stop after their first two coefficients (at x^5,
+/// x^4 for [`cos`]), their first term left out again under 1e-18 of the value: a
+/// straight run's lateral terms.
 const SHORT_SERIES_BOUND: f64 = 1e-3;
+
+/// `atan(x) = x - x tail(x^2)`: the tail's coefficients, 1/3, -1/5, ..., -1/13.
+const ATAN_TAIL: [f64; 6] = [1.0 / 3.0, -1.0 / 5.0, 1.0 / 7.0, -1.0 / 9.0, 1.0 / 11.0, -1.0 / 13.0];
+/// `sin(x) = x - x tail(x^2)`: 1/3!, -1/5!, 1/7!, -1/9!.
+const SIN_TAIL: [f64; 4] = [1.0 / 6.0, -1.0 / 120.0, 1.0 / 5040.0, -1.0 / 362_880.0];
+/// `cos(x) = 1 - tail(x^2)`, the tail over x^2: 1/2!, -1/4!, 1/6!, -1/8!.
+const COS_TAIL: [f64; 4] = [0.5, -1.0 / 24.0, 1.0 / 720.0, -1.0 / 40_320.0];
+/// `expm1(x) = x + x (x p(x))`: p's coefficients, 1/2!, 1/3!, ..., 1/11!.
+const EXPM1_TAIL: [f64; 10] = [
+    1.0 / 2.0,
+    1.0 / 6.0,
+    1.0 / 24.0,
+    1.0 / 120.0,
+    1.0 / 720.0,
+    1.0 / 5040.0,
+    1.0 / 40_320.0,
+    1.0 / 362_880.0,
+    1.0 / 3_628_800.0,
+    1.0 / 39_916_800.0,
+];
+
+/// The polynomial `c[0] + y (c[1] + y (c[2] + ...))`, by Horner's scheme.
+#[inline(always)]
+fn horner(y: f64, c: &[f64]) -> f64 {
+    let (&last, rest) = c.split_last().expect("a polynomial has a coefficient");
+    rest.iter().rev().fold(last, |p, &ck| ck + y * p)
+}
+
+/// A [`SERIES_BOUND`] series' tail at `x`: its table `c` evaluated in `x^2`, short
+/// below [`SHORT_SERIES_BOUND`]; `None` at and past the bound (libm's turn).
+#[inline(always)]
+fn series_tail(x: f64, c: &[f64]) -> Option<f64> {
+    let x2 = x * x;
+    if x.abs() < SHORT_SERIES_BOUND {
+        Some(x2 * horner(x2, &c[..2]))
+    } else if x.abs() < SERIES_BOUND {
+        Some(x2 * horner(x2, c))
+    } else {
+        None
+    }
+}
 
 /// `atan(x)` (the `libm` crate's), by its series below [`SERIES_BOUND`].
 #[inline]
 fn atan(x: f64) -> f64 {
-    let x2 = x * x;
-    let tail = if x.abs() < SHORT_SERIES_BOUND {
-        x2 * (1.0 / 3.0 - x2 * (1.0 / 5.0))
-    } else if x.abs() < SERIES_BOUND {
-        x2 * (1.0 / 3.0
-            - x2 * (1.0 / 5.0 - x2 * (1.0 / 7.0 - x2 * (1.0 / 9.0 - x2 * (1.0 / 11.0 - x2 * (1.0 / 13.0))))))
-    } else {
-        return libm::atan(x);
-    };
-    x - x * tail
+    series_tail(x, &ATAN_TAIL).map_or_else(|| libm::atan(x), |tail| x - x * tail)
 }
 
 /// `sin(x)` (the `libm` crate's), by its series below [`SERIES_BOUND`].
 #[inline]
 fn sin(x: f64) -> f64 {
-    let x2 = x * x;
-    let tail = if x.abs() < SHORT_SERIES_BOUND {
-        x2 * (1.0 / 6.0 - x2 * (1.0 / 120.0))
-    } else if x.abs() < SERIES_BOUND {
-        x2 * (1.0 / 6.0 - x2 * (1.0 / 120.0 - x2 * (1.0 / 5040.0 - x2 * (1.0 / 362_880.0))))
-    } else {
-        return libm::sin(x);
-    };
-    x - x * tail
+    series_tail(x, &SIN_TAIL).map_or_else(|| libm::sin(x), |tail| x - x * tail)
 }
 
 /// `cos(x)` (the `libm` crate's), by its series below [`SERIES_BOUND`].
 #[inline]
 fn cos(x: f64) -> f64 {
-    let x2 = x * x;
-    let tail = if x.abs() < SHORT_SERIES_BOUND {
-        x2 * (0.5 - x2 * (1.0 / 24.0))
-    } else if x.abs() < SERIES_BOUND {
-        x2 * (0.5 - x2 * (1.0 / 24.0 - x2 * (1.0 / 720.0 - x2 * (1.0 / 40_320.0))))
-    } else {
-        return libm::cos(x);
-    };
-    1.0 - tail
+    series_tail(x, &COS_TAIL).map_or_else(|| libm::cos(x), |tail| 1.0 - tail)
 }
 
 /// Below this magnitude [`expm1`] takes its Taylor series (to x^11), whose first term
@@ -770,24 +787,7 @@ const EXPM1_SERIES_BOUND: f64 = 1.0 / 8.0;
 #[inline]
 fn expm1(x: f64) -> f64 {
     if x.abs() < EXPM1_SERIES_BOUND {
-        // x + x (x/2 + x^2/6 + ... + x^10/11!), by Horner.
-        const C: [f64; 10] = [
-            1.0 / 2.0,
-            1.0 / 6.0,
-            1.0 / 24.0,
-            1.0 / 120.0,
-            1.0 / 720.0,
-            1.0 / 5040.0,
-            1.0 / 40_320.0,
-            1.0 / 362_880.0,
-            1.0 / 3_628_800.0,
-            1.0 / 39_916_800.0,
-        ];
-        let mut p = C[9];
-        for &c in C[..9].iter().rev() {
-            p = c + x * p;
-        }
-        x + x * (x * p)
+        x + x * (x * horner(x, &EXPM1_TAIL))
     } else {
         libm::expm1(x)
     }
@@ -1004,10 +1004,10 @@ mod tests {
         assert!(both.fx_n > 0.0 && both.fy_n > 0.0);
     }
 
-    /// In steady rolling at speed the transient slip converges to the slip ratio.
-    /// The series of `atan`, `sin` and `cos` below SERIES_BOUND and of `expm1` and
-    /// `exp` below EXPM1_SERIES_BOUND are libm's values to rounding: within one ulp at every one
-    /// of 600,003 points across each bound.
+    /// The series of `atan`, `sin` and `cos` below SERIES_BOUND (and below
+    /// SHORT_SERIES_BOUND) and of `expm1` and `exp` below EXPM1_SERIES_BOUND are libm's
+    /// values to rounding: within one ulp at every one of 600,003 points across the
+    /// bounds.
     #[test]
     fn series_match_libm_within_an_ulp() {
         let ulps = |a: f64, b: f64| (a.to_bits() as i64 - b.to_bits() as i64).abs();
@@ -1026,6 +1026,7 @@ mod tests {
         }
     }
 
+    /// In steady rolling at speed the transient slip converges to the slip ratio.
     #[test]
     fn transient_slip_converges_to_slip_ratio() {
         let p = params();
