@@ -1,7 +1,7 @@
 //! `ga-sdc-adaptive` (issue 14, item 1) on the e2o whose true mass is 20 % off the
 //! vehicle file's: the estimate converges and tracking improves on GA-SDC's.
 
-mod common;
+use crate::common;
 
 use gradbed::control::model::LongitudinalModel;
 use gradbed::control::{ControllerRegistry, SettingsContext};

@@ -2,7 +2,7 @@
 //! as Autoware's maps are, and the controller stops and starts through its states on
 //! the paper's stop-and-go.
 
-mod common;
+use crate::common;
 
 use gradbed::control::autoware::map::AccelBrakeMap;
 use gradbed::control::autoware::map_paths;

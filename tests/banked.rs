@@ -1,7 +1,7 @@
 //! The steered car on a banked curved road (a `CurvedRoad`: an arc of constant
 //! curvature and superelevation) against the analytic neutral-speed result.
 
-mod common;
+use crate::common;
 
 use gradbed::sim::{SimConfig, Simulation, VehicleState};
 use gradbed::terrain::centerline::{Centerline, Curve};

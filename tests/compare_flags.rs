@@ -1,7 +1,7 @@
 //! Flags shared across the commands (issue 15 item 8): `compare`'s `--scenario`/`--terrain`
 //! filters, `--jobs`, `--control-rate`, `--physics-rate`; `bench --physics-rate`.
 
-mod common;
+use crate::common;
 
 use std::fs;
 use std::path::Path;

@@ -1,7 +1,7 @@
 //! Steady cornering on a flat ring road: the steered car's lateral acceleration and
 //! its understeer gradient against the bicycle model's analytic results.
 
-mod common;
+use crate::common;
 
 use gradbed::sim::{SimConfig, Simulation};
 use gradbed::terrain::{Road, TerrainExtent};

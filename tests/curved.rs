@@ -1,7 +1,7 @@
 //! Curved roads (issue 16, part 2): the curved-road file and OpenDRIVE reader, the
 //! triangle-strip collider under the simulator, and a car on a curved road's start.
 
-mod common;
+use crate::common;
 
 use std::fs;
 use std::sync::Arc;

@@ -2,7 +2,7 @@
 //! Leaf's road-load energies on UDDS against NREL FASTSim 3.1's, regenerative braking,
 //! ambient air, graded and long cycles, and the CLI on bad cycle files.
 
-mod common;
+use crate::common;
 
 use std::path::Path;
 

@@ -4,7 +4,7 @@
 //! the step, the time and what was received; the trace up to there is kept; no
 //! process is left running or unreaped; sweeps run one process per case.
 
-mod common;
+use crate::common;
 
 use std::path::{Path, PathBuf};
 

@@ -8,7 +8,7 @@
 
 #![cfg(feature = "fmu")]
 
-mod common;
+use crate::common;
 
 use std::io::Write as _;
 use std::path::{Path, PathBuf};

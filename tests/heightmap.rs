@@ -1,7 +1,7 @@
 //! Height-map roads (`terrain::heightmap`): ESRI ASCII grids and 16-bit PNGs driven
 //! along a straight line, loaded through `terrain::load_road`.
 
-mod common;
+use crate::common;
 
 use std::fs;
 

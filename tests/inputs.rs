@@ -2,7 +2,7 @@
 //! file and the key (and, for a value, the allowed range) instead of a panic, and the
 //! binary maps bad input to exit code 2 and physics failures to exit code 1.
 
-mod common;
+use crate::common;
 
 use std::fs;
 use std::path::{Path, PathBuf};

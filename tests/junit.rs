@@ -1,7 +1,7 @@
 //! JUnit output (issue 15, item 1), read back with a JUnit parser (`junit-parser`, the
 //! form CI systems read): a passing and a failing sweep, and a run against a limit.
 
-mod common;
+use crate::common;
 
 use std::path::Path;
 use std::process::Command;

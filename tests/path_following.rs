@@ -1,7 +1,7 @@
 //! Path following in the closed loop: a lateral controller steers, from a localisation
 //! measurement, while a longitudinal controller holds the speed.
 
-mod common;
+use crate::common;
 
 use std::cell::RefCell;
 

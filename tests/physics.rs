@@ -3,7 +3,7 @@
 //!
 //! Each test prints its measured numbers (run with `--nocapture` to see them).
 
-mod common;
+use crate::common;
 
 use gradbed::run_loop;
 use gradbed::sim::{SimConfig, Simulation, VehicleState};

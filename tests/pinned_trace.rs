@@ -16,7 +16,7 @@
 //! `GRADBED_PIN_WRITE=1 cargo test --release --test pinned_trace` rewrites it (only do
 //! that for a deliberate change of the physics, and say so in the commit).
 
-mod common;
+use crate::common;
 
 use gradbed::run_loop::{run_open_loop, RunPeriods};
 use gradbed::sim::{SimConfig, Simulation, VehicleState};

@@ -3,8 +3,6 @@
 //! run. Each is refused when the terrain loads (or before the run starts), naming the
 //! file, the key or station, and what was needed.
 
-mod common;
-
 use std::fs;
 use std::path::{Path, PathBuf};
 

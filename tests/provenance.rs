@@ -3,7 +3,7 @@
 //! input file with its SHA-256 (checked against `sha256sum`), the command line and the
 //! outputs.
 
-mod common;
+use crate::common;
 
 use std::path::Path;
 use std::process::Command;

@@ -2,7 +2,7 @@
 //! types (memory sink, chunk decoding, the .rrd decoder).
 #![cfg(feature = "rerun")]
 
-mod common;
+use crate::common;
 
 use std::collections::BTreeSet;
 use std::io::BufReader;

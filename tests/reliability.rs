@@ -1,6 +1,6 @@
 //! Reliability at the process's edges: closed pipes, signals, outputs that collide.
 
-mod common;
+use crate::common;
 
 use std::process::{Command, Stdio};
 

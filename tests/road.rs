@@ -1,7 +1,7 @@
 //! The simulator on a road other than the terrain file's: from outside the crate, a
 //! new kind of road needs nothing but an implementation of `terrain::Road`.
 
-mod common;
+use crate::common;
 
 use gradbed::sim::{SimConfig, Simulation};
 use gradbed::terrain::Road;

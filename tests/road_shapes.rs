@@ -2,7 +2,7 @@
 //! `banking_pct`, `crossfall_pct`, `roughness_class`), the scenario's `[speed_cap]`,
 //! metrics by station, the trace's road-frame columns, and `bench` on a curved road.
 
-mod common;
+use crate::common;
 
 use common::{describe, gradbed};
 

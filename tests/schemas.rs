@@ -3,7 +3,7 @@
 //! summary validate against them, and outputs that break the contract (a metric missing,
 //! an unknown key, a bad hash) do not.
 
-mod common;
+use crate::common;
 
 use std::fs;
 use std::path::{Path, PathBuf};

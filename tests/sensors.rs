@@ -8,7 +8,7 @@
 //! crate's own computation. Each test prints its measured numbers (run with
 //! `--nocapture` to see them).
 
-mod common;
+use crate::common;
 
 use std::f64::consts::TAU;
 use std::fs;

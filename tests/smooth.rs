@@ -2,7 +2,7 @@
 //! pedal/brake reversals at least tenfold on cruise-60s (e2o, undulating road) for at
 //! most 10 % more RMS error (controllers/smooth.toml's settings).
 
-mod common;
+use crate::common;
 
 use gradbed::control::ControllerRegistry;
 use gradbed::experiment::Experiment;

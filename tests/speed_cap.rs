@@ -1,8 +1,6 @@
 //! The curvature speed cap: a speed reference capped by the lateral acceleration the
 //! road's curvature ahead would demand.
 
-mod common;
-
 use std::sync::Arc;
 
 use gradbed::plan::{load_reference, CurvatureSpeedCap, SpeedReference};

@@ -6,7 +6,7 @@
 //! Every sweep here drives short step scenarios written to a temporary directory, with
 //! the fast controllers only (ga-sdc and pid), so the whole file runs in seconds.
 
-mod common;
+use crate::common;
 
 use std::collections::BTreeSet;
 use std::fs;

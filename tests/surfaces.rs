@@ -1,7 +1,7 @@
 //! Road surfaces that vary in both directions (issue 16): the terrain file's lateral
 //! profile, local features and ISO 8608 roughness, on their own and under the car.
 
-mod common;
+use crate::common;
 
 use std::fs;
 

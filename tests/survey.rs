@@ -2,7 +2,7 @@
 //! surveys with mapped columns and units, and the Savitzky-Golay smoothing of their
 //! noisy elevations, with the grade error it leaves.
 
-mod common;
+use crate::common;
 
 #[allow(dead_code)]
 #[path = "../examples/synthetic_survey.rs"]

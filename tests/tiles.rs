@@ -2,7 +2,7 @@
 //! stays bounded whatever the run's duration, a tile boundary does not change the
 //! physics, and a car rolling backwards finds road behind it.
 
-mod common;
+use crate::common;
 
 use std::process::Command;
 

@@ -3,7 +3,7 @@
 //! controller settings beside them, and a controller settings file given with
 //! `--controller-config` or a sweep's `[controller_config]`.
 
-mod common;
+use crate::common;
 
 use std::fs;
 use std::path::{Path, PathBuf};

@@ -3,7 +3,7 @@
 //! run on a fresh one, bit for bit, whatever ran on the cache before it: case A, then B
 //! (another road), then A again on one cache give A's fresh result exactly.
 
-mod common;
+use crate::common;
 
 use gradbed::control::ControllerRegistry;
 use gradbed::experiment::{Experiment, Outcome};

@@ -1,5 +1,7 @@
 //! A controller packaged as an FMU: `fmu:PATH.fmu`, an FMI 2.0 or 3.0 co-simulation
-//! FMU imported with the `fmi` crate.
+//! FMU. Its model description is read by [`description`], its binary bound at run time
+//! through the standard's C API as [`api`] declares it (no bindings are generated at
+//! build time).
 //!
 //! *Prepare* (once per name, before any run; every problem here is bad input, exit 2):
 //! the archive is unpacked into a temporary folder (kept while any controller built from
@@ -42,10 +44,7 @@
 //! unit the model description defines (`<UnitDefinitions>`) must have the quantity's SI
 //! dimensions; its `factor` and `offset` convert (so an input in km/h is fed km/h). A
 //! unit it does not define must be one of the quantity's usual spellings (`m/s`,
-//! `m/s2`, `rad`, ...). A variable without a unit is not checked. (The `fmi` 0.8 reader
-//! rejects `unit`, `displayUnit`, `quantity`, `nominal`, `relativeQuantity` and
-//! `unbounded` on FMI 3.0 Float variables, which the standard allows: gradbed reads
-//! those itself and hands the reader the description without them.)
+//! `m/s2`, `rad`, ...). A variable without a unit is not checked.
 //!
 //! **Once per process.** An FMU with `canBeInstantiatedOnlyOncePerProcess` has at most
 //! one instance at a time in gradbed's process: runs of it in a parallel sweep wait for
@@ -55,10 +54,13 @@ use std::collections::{BTreeMap, HashMap};
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, Condvar, Mutex, OnceLock};
 
-use fmi::fmi2::import::Fmi2Import;
-use fmi::fmi3::import::Fmi3Import;
-use fmi::traits::FmiImport;
 use serde::Deserialize;
+
+mod api;
+mod description;
+
+use api::{Binary, Instance, ParamValue};
+use description::{Dims, ModelDescription, UnitDef, VarType, Variable, DIMLESS};
 
 use super::model::LongitudinalModel;
 use super::registry::{ControllerError, PreparedController, SettingsContext};
@@ -73,10 +75,6 @@ pub use super::registry::FMU_PREFIX;
 /// The suffix of the mapping file beside an FMU: `NAME.fmu` -> `NAME.mapping.toml`.
 pub const MAPPING_SUFFIX: &str = ".mapping.toml";
 
-/// SI dimensions: exponents of kg, m, s, A, K, mol, cd, rad (FMI's `BaseUnit` order).
-type Dims = [i32; 8];
-
-const DIMLESS: Dims = [0; 8];
 const SECOND: Dims = [0, 0, 1, 0, 0, 0, 0, 0];
 const SPEED: Dims = [0, 1, -1, 0, 0, 0, 0, 0];
 const ACCEL: Dims = [0, 1, -2, 0, 0, 0, 0, 0];
@@ -264,227 +262,17 @@ struct ConfigFile {
     fmu: MappingFile,
 }
 
-// ---------------------------------------------------------------------------------
-// The model description, as gradbed needs it.
-
-/// A variable's type, as gradbed distinguishes them.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum VarType {
-    /// FMI 2.0 Real, FMI 3.0 Float64.
-    Real,
-    /// FMI 2.0 Integer, FMI 3.0 Int32.
-    Integer,
-    /// Boolean.
-    Boolean,
-    /// Anything else (named in messages).
-    Other(&'static str),
-}
-
-impl VarType {
-    fn show(self, version: u8) -> &'static str {
-        match (self, version) {
-            (VarType::Real, 2) => "Real",
-            (VarType::Real, _) => "Float64",
-            (VarType::Integer, 2) => "Integer",
-            (VarType::Integer, _) => "Int32",
-            (VarType::Boolean, _) => "Boolean",
-            (VarType::Other(name), _) => name,
-        }
-    }
-}
-
-#[derive(Debug, Clone)]
-struct Variable {
-    name: String,
-    vr: u32,
-    /// As written in the model description (`input`, `output`, `parameter`, ...).
-    causality: String,
-    /// As written (`constant`, `fixed`, `tunable`, `discrete`, `continuous`).
-    variability: String,
-    kind: VarType,
-    /// The unit (its own or its declared type's), if declared.
-    unit: Option<String>,
-}
-
-/// A unit definition: SI value = factor * value + offset.
-#[derive(Debug, Clone, Copy, PartialEq)]
-struct UnitDef {
-    dims: Dims,
-    factor: f64,
-    offset: f64,
-}
-
-/// What gradbed reads from `modelDescription.xml` itself: the version, the units, and
-/// the description as the `fmi` crate's reader accepts it.
-#[derive(Debug, Default)]
-struct XmlFacts {
-    fmi_version: String,
-    /// Variable name -> (own unit, declared type).
-    var_units: HashMap<String, (Option<String>, Option<String>)>,
-    /// Type name -> unit.
-    type_units: HashMap<String, String>,
-    units: HashMap<String, UnitDef>,
-    /// The description without the FMI 3.0 Float attributes the reader rejects.
-    readable_xml: String,
-}
-
-/// The FMI 3.0 Float variable attributes `fmi` 0.8 does not know (and rejects).
-const FMI3_UNREAD_FLOAT_ATTRS: [&str; 6] = [
-    "unit",
-    "displayUnit",
-    "quantity",
-    "nominal",
-    "relativeQuantity",
-    "unbounded",
-];
-
-fn unescape(s: &str) -> String {
-    if !s.contains('&') {
-        return s.to_owned();
-    }
-    s.replace("&lt;", "<")
-        .replace("&gt;", ">")
-        .replace("&quot;", "\"")
-        .replace("&apos;", "'")
-        .replace("&amp;", "&")
-}
-
-/// Reads the facts from `xml` (see [`XmlFacts`]).
-fn read_xml_facts(xml: &str) -> Result<XmlFacts, String> {
-    let mut facts = XmlFacts::default();
-    // Element names open, and the attributes of the element being read.
-    let mut stack: Vec<String> = Vec::new();
-    let mut current: Option<(String, Vec<(String, String)>)> = None;
-    // (name, unit, declared type) of the ScalarVariable / SimpleType / Unit open now.
-    let mut owner: Option<(String, String)> = None;
-    let mut strip: Vec<std::ops::Range<usize>> = Vec::new();
-    let mut current_strip: Vec<std::ops::Range<usize>> = Vec::new();
-    for token in xmlparser::Tokenizer::from(xml) {
-        let token = token.map_err(|e| format!("modelDescription.xml is not well-formed XML: {e}"))?;
-        match token {
-            xmlparser::Token::ElementStart { local, .. } => {
-                current = Some((local.as_str().to_owned(), Vec::new()));
-                current_strip.clear();
-            }
-            xmlparser::Token::Attribute { local, value, span, .. } => {
-                if let Some((element, attrs)) = current.as_mut() {
-                    let key = local.as_str();
-                    let is_float_var = matches!(element.as_str(), "Float64" | "Float32")
-                        && stack.last().is_some_and(|p| p == "ModelVariables");
-                    if is_float_var && FMI3_UNREAD_FLOAT_ATTRS.contains(&key) {
-                        current_strip.push(span.range());
-                    }
-                    attrs.push((key.to_owned(), unescape(value.as_str())));
-                }
-            }
-            xmlparser::Token::ElementEnd { end, .. } => {
-                if let Some((element, attrs)) = current.take() {
-                    let attr = |k: &str| attrs.iter().find(|(a, _)| a == k).map(|(_, v)| v.clone());
-                    let parent = stack.last().map(String::as_str).unwrap_or("");
-                    match (element.as_str(), parent) {
-                        ("fmiModelDescription", _) => facts.fmi_version = attr("fmiVersion").unwrap_or_default(),
-                        ("ScalarVariable", _) => {
-                            owner = attr("name").map(|n| ("var".to_owned(), n));
-                        }
-                        ("SimpleType", _) => {
-                            owner = attr("name").map(|n| ("type".to_owned(), n));
-                        }
-                        // A unit without a <BaseUnit> stays undefined (checked by its name).
-                        ("Unit", _) => {
-                            owner = attr("name").map(|n| ("unit".to_owned(), n));
-                        }
-                        ("BaseUnit", "Unit") => {
-                            if let Some((_, unit)) = owner.as_ref() {
-                                let keys = ["kg", "m", "s", "A", "K", "mol", "cd", "rad"];
-                                let mut dims = DIMLESS;
-                                for (d, k) in dims.iter_mut().zip(keys) {
-                                    if let Some(v) = attr(k) {
-                                        *d = v.trim().parse().map_err(|_| {
-                                            format!("unit `{unit}`: BaseUnit {k}=\"{v}\" is not an integer")
-                                        })?;
-                                    }
-                                }
-                                let number = |k: &str, default: f64| -> Result<f64, String> {
-                                    match attr(k) {
-                                        None => Ok(default),
-                                        Some(v) => {
-                                            v.trim().parse::<f64>().ok().filter(|x| x.is_finite()).ok_or_else(|| {
-                                                format!("unit `{unit}`: BaseUnit {k}=\"{v}\" is not a number")
-                                            })
-                                        }
-                                    }
-                                };
-                                let def = UnitDef {
-                                    dims,
-                                    factor: number("factor", 1.0)?,
-                                    offset: number("offset", 0.0)?,
-                                };
-                                facts.units.insert(unit.clone(), def);
-                            }
-                        }
-                        ("Real", "ScalarVariable") => {
-                            if let Some((_, var)) = owner.as_ref() {
-                                facts
-                                    .var_units
-                                    .insert(var.clone(), (attr("unit"), attr("declaredType")));
-                            }
-                        }
-                        ("Real", "SimpleType") => {
-                            if let (Some((_, ty)), Some(unit)) = (owner.as_ref(), attr("unit")) {
-                                facts.type_units.insert(ty.clone(), unit);
-                            }
-                        }
-                        ("Float64" | "Float32", "ModelVariables") => {
-                            if let Some(name) = attr("name") {
-                                facts.var_units.insert(name, (attr("unit"), attr("declaredType")));
-                            }
-                            strip.append(&mut current_strip);
-                        }
-                        ("Float64Type" | "Float32Type", _) => {
-                            if let (Some(ty), Some(unit)) = (attr("name"), attr("unit")) {
-                                facts.type_units.insert(ty, unit);
-                            }
-                        }
-                        _ => {}
-                    }
-                    if matches!(end, xmlparser::ElementEnd::Open) {
-                        stack.push(element);
-                    }
-                } else if let xmlparser::ElementEnd::Close(_, local) = end {
-                    if stack.last().is_some_and(|e| e == local.as_str()) {
-                        stack.pop();
-                    }
-                    if matches!(local.as_str(), "ScalarVariable" | "SimpleType" | "Unit") {
-                        owner = None;
-                    }
-                }
-            }
-            _ => {}
-        }
-    }
-    let mut readable = String::with_capacity(xml.len());
-    let mut at = 0;
-    for range in &strip {
-        readable.push_str(&xml[at..range.start]);
-        at = range.end;
-    }
-    readable.push_str(&xml[at..]);
-    facts.readable_xml = readable;
-    Ok(facts)
-}
-
-/// The imported FMU, either version.
-enum Import {
-    V2(Box<Fmi2Import>),
-    V3(Box<Fmi3Import>),
-}
-
 /// An FMU unpacked and read, with its mapping checked: what every run's controller
 /// is built from.
 struct FmuModel {
     /// The controller's name (`fmu:PATH`).
     name: String,
-    import: Import,
+    /// The unpacked archive (deleted when the last controller built from it is).
+    unpacked: tempfile::TempDir,
+    /// FMI 2.0's `guid` or FMI 3.0's `instantiationToken`.
+    token: String,
+    /// The binary, loaded.
+    binary: Arc<Binary>,
     /// Inputs fed each step: value reference, quantity, (factor, offset) of the
     /// variable's unit.
     inputs: Vec<(u32, Quantity, UnitDef)>,
@@ -494,13 +282,6 @@ struct FmuModel {
     parameters: Vec<(u32, String, ParamValue)>,
     /// Set for an FMU that can be instantiated only once per process.
     gate: Option<Arc<Gate>>,
-}
-
-#[derive(Debug, Clone, Copy)]
-enum ParamValue {
-    Real(f64),
-    Integer(i32),
-    Boolean(bool),
 }
 
 /// Lets one instance of an FMU exist at a time (`canBeInstantiatedOnlyOncePerProcess`).
@@ -587,18 +368,23 @@ pub fn prepare(name: &str, ctx: &SettingsContext) -> Result<PreparedController, 
         }
     };
 
-    let (import, facts) = unpack(&path).map_err(fmu_err)?;
-    let version = if matches!(import, Import::V2(_)) { 2 } else { 3 };
-    let (variables, identifier, once) = describe(&import, &facts).map_err(fmu_err)?;
-    check_binary(&import, &identifier, version).map_err(fmu_err)?;
+    let (unpacked, md) = unpack(&path).map_err(fmu_err)?;
+    let version = md.version;
+    let cs = md
+        .co_simulation
+        .as_ref()
+        .ok_or_else(|| fmu_err(MODEL_EXCHANGE_ONLY.to_owned()))?;
+    let binary = load_binary(unpacked.path(), &cs.model_identifier, version).map_err(fmu_err)?;
+    let once = cs.once_per_process;
+    let variables = &md.variables;
 
     let checker = mapping_file.as_ref().map(|(p, _)| Checker::new(p));
     let prefix = mapping_file.as_ref().map_or("", |(_, p)| *p);
     let resolver = Resolver {
         fmu: &shown,
         version,
-        variables: &variables,
-        facts: &facts,
+        variables,
+        units: &md.units,
     };
     let bad = |key: &str, value: &str, allowed: String| -> ControllerError {
         match &checker {
@@ -707,6 +493,11 @@ pub fn prepare(name: &str, ctx: &SettingsContext) -> Result<PreparedController, 
             .iter()
             .find(|v| &v.name == var_name)
             .ok_or_else(|| bad_p(resolver.missing(var_name, "parameter")))?;
+        if var.is_array {
+            return Err(bad_p(format!(
+                "variable `{var_name}` of {shown} is an array (it has <Dimension>): gradbed sets scalar parameters"
+            )));
+        }
         if var.causality != "parameter" || var.variability == "constant" {
             return Err(bad_p(format!(
                 "variable `{var_name}` of {} has causality {} (variability {}): a parameter set from the file must have causality parameter",
@@ -744,7 +535,9 @@ pub fn prepare(name: &str, ctx: &SettingsContext) -> Result<PreparedController, 
 
     let model = Arc::new(FmuModel {
         name: name.to_owned(),
-        import,
+        unpacked,
+        token: md.token.clone(),
+        binary: Arc::new(binary),
         inputs,
         outputs,
         parameters,
@@ -773,7 +566,7 @@ struct Resolver<'a> {
     fmu: &'a str,
     version: u8,
     variables: &'a [Variable],
-    facts: &'a XmlFacts,
+    units: &'a HashMap<String, UnitDef>,
 }
 
 impl Resolver<'_> {
@@ -803,6 +596,12 @@ impl Resolver<'_> {
             .iter()
             .find(|v| v.name == name)
             .ok_or_else(|| self.missing(name, causality))?;
+        if var.is_array {
+            return Err(format!(
+                "variable `{name}` of {} is an array (it has <Dimension>): gradbed maps scalar variables",
+                self.fmu
+            ));
+        }
         if var.kind != kind {
             return Err(format!(
                 "variable `{name}` of {} is {}: must be {}",
@@ -831,7 +630,7 @@ impl Resolver<'_> {
             return Ok(identity);
         };
         let si = si_name(dims);
-        if let Some(def) = self.facts.units.get(unit) {
+        if let Some(def) = self.units.get(unit) {
             // rad is dimensionless: a unit that leaves it out still fits an angle.
             let same = def
                 .dims
@@ -880,7 +679,7 @@ fn si_name(dims: Dims) -> &'static str {
 }
 
 /// Unpacks `path` into a temporary folder and reads its model description.
-fn unpack(path: &Path) -> Result<(Import, XmlFacts), String> {
+fn unpack(path: &Path) -> Result<(tempfile::TempDir, ModelDescription), String> {
     let file = std::fs::File::open(path).map_err(|e| format!("cannot open: {e}"))?;
     let mut archive = zip::ZipArchive::new(file).map_err(|e| format!("not an FMU (a zip archive): {e}"))?;
     let dir = tempfile::Builder::new()
@@ -892,156 +691,54 @@ fn unpack(path: &Path) -> Result<(Import, XmlFacts), String> {
         .map_err(|e| format!("cannot unpack into {}: {e}", dir.path().display()))?;
     let xml = std::fs::read_to_string(dir.path().join("modelDescription.xml"))
         .map_err(|e| format!("no readable modelDescription.xml at the archive's root: {e}"))?;
-    let facts = read_xml_facts(&xml)?;
-    let import = if facts.fmi_version.starts_with("2.") {
-        Import::V2(Box::new(
-            Fmi2Import::new(dir, &xml).map_err(|e| format!("modelDescription.xml (FMI 2.0): {e}"))?,
-        ))
-    } else if facts.fmi_version.starts_with("3.") {
-        Import::V3(Box::new(
-            Fmi3Import::new(dir, &facts.readable_xml).map_err(|e| format!("modelDescription.xml (FMI 3.0): {e}"))?,
-        ))
-    } else {
-        return Err(format!(
-            "fmiVersion \"{}\": gradbed imports FMI 2.0 and 3.0",
-            facts.fmi_version
-        ));
-    };
-    Ok((import, facts))
+    let md = ModelDescription::parse(&xml)?;
+    Ok((dir, md))
 }
 
 /// Why an FMU without a `<CoSimulation>` element is refused (FMI 2.0 and 3.0 alike).
 const MODEL_EXCHANGE_ONLY: &str =
     "offers model exchange only (no <CoSimulation> in modelDescription.xml): gradbed steps co-simulation FMUs";
 
-/// The variables, the co-simulation model identifier and whether the FMU can be
-/// instantiated only once per process.
-fn describe(import: &Import, facts: &XmlFacts) -> Result<(Vec<Variable>, String, bool), String> {
-    let unit_of = |name: &str| -> Option<String> {
-        let (own, declared) = facts.var_units.get(name)?;
-        own.clone()
-            .or_else(|| declared.as_ref().and_then(|t| facts.type_units.get(t).cloned()))
-    };
-    match import {
-        Import::V2(import) => {
-            let md = import.model_description();
-            let cs = md
-                .co_simulation
-                .as_ref()
-                .ok_or_else(|| MODEL_EXCHANGE_ONLY.to_owned())?;
-            use fmi::fmi2::schema::ScalarVariableElement as E;
-            let vars = md
-                .model_variables
-                .variables
-                .iter()
-                .map(|v| Variable {
-                    name: v.name.clone(),
-                    vr: v.value_reference,
-                    causality: v.causality.to_string(),
-                    variability: v.variability.unwrap_or_default().to_string(),
-                    kind: match v.elem {
-                        E::Real(_) => VarType::Real,
-                        E::Integer(_) => VarType::Integer,
-                        E::Boolean(_) => VarType::Boolean,
-                        E::String => VarType::Other("String"),
-                        E::Enumeration => VarType::Other("Enumeration"),
-                    },
-                    unit: unit_of(&v.name),
-                })
-                .collect();
-            Ok((
-                vars,
-                cs.model_identifier.clone(),
-                cs.can_be_instantiated_only_once_per_process == Some(true),
-            ))
-        }
-        Import::V3(import) => {
-            use fmi::fmi3::schema::{AbstractVariableTrait, Causality, Variability, Variable as V};
-            use fmi::schema::traits::FmiInterfaceType;
-            let md = import.model_description();
-            let cs = md
-                .co_simulation
-                .as_ref()
-                .ok_or_else(|| MODEL_EXCHANGE_ONLY.to_owned())?;
-            let vars = md
-                .model_variables
-                .variables
-                .iter()
-                .map(|v| {
-                    let a: &dyn AbstractVariableTrait = match v {
-                        V::Int8(x) => x,
-                        V::UInt8(x) => x,
-                        V::Int16(x) => x,
-                        V::UInt16(x) => x,
-                        V::Int32(x) => x,
-                        V::UInt32(x) => x,
-                        V::Int64(x) => x,
-                        V::UInt64(x) => x,
-                        V::Float32(x) => x,
-                        V::Float64(x) => x,
-                        V::Boolean(x) => x,
-                        V::String(x) => x,
-                        V::Binary(x) => x,
-                        V::Clock(x) => x,
-                    };
-                    let kind = match v {
-                        V::Float64(_) => VarType::Real,
-                        V::Int32(_) => VarType::Integer,
-                        V::Boolean(_) => VarType::Boolean,
-                        V::Float32(_) => VarType::Other("Float32"),
-                        V::Int8(_) => VarType::Other("Int8"),
-                        V::UInt8(_) => VarType::Other("UInt8"),
-                        V::Int16(_) => VarType::Other("Int16"),
-                        V::UInt16(_) => VarType::Other("UInt16"),
-                        V::UInt32(_) => VarType::Other("UInt32"),
-                        V::Int64(_) => VarType::Other("Int64"),
-                        V::UInt64(_) => VarType::Other("UInt64"),
-                        V::String(_) => VarType::Other("String"),
-                        V::Binary(_) => VarType::Other("Binary"),
-                        V::Clock(_) => VarType::Other("Clock"),
-                    };
-                    let causality = match a.causality() {
-                        Causality::Parameter => "parameter",
-                        Causality::CalculatedParameter => "calculatedParameter",
-                        Causality::Input => "input",
-                        Causality::Output => "output",
-                        Causality::Local => "local",
-                        Causality::Independent => "independent",
-                        _ => "structuralParameter or dependent",
-                    };
-                    let variability = match a.variability() {
-                        Variability::Constant => "constant",
-                        Variability::Fixed => "fixed",
-                        Variability::Tunable => "tunable",
-                        Variability::Discrete => "discrete",
-                        Variability::Continuous => "continuous",
-                    };
-                    Variable {
-                        name: a.name().to_owned(),
-                        vr: a.value_reference(),
-                        causality: causality.to_owned(),
-                        variability: variability.to_owned(),
-                        kind,
-                        unit: unit_of(a.name()),
-                    }
-                })
-                .collect();
-            Ok((
-                vars,
-                cs.model_identifier().to_owned(),
-                cs.can_be_instantiated_only_once_per_process() == Some(true),
-            ))
-        }
+/// The platform folder under `binaries/` for this machine in FMI `version`
+/// (FMI 2.0: `linux64`, `win64`, `darwin64`, ...; FMI 3.0: `x86_64-linux`, ...).
+fn platform_folder(version: u8) -> Option<String> {
+    use std::env::consts::{ARCH, OS};
+    if version == 2 {
+        let folder = match (OS, ARCH) {
+            ("linux", "x86_64") => "linux64",
+            ("linux", "x86") => "linux32",
+            ("windows", "x86_64") => "win64",
+            ("windows", "x86") => "win32",
+            ("macos", "x86_64" | "aarch64") => "darwin64",
+            _ => return None,
+        };
+        return Some(folder.to_owned());
     }
+    let arch = match ARCH {
+        "x86_64" | "aarch64" | "x86" => ARCH,
+        "arm" => "aarch32",
+        _ => return None,
+    };
+    let os = match OS {
+        "linux" | "windows" => OS,
+        "macos" => "darwin",
+        _ => return None,
+    };
+    Some(format!("{arch}-{os}"))
 }
 
-/// Checks the FMU carries a binary for this machine, and loads it once.
-fn check_binary(import: &Import, identifier: &str, version: u8) -> Result<(), String> {
-    let (root, relative) = match import {
-        Import::V2(i) => (i.archive_path(), i.shared_lib_path(identifier)),
-        Import::V3(i) => (i.archive_path(), i.shared_lib_path(identifier)),
-    };
-    let relative = relative.map_err(|e| format!("no FMI {version}.0 platform folder for this machine: {e}"))?;
+/// Checks the FMU carries a binary for this machine, and loads it.
+fn load_binary(root: &Path, identifier: &str, version: u8) -> Result<Binary, String> {
+    let folder = platform_folder(version).ok_or_else(|| {
+        format!(
+            "no FMI {version}.0 platform folder for this machine ({}-{})",
+            std::env::consts::ARCH,
+            std::env::consts::OS
+        )
+    })?;
+    let relative = Path::new("binaries")
+        .join(folder)
+        .join(format!("{identifier}.{}", std::env::consts::DLL_EXTENSION));
     if !root.join(&relative).is_file() {
         let mut present: Vec<String> = std::fs::read_dir(root.join("binaries"))
             .into_iter()
@@ -1068,142 +765,11 @@ fn check_binary(import: &Import, identifier: &str, version: u8) -> Result<(), St
             }
         ));
     }
-    let loaded = match import {
-        Import::V2(i) => i.binding(identifier).map(drop),
-        Import::V3(i) => i.binding(identifier).map(drop),
-    };
-    loaded.map_err(|e| format!("cannot load {}: {e}", relative.display()))
+    Binary::open(&root.join(&relative), version).map_err(|e| format!("cannot load {}: {e}", relative.display()))
 }
 
 // ---------------------------------------------------------------------------------
 // The controller.
-
-/// A running instance, either version.
-enum Instance {
-    V2(Box<fmi::fmi2::instance::InstanceCS>),
-    V3(Box<fmi::fmi3::instance::InstanceCS>),
-}
-
-/// A status other than OK or Warning, named as the FMI function returned it.
-fn fmi2_status(function: &str, e: fmi::fmi2::Fmi2Error) -> String {
-    let status = match e {
-        fmi::fmi2::Fmi2Error::Discard => "fmi2Discard".to_owned(),
-        fmi::fmi2::Fmi2Error::Error => "fmi2Error".to_owned(),
-        fmi::fmi2::Fmi2Error::Fatal => "fmi2Fatal".to_owned(),
-        other => other.to_string(),
-    };
-    format!("{function} returned {status}")
-}
-
-fn fmi3_status(function: &str, e: fmi::fmi3::Fmi3Error) -> String {
-    let status = match e {
-        fmi::fmi3::Fmi3Error::Discard => "fmi3Discard",
-        fmi::fmi3::Fmi3Error::Error => "fmi3Error",
-        fmi::fmi3::Fmi3Error::Fatal => "fmi3Fatal",
-    };
-    format!("{function} returned {status}")
-}
-
-impl Instance {
-    /// Instantiates the FMU, sets its parameters and initializes it at t = 0.
-    fn start(model: &FmuModel) -> Result<Self, String> {
-        use fmi::traits::FmiInstance;
-        match &model.import {
-            Import::V2(import) => {
-                use fmi::fmi2::instance::Common;
-                let mut i = import
-                    .instantiate_cs("gradbed", false, false)
-                    .map_err(|e| format!("fmi2Instantiate failed: {e}"))?;
-                for (vr, name, value) in &model.parameters {
-                    let r = match *value {
-                        ParamValue::Real(x) => i.set_real(&[*vr], &[x]),
-                        ParamValue::Integer(n) => i.set_integer(&[*vr], &[n]),
-                        ParamValue::Boolean(b) => i.set_boolean(&[*vr], &[i32::from(b)]),
-                    };
-                    r.map_err(|e| format!("setting parameter `{name}`: {}", fmi2_status("fmi2Set", e)))?;
-                }
-                FmiInstance::enter_initialization_mode(&mut i, None, 0.0, None)
-                    .map_err(|e| fmi2_status("fmi2SetupExperiment/fmi2EnterInitializationMode", e))?;
-                FmiInstance::exit_initialization_mode(&mut i)
-                    .map_err(|e| fmi2_status("fmi2ExitInitializationMode", e))?;
-                Ok(Instance::V2(Box::new(i)))
-            }
-            Import::V3(import) => {
-                use fmi::fmi3::{Fmi3Model, GetSet};
-                let mut i = import
-                    .instantiate_cs("gradbed", false, false, false, false, &[])
-                    .map_err(|e| format!("fmi3InstantiateCoSimulation failed: {e}"))?;
-                for (vr, name, value) in &model.parameters {
-                    let r = match *value {
-                        ParamValue::Real(x) => i.set_float64(&[*vr], &[x]),
-                        ParamValue::Integer(n) => i.set_int32(&[*vr], &[n]),
-                        ParamValue::Boolean(b) => i.set_boolean(&[*vr], &[b]),
-                    };
-                    r.map_err(|e| format!("setting parameter `{name}`: {}", fmi3_status("fmi3Set", e)))?;
-                }
-                FmiInstance::enter_initialization_mode(&mut i, None, 0.0, None)
-                    .map_err(|e| fmi3_status("fmi3EnterInitializationMode", e))?;
-                FmiInstance::exit_initialization_mode(&mut i)
-                    .map_err(|e| fmi3_status("fmi3ExitInitializationMode", e))?;
-                Ok(Instance::V3(Box::new(i)))
-            }
-        }
-    }
-
-    /// Sets the inputs, steps from `t_s` over `dt_s`, reads the outputs.
-    fn step(
-        &mut self,
-        in_vrs: &[u32],
-        inputs: &[f64],
-        t_s: f64,
-        dt_s: f64,
-        out_vrs: &[u32],
-        outputs: &mut [f64],
-    ) -> Result<(), String> {
-        match self {
-            Instance::V2(i) => {
-                use fmi::fmi2::instance::{CoSimulation, Common};
-                if !in_vrs.is_empty() {
-                    i.set_real(in_vrs, inputs).map_err(|e| fmi2_status("fmi2SetReal", e))?;
-                }
-                i.do_step(t_s, dt_s, true).map_err(|e| fmi2_status("fmi2DoStep", e))?;
-                i.get_real(out_vrs, outputs)
-                    .map_err(|e| fmi2_status("fmi2GetReal", e))?;
-            }
-            Instance::V3(i) => {
-                use fmi::fmi3::{CoSimulation, GetSet};
-                if !in_vrs.is_empty() {
-                    i.set_float64(in_vrs, inputs)
-                        .map_err(|e| fmi3_status("fmi3SetFloat64", e))?;
-                }
-                let (mut event, mut terminate, mut early, mut last_s) = (false, false, false, t_s);
-                i.do_step(t_s, dt_s, true, &mut event, &mut terminate, &mut early, &mut last_s)
-                    .map_err(|e| fmi3_status("fmi3DoStep", e))?;
-                if terminate {
-                    return Err(format!(
-                        "fmi3DoStep asked to terminate the simulation (last successful time {last_s} s)"
-                    ));
-                }
-                i.get_float64(out_vrs, outputs)
-                    .map_err(|e| fmi3_status("fmi3GetFloat64", e))?;
-            }
-        }
-        Ok(())
-    }
-
-    /// Terminates a healthy instance (it is freed when dropped).
-    fn terminate(&mut self) {
-        use fmi::traits::FmiInstance;
-        match self {
-            Instance::V2(i) => {
-                let _ = FmiInstance::terminate(&mut **i);
-            }
-            Instance::V3(i) => {
-                let _ = FmiInstance::terminate(&mut **i);
-            }
-        }
-    }
-}
 
 /// A controller that is an FMU (see the [module](self)).
 pub struct FmuController {
@@ -1320,7 +886,14 @@ impl Controller for FmuController {
         self.step_index = 0;
         self.fmu_t_s = 0.0;
         self.pass = self.model.gate.as_ref().map(|g| g.enter());
-        match Instance::start(&self.model) {
+        let model = &self.model;
+        let start = api::Start {
+            instance_name: "gradbed",
+            token: &model.token,
+            resources: &model.unpacked.path().join("resources"),
+            parameters: &model.parameters,
+        };
+        match Instance::start(&model.binary, &start) {
             Ok(i) => self.instance = Some(i),
             Err(what) => self.fail("instantiation (t = 0 s)", what),
         }
@@ -1388,49 +961,5 @@ mod tests {
             Some(Quantity::WheelSpeedRadps(3))
         );
         assert_eq!(Quantity::from_name("speed"), None);
-    }
-
-    #[test]
-    fn units_and_fmi3_float_attributes_are_read_from_the_xml() {
-        let xml = r#"<?xml version="1.0"?>
-<fmiModelDescription fmiVersion="3.0" modelName="m" instantiationToken="x">
-  <UnitDefinitions>
-    <Unit name="km/h"><BaseUnit m="1" s="-1" factor="0.2777777777777778"/></Unit>
-  </UnitDefinitions>
-  <TypeDefinitions><Float64Type name="Speed" unit="m/s"/></TypeDefinitions>
-  <ModelVariables>
-    <Float64 name="v" valueReference="1" causality="input" unit="km/h" nominal="10" start="0"/>
-    <Float64 name="w" valueReference="2" causality="input" declaredType="Speed" start="0"/>
-  </ModelVariables>
-</fmiModelDescription>"#;
-        let f = read_xml_facts(xml).unwrap();
-        assert_eq!(f.fmi_version, "3.0");
-        assert_eq!(f.var_units["v"], (Some("km/h".into()), None));
-        assert_eq!(f.var_units["w"], (None, Some("Speed".into())));
-        assert_eq!(f.type_units["Speed"], "m/s");
-        assert_eq!(f.units["km/h"].dims, SPEED);
-        assert_eq!(f.units["km/h"].factor, 0.2777777777777778);
-        assert!(!f.readable_xml.contains("unit=\"km/h\"") && !f.readable_xml.contains("nominal"));
-        // The Float64Type keeps its unit (the reader knows it there).
-        assert!(f.readable_xml.contains(r#"<Float64Type name="Speed" unit="m/s"/>"#));
-        assert!(f
-            .readable_xml
-            .contains(r#"<Float64 name="v" valueReference="1" causality="input"   start="0"/>"#));
-    }
-
-    #[test]
-    fn fmi2_units_come_from_the_variable_or_its_type() {
-        let xml = r#"<fmiModelDescription fmiVersion="2.0" modelName="m" guid="g">
-  <TypeDefinitions><SimpleType name="A"><Real unit="m/s2"/></SimpleType></TypeDefinitions>
-  <ModelVariables>
-    <ScalarVariable name="a" valueReference="1" causality="input"><Real declaredType="A" start="0"/></ScalarVariable>
-    <ScalarVariable name="g" valueReference="2" causality="input"><Real unit="deg" start="0"/></ScalarVariable>
-  </ModelVariables>
-</fmiModelDescription>"#;
-        let f = read_xml_facts(xml).unwrap();
-        assert_eq!(f.var_units["a"], (None, Some("A".into())));
-        assert_eq!(f.type_units["A"], "m/s2");
-        assert_eq!(f.var_units["g"], (Some("deg".into()), None));
-        assert_eq!(f.readable_xml, xml);
     }
 }
