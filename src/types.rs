@@ -1,9 +1,23 @@
 //! Small types every layer shares: wheel ids, the pedal command, the actuator mode, the
-//! trace period, the every-n-th-step countdown. A leaf module: it imports nothing from the rest of the crate, so any
+//! trace period, the every-n-th-step countdown, a name made safe for a file name. A leaf module: it imports nothing from the rest of the crate, so any
 //! module may use it without forming a cycle.
 
 use serde::de::{self, Deserializer};
 use serde::{Deserialize, Serialize};
+
+/// `name` as a piece of a file name: characters other than ASCII letters, digits, `-`,
+/// `_` and `.` become `_` (an `exec:` controller's name holds spaces and slashes).
+pub fn file_safe(name: &str) -> String {
+    name.chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || "-_.".contains(c) {
+                c
+            } else {
+                '_'
+            }
+        })
+        .collect()
+}
 
 /// Trace sampling period, s (one row per 10 ms).
 pub const TRACE_PERIOD_S: f64 = 0.01;

@@ -581,3 +581,63 @@ fn a_second_instance_of_a_once_per_process_fmu_waits_for_the_first() {
     assert!(failure.is_none(), "{failure:?}");
     assert!(waited >= std::time::Duration::from_millis(250), "waited {waited:?}");
 }
+
+/// Issue 30, item 1: a sweep whose controller axis holds an `exec:` and an `fmu:`
+/// controller (names with `:`, `/`, spaces) and that varies two other axes exits 0 and
+/// writes each controller's heatmap under a file name made safe from its name.
+#[test]
+fn a_sweep_of_exec_and_fmu_controllers_over_two_axes_writes_its_heatmaps() {
+    let dir = tempfile::tempdir().unwrap();
+    let fmu = build_fmu(dir.path(), "pi", Variant::cs(3));
+    let exec = format!(
+        "exec:python3 {}",
+        root().join("examples/controllers/pi_controller.py").display()
+    );
+    let sweep = dir.path().join("two.toml");
+    std::fs::write(
+        &sweep,
+        format!(
+            "description = \"exec and fmu over two axes\"\nseed = 1\nsamples = 1\nfailure_rms_error_kmh = 50.0\n[axes]\n\
+             scenario = [\"set-point\"]\ncontroller = [\"{exec}\", \"{}\"]\ngrade_amplitude_pct = [0.0, 4.0]\nmass_error_pct = [0.0, 10.0]\n",
+            fmu_name(&fmu)
+        ),
+    )
+    .unwrap();
+    let out = dir.path().join("two.jsonl");
+    let run = gradbed(&[
+        "stress",
+        sweep.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--jobs",
+        "2",
+    ]);
+    assert_eq!(run.status.code(), Some(0), "{}", describe(&run));
+    assert_eq!(std::fs::read_to_string(&out).unwrap().lines().count(), 8);
+    let mut heatmaps: Vec<String> = std::fs::read_dir(dir.path())
+        .unwrap()
+        .flatten()
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .filter(|n| n.starts_with("two-heatmap-"))
+        .collect();
+    heatmaps.sort();
+    // Two files a controller, named from it with only safe characters.
+    assert_eq!(heatmaps.len(), 4, "{heatmaps:?}");
+    for name in &heatmaps {
+        assert!(
+            name.chars().all(|c| c.is_ascii_alphanumeric() || "-_.".contains(c)),
+            "{name}"
+        );
+    }
+    for prefix in ["two-heatmap-exec_python3_", "two-heatmap-fmu_"] {
+        for ext in [".png", ".svg"] {
+            assert!(
+                heatmaps.iter().any(|n| n.starts_with(prefix) && n.ends_with(ext)),
+                "no {prefix}*{ext} in {heatmaps:?}"
+            );
+        }
+    }
+    for name in &heatmaps {
+        assert!(std::fs::metadata(dir.path().join(name)).unwrap().len() > 1000, "{name}");
+    }
+}

@@ -682,3 +682,42 @@ fn a_drive_recording_has_its_provenance() {
         got.paths
     );
 }
+
+/// Issue 30, item 8: a second run of the same scenario, terrain, controller and seed
+/// into the same recordings folder does not replace the first run's recording: it
+/// writes `...-seed<N>-2.rrd` and says so; both files verify as recordings.
+#[test]
+fn a_default_recording_never_replaces_an_earlier_one() {
+    let dir = tempfile::tempdir().unwrap();
+    let first = dir.path().join("set-point-undulating-pid-seed4.rrd");
+    let second = dir.path().join("set-point-undulating-pid-seed4-2.rrd");
+    for expected in [&first, &second] {
+        let out = common::gradbed(&[
+            "run",
+            "--controller",
+            "pid",
+            "--seed",
+            "4",
+            "--record-dir",
+            dir.path().to_str().unwrap(),
+        ]);
+        assert_eq!(out.status.code(), Some(0), "{}", common::describe(&out));
+        let stdout = String::from_utf8_lossy(&out.stdout);
+        assert!(
+            stdout.contains(&format!("recording               {}", expected.display())),
+            "{}",
+            common::describe(&out)
+        );
+    }
+    // The same run's entities (the blueprint's containers and views have random ids).
+    let entities = |path: &std::path::Path| -> BTreeSet<String> {
+        read_rrd(path)
+            .0
+            .into_iter()
+            .filter(|p| !p.starts_with("/container/") && !p.starts_with("/view/"))
+            .collect()
+    };
+    let first_entities = entities(&first);
+    assert!(first_entities.contains("/signals/v_mps"), "{first_entities:?}");
+    assert_eq!(first_entities, entities(&second));
+}

@@ -349,3 +349,15 @@ fn a_physics_rate_too_low_for_the_tire_is_refused() {
     let out = drive("e2o", "200");
     assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
 }
+
+/// `gradbed --help` states the exit codes (issue 30, item 11), the same text as the
+/// library's `EXIT_CODES_HELP`, and the codes it names are the CLI's constants.
+#[test]
+fn help_states_the_exit_codes() {
+    let out = common::gradbed(&["--help"]);
+    assert_eq!(out.status.code(), Some(0), "{}", common::describe(&out));
+    let help = String::from_utf8_lossy(&out.stdout);
+    assert!(help.contains(gradbed::cli::EXIT_CODES_HELP), "{help}");
+    assert!(gradbed::cli::EXIT_CODES_HELP.contains(&format!("\n  {}  a run failed", gradbed::cli::EXIT_RUN_FAILED)));
+    assert!(gradbed::cli::EXIT_CODES_HELP.contains(&format!("\n  {}  bad input", gradbed::cli::EXIT_BAD_INPUT)));
+}

@@ -13,6 +13,7 @@ Units are SI and carried in the names: ``speed_mps``, ``grade_rad``, ``t_s``.
 from __future__ import annotations
 
 import json
+import numbers
 import os
 from typing import Any, Dict, List, Optional, Union
 
@@ -22,6 +23,25 @@ from ._gradbed import GradbedError, NativeExperiment
 from ._gradbed import main as _main
 
 __all__ = ["Experiment", "Result", "GradbedError", "LongitudinalEnv", "stress", "cli"]
+
+
+#: The largest seed: the native module's seeds are unsigned 64-bit integers.
+SEED_MAX = 2**64 - 1
+
+
+def _checked_seed(seed: Any) -> int:
+    """``seed`` as the unsigned 64-bit integer the native module takes.
+
+    Raises:
+        GradbedError: ``seed`` is not an integer (a bool or a float is refused, not
+            truncated) or is outside [0, 2^64 - 1].
+    """
+    if isinstance(seed, bool) or not isinstance(seed, numbers.Integral):
+        raise GradbedError(f"seed = {seed!r}: must be an integer in [0, {SEED_MAX}]")
+    value = int(seed)
+    if not 0 <= value <= SEED_MAX:
+        raise GradbedError(f"seed = {value}: out of range, must be in [0, {SEED_MAX}]")
+    return value
 
 
 def __getattr__(name):
@@ -122,7 +142,7 @@ class Experiment:
             str(vehicle),
             None if terrain is None else str(terrain),
             None if scenario is None else str(scenario),
-            int(seed),
+            _checked_seed(seed),
             control_rate_hz,
             physics_rate_hz,
             duration_s,

@@ -3,6 +3,7 @@ errors with the CLI's messages."""
 
 import os
 import pathlib
+import re
 import subprocess
 import time
 
@@ -135,6 +136,17 @@ def test_bad_input_raises_the_clis_message(tmp_path):
     assert str(bad) in str(raised.value) and "mass_kg" in str(raised.value)
     with pytest.raises(gradbed.GradbedError, match="no-such-controller"):
         gradbed.Experiment(data_dir=REPO).run("no-such-controller")
+
+
+def test_a_bad_seed_raises_gradbed_error_naming_its_range():
+    """Issue 30, item 7: a negative, too large or non-integer seed raises GradbedError
+    naming the value and the range (not OverflowError or TypeError); the largest seed
+    runs."""
+    for seed, said in [(-1, "seed = -1: out of range"), (2**64, f"seed = {2**64}: out of range"),
+                       (1.5, "seed = 1.5: must be an integer"), (True, "seed = True: must be an integer")]:
+        with pytest.raises(gradbed.GradbedError, match=f"^{re.escape(said)}.*\\[0, 18446744073709551615\\]"):
+            gradbed.Experiment(seed=seed, data_dir=REPO)
+    assert gradbed.Experiment(seed=np.uint64(2**64 - 1), duration_s=0.1, data_dir=REPO).run("pid") is not None
 
 
 def test_outputs_and_pandas(tmp_path):

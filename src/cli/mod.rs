@@ -44,9 +44,19 @@ pub const EXIT_RUN_FAILED: u8 = 1;
 /// Exit code for bad input.
 pub const EXIT_BAD_INPUT: u8 = 2;
 
+/// What `gradbed --help` says of the exit codes (README, "Exit codes").
+pub const EXIT_CODES_HELP: &str = "Exit codes:
+  0  success
+  1  a run failed: in the physics (NaN state, a wheel spinning past its bound, the car
+     flipped, past the terrain's end, a crash), or its controller failed; a sweep breached
+     a threshold; a run or sweep was interrupted (SIGINT, SIGTERM, SIGHUP)
+  2  bad input: a flag out of range, a data file with an unknown key, a wrong type, a
+     missing field, a value out of range, an unwritable output; the message names the
+     file, the key and the allowed range";
+
 /// gradbed: judge longitudinal speed controllers on hills.
 #[derive(Debug, Parser)]
-#[command(name = "gradbed", version, about, long_about = None)]
+#[command(name = "gradbed", version, about, long_about = None, after_help = EXIT_CODES_HELP)]
 pub struct Cli {
     /// What to do (default: `run` with its defaults).
     #[command(subcommand)]

@@ -60,18 +60,25 @@ pub fn default_dir(args: &RecordArgs, data_dir: &Path) -> Option<PathBuf> {
     (!under_ci()).then(|| data_dir.join("recordings"))
 }
 
-/// `name` as a piece of a file name: characters other than ASCII letters, digits, `-`,
-/// `_` and `.` become `_` (an `exec:` controller's name holds spaces and slashes).
-pub fn file_safe(name: &str) -> String {
-    name.chars()
-        .map(|c| {
-            if c.is_ascii_alphanumeric() || "-_.".contains(c) {
-                c
-            } else {
-                '_'
-            }
-        })
-        .collect()
+pub use crate::types::file_safe;
+
+/// `path` if nothing is there, else the first of `STEM-2.EXT`, `STEM-3.EXT`, ... that is
+/// free: a default recording never overwrites an earlier one (an explicit `--record
+/// PATH` does, as asked).
+pub fn first_free(path: PathBuf) -> PathBuf {
+    if std::fs::symlink_metadata(&path).is_err() {
+        return path;
+    }
+    let stem = path
+        .file_stem()
+        .map_or_else(String::new, |s| s.to_string_lossy().into_owned());
+    let ext = path
+        .extension()
+        .map_or_else(String::new, |e| format!(".{}", e.to_string_lossy()));
+    (2u64..)
+        .map(|k| path.with_file_name(format!("{stem}-{k}{ext}")))
+        .find(|p| std::fs::symlink_metadata(p).is_err())
+        .expect("a free name below u64::MAX")
 }
 
 /// Checks before a run that `path` can be written (creating it), so a bad path fails
@@ -223,7 +230,11 @@ impl RunRecordings for RecordingsDir {
     fn open_run(&mut self, key: &[&str], name: &str) -> Result<Box<dyn Sink>, CliError> {
         let stem: Vec<String> = key.iter().map(|part| file_safe(part)).collect();
         let args = RecordArgs {
-            record: Some(self.dir.join(format!("{}-seed{}.rrd", stem.join("-"), self.seed))),
+            record: Some(first_free(self.dir.join(format!(
+                "{}-seed{}.rrd",
+                stem.join("-"),
+                self.seed
+            )))),
             pose_rate_hz: self.pose_rate_hz,
             ..Default::default()
         };

@@ -302,13 +302,14 @@ pub(super) fn run(args: RunArgs, ctx: &Context) -> Result<(), CliError> {
     };
     let scenario = exp.reference().map_or("", |r| r.name()).to_owned();
     let controller_name = controller.name().to_owned();
+    // Numbered past an earlier run's file of the same name (`...-seed0-2.rrd`).
     let default_recording = super::record::default_dir(&args.record, exp.data_dir()).map(|dir| {
-        dir.join(format!(
+        super::record::first_free(dir.join(format!(
             "{scenario}-{}-{}-seed{}.rrd",
             exp.terrain().name(),
             super::record::file_safe(&controller_name),
             exp.seed()
-        ))
+        )))
     });
     let name = format!(
         "{scenario} {} {controller_name} seed {}",

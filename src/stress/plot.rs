@@ -1,7 +1,9 @@
 //! Plots of a sweep, PNG and SVG (plotters), written beside the result file:
 //! - `STEM-METRIC-vs-AXIS`: the metric against an axis, per controller: median line
 //!   with the 5-95 % band;
-//! - `STEM-heatmap-CONTROLLER`: the metric's median over two axes.
+//! - `STEM-heatmap-CONTROLLER`: the metric's median over two axes (the controller's name
+//!   made a safe part of a file name by [`file_name_parts`]: `exec:python3 c.py` gives
+//!   `exec_python3_c.py`).
 //!
 //! Text needs a TrueType font: `GRADBED_FONT` names one, else the first DejaVu Sans
 //! (or any `.ttf`) under the system's font folders is used.
@@ -19,6 +21,7 @@ use super::report::{clean_stats, groups};
 use super::results::RunRecord;
 use super::{AxisKind, AxisName, Sweep};
 use crate::metrics::MetricName;
+use crate::types::file_safe;
 
 /// Pixel size of the plots.
 pub const PLOT_SIZE_PX: (u32, u32) = (960, 600);
@@ -270,14 +273,57 @@ fn axis_desc(a: AxisName) -> String {
     }
 }
 
+/// The longest a name is kept as part of a file name, in bytes.
+const FILE_NAME_PART_MAX: usize = 64;
+
+/// Each of `names` as a part of a file name, distinct from the others: the name made
+/// safe by [`file_safe`] (letters, digits, `-`, `_` and `.` kept, any other character
+/// `_`), cut at [`FILE_NAME_PART_MAX`] bytes, dots trimmed from its ends; a part that an
+/// earlier name already gave takes `-2`, `-3`, ... (so `exec:a b` and `exec:a/b` are
+/// `exec_a_b` and `exec_a_b-2`). A name that is already safe is kept as it is.
+pub fn file_name_parts(names: &[String]) -> Vec<String> {
+    let mut taken = std::collections::BTreeSet::new();
+    names
+        .iter()
+        .map(|name| {
+            let mut part = file_safe(name);
+            part.truncate(FILE_NAME_PART_MAX);
+            let part = part.trim_matches('.');
+            let base = if part.is_empty() { "controller" } else { part };
+            let mut unique = base.to_owned();
+            let mut k = 2;
+            while !taken.insert(unique.clone()) {
+                unique = format!("{base}-{k}");
+                k += 1;
+            }
+            unique
+        })
+        .collect()
+}
+
+/// Writes an 8-bit RGB image (rows top to bottom) as a PNG file (the `png` crate, which
+/// the height maps are read with; plotters' own encoder would bring a second image
+/// library into the build).
+fn write_png(path: &Path, rgb: &[u8], (width, height): (u32, u32)) -> Result<(), String> {
+    let file = std::fs::File::create(path).map_err(|e| e.to_string())?;
+    let mut encoder = png::Encoder::new(std::io::BufWriter::new(file), width, height);
+    encoder.set_color(png::ColorType::Rgb);
+    encoder.set_depth(png::BitDepth::Eight);
+    let mut writer = encoder.write_header().map_err(|e| e.to_string())?;
+    writer.write_image_data(rgb).map_err(|e| e.to_string())?;
+    writer.finish().map_err(|e| e.to_string())
+}
+
 /// Draws with `$draw(root, args..)` beside the result file `$base` as
 /// `STEM$suffix.png` and `STEM$suffix.svg`, pushing both paths to `$written`.
 macro_rules! png_and_svg {
     ($base:expr, $suffix:expr, $written:expr, $draw:ident($($arg:expr),*)) => {{
         let png = super::results::beside($base, &format!("{}.png", $suffix));
         let svg = super::results::beside($base, &format!("{}.svg", $suffix));
-        $draw(BitMapBackend::new(&png, PLOT_SIZE_PX).into_drawing_area(), $($arg),*)
+        let mut rgb = vec![0u8; 3 * PLOT_SIZE_PX.0 as usize * PLOT_SIZE_PX.1 as usize];
+        $draw(BitMapBackend::with_buffer(&mut rgb, PLOT_SIZE_PX).into_drawing_area(), $($arg),*)
             .map_err(|e| format!("{}: {e}", png.display()))?;
+        write_png(&png, &rgb, PLOT_SIZE_PX).map_err(|e| format!("{}: {e}", png.display()))?;
         $draw(SVGBackend::new(&svg, PLOT_SIZE_PX).into_drawing_area(), $($arg),*)
             .map_err(|e| format!("{}: {e}", svg.display()))?;
         $written.extend([png, svg]);
@@ -316,17 +362,55 @@ fn write_plots(sweep: &Sweep, records: &BTreeMap<u64, RunRecord>, results: &Path
         }
     }
     if let Some((a, b)) = spec.heatmap {
-        for c in sweep.names(AxisName::CONTROLLER) {
+        let controllers = sweep.names(AxisName::CONTROLLER);
+        for (c, stem) in controllers.iter().zip(file_name_parts(&controllers)) {
+            let c = c.clone();
             let mine: Vec<&RunRecord> = all.iter().copied().filter(|r| r.params.controller == c).collect();
             let g = grid(sweep, &mine, a, b, spec.metric);
             if g.2.is_empty() {
                 continue;
             }
             let title = format!("{c}: median {} over {} and {}", spec.metric, a.key(), b.key());
-            let name = format!("-heatmap-{c}");
+            let name = format!("-heatmap-{stem}");
             let (xd, yd) = (axis_desc(a), axis_desc(b));
             png_and_svg!(results, name, written, draw_heatmap(&title, &xd, &yd, &g));
         }
     }
     Ok(written)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn controller_names_become_safe_distinct_file_name_parts() {
+        let names: Vec<String> = [
+            "ga-sdc",
+            "exec:python3 examples/controllers/pi_controller.py",
+            "fmu:target/fmu/pi3.fmu",
+            "exec:python3 examples/controllers/pi_controller.py ",
+            "smooth:ga-sdc",
+            "..",
+        ]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+        assert_eq!(
+            file_name_parts(&names),
+            [
+                "ga-sdc",
+                "exec_python3_examples_controllers_pi_controller.py",
+                "fmu_target_fmu_pi3.fmu",
+                "exec_python3_examples_controllers_pi_controller.py_",
+                "smooth_ga-sdc",
+                "controller",
+            ]
+        );
+        let long = vec!["x".repeat(100), format!("{}y", "x".repeat(100))];
+        assert_eq!(
+            file_name_parts(&long),
+            ["x".repeat(64), format!("{}-2", "x".repeat(64))]
+        );
+    }
 }
