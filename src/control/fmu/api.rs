@@ -309,12 +309,8 @@ unsafe extern "C" fn fmi2_logger(
     category: *const c_char,
     message: *const c_char,
 ) {
-    if env.is_null() {
-        return;
-    }
-    // SAFETY: `env` is the `LogBook` the instance was given, alive while it is; the
-    // strings are the standard's NUL-terminated strings.
-    unsafe { (*(env as *const LogBook)).keep(status, category, message) }
+    // SAFETY: FMI 3.0's callback takes the same environment and strings.
+    unsafe { fmi3_log_message(env, status, category, message) }
 }
 
 /// FMI 3.0's log-message callback: the environment is the instance's [`LogBook`].
@@ -327,7 +323,8 @@ unsafe extern "C" fn fmi3_log_message(
     if env.is_null() {
         return;
     }
-    // SAFETY: as for `fmi2_logger`.
+    // SAFETY: `env` is the `LogBook` the instance was given, alive while it is; the
+    // strings are the standard's NUL-terminated strings.
     unsafe { (*(env as *const LogBook)).keep(status, category, message) }
 }
 

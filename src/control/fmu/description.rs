@@ -250,15 +250,7 @@ fn parse_tree(xml: &str) -> Result<Element, String> {
 // ---------------------------------------------------------------------------------
 // The model description.
 
-/// The causalities each version allows.
-const CAUSALITIES_2: [&str; 6] = [
-    "parameter",
-    "calculatedParameter",
-    "input",
-    "output",
-    "local",
-    "independent",
-];
+/// The causalities FMI 3.0 allows; FMI 2.0's are the same but the first.
 const CAUSALITIES_3: [&str; 7] = [
     "structuralParameter",
     "parameter",
@@ -432,7 +424,11 @@ fn read_variables(vars: &Element, version: u8, type_units: &HashMap<String, Stri
             ))
         })?;
         let causality = v.attr("causality").unwrap_or("local").to_owned();
-        let allowed: &[&str] = if version == 2 { &CAUSALITIES_2 } else { &CAUSALITIES_3 };
+        let allowed: &[&str] = if version == 2 {
+            &CAUSALITIES_3[1..]
+        } else {
+            &CAUSALITIES_3
+        };
         if !allowed.contains(&causality.as_str()) {
             return Err(v.error(format!(
                 "causality=\"{causality}\" is not one of FMI {version}.0's: {}",
