@@ -55,6 +55,8 @@ pub struct ClosedLoopResult {
     pub sim_time_s: f64,
     /// Wall-clock time of the run, s.
     pub wall_time_s: f64,
+    /// Whether a path follower steered the car (the lateral metrics apply).
+    pub steered: bool,
 }
 
 /// A run's lateral control: a path follower and the localiser it reads the car's pose
@@ -175,6 +177,8 @@ pub fn run_closed_loop(
                     station_m: state.x_m,
                     lateral_m: state.lateral_m,
                     grade_rad: state.grade_rad,
+                    heading_error_rad: heading_error_rad(state, &*road),
+                    lateral_accel_mps2: lateral_accel_mps2(state),
                 });
             }
             on_row(&ClosedLoopRow {
@@ -193,5 +197,26 @@ pub fn run_closed_loop(
         error: result.err(),
         sim_time_s: last_t,
         wall_time_s: wall.elapsed().as_secs_f64(),
+        steered: lateral.is_some(),
     }
+}
+
+/// The chassis' heading less the centre line's at the car's station, within (-pi, pi],
+/// rad (positive: the car points left of the road).
+fn heading_error_rad(state: &VehicleState, road: &dyn crate::terrain::Road) -> f64 {
+    let t = road.tangent(state.x_m);
+    let e = state.yaw_rad() - t.y.atan2(t.x);
+    (e + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI
+}
+
+/// The chassis' acceleration along its left axis laid flat (the horizontal part of
+/// the acceleration across the car: v^2 kappa in a steady turn), m/s^2.
+fn lateral_accel_mps2(state: &VehicleState) -> f64 {
+    let left = state.world_from_chassis.rotation * rapier3d::math::Vector::Y;
+    let horizontal = (left.x * left.x + left.y * left.y).sqrt();
+    if horizontal <= 0.0 {
+        return 0.0;
+    }
+    let a = state.accel_world_mps2;
+    (a.x * left.x + a.y * left.y) / horizontal
 }

@@ -18,6 +18,8 @@ pub struct RunLimits {
     pub max_rms_error_kmh: Option<f64>,
     /// Largest steady-state error, km/h.
     pub max_steady_state_error_kmh: Option<f64>,
+    /// Most accelerator/brake switches a minute ([`crate::metrics::Metrics::reversals_per_min`]).
+    pub max_reversals_per_min: Option<f64>,
 }
 
 fn failure(message: String, description: String) -> TestCaseStatus {
@@ -36,19 +38,26 @@ pub fn run_case(summary: &RunSummary, limits: &RunLimits, replay: &str) -> TestC
         broken.push(format!("the run failed: {e}"));
     }
     let m = &summary.metrics;
-    for (what, value, limit) in [
-        ("RMS error", m.rms_error_kmh, limits.max_rms_error_kmh),
+    for (what, value, limit, unit) in [
+        ("RMS error", m.rms_error_kmh, limits.max_rms_error_kmh, "km/h"),
         (
             "steady-state error",
             m.steady_state_error_kmh,
             limits.max_steady_state_error_kmh,
+            "km/h",
+        ),
+        (
+            "pedal/brake reversals",
+            m.reversals_per_min,
+            limits.max_reversals_per_min,
+            "a minute",
         ),
     ] {
         let Some(limit) = limit else { continue };
         match value {
             Some(v) if v <= limit => {}
-            Some(v) => broken.push(format!("{what} {v:.4} km/h, above the limit {limit} km/h")),
-            None => broken.push(format!("{what}: not measured (limit {limit} km/h)")),
+            Some(v) => broken.push(format!("{what} {v:.4} {unit}, above the limit {limit} {unit}")),
+            None => broken.push(format!("{what}: not measured (limit {limit} {unit})")),
         }
     }
     let status = if broken.is_empty() {
@@ -62,6 +71,7 @@ pub fn run_case(summary: &RunSummary, limits: &RunLimits, replay: &str) -> TestC
     for (key, value) in [
         ("rms_error_kmh", m.rms_error_kmh),
         ("steady_state_error_kmh", m.steady_state_error_kmh),
+        ("reversals_per_min", m.reversals_per_min),
     ] {
         if let Some(v) = value {
             case.add_property((key.to_owned(), format!("{v}")));

@@ -40,6 +40,10 @@ pub struct MetricSample {
     pub lateral_m: f64,
     /// True grade of the road under the car, rad.
     pub grade_rad: f64,
+    /// The car's heading less the centre line's at its station, rad.
+    pub heading_error_rad: f64,
+    /// The car's horizontal acceleration across its heading, positive left, m/s^2.
+    pub lateral_accel_mps2: f64,
 }
 
 /// The metrics of one stretch of road, [`by_station`]'s bin.
@@ -130,6 +134,24 @@ pub struct Metrics {
     pub rms_jerk_mps3: Option<f64>,
     /// Switches between accelerator and brake.
     pub pedal_brake_reversals: Option<u64>,
+    /// Switches between accelerator and brake per minute of the run: the drivability
+    /// verdict's measure (above [`CHATTER_REVERSALS_PER_MIN`] the run is flagged).
+    #[serde(default)]
+    pub reversals_per_min: Option<f64>,
+    /// RMS of the lateral offset from the centre line, m (runs that steer).
+    #[serde(default)]
+    pub lateral_offset_rms_m: Option<f64>,
+    /// Largest |lateral offset| from the centre line, m (runs that steer).
+    #[serde(default)]
+    pub lateral_offset_max_m: Option<f64>,
+    /// RMS of the heading error (the car's heading less the centre line's), rad (runs
+    /// that steer).
+    #[serde(default)]
+    pub heading_error_rms_rad: Option<f64>,
+    /// Largest |lateral acceleration| over a [`LATERAL_ACCEL_WINDOW_S`] moving mean,
+    /// m/s^2 (runs that steer).
+    #[serde(default)]
+    pub lateral_accel_peak_mps2: Option<f64>,
     /// Median controller compute time per control step, ns.
     pub control_step_ns_median: Option<f64>,
     /// 99th percentile of the controller compute time per control step, ns.
@@ -156,11 +178,21 @@ pub enum MetricName {
     RmsJerkMps3,
     /// [`Metrics::energy_wh`].
     EnergyWh,
+    /// [`Metrics::reversals_per_min`].
+    ReversalsPerMin,
+    /// [`Metrics::lateral_offset_rms_m`].
+    LateralOffsetRmsM,
+    /// [`Metrics::lateral_offset_max_m`].
+    LateralOffsetMaxM,
+    /// [`Metrics::heading_error_rms_rad`].
+    HeadingErrorRmsRad,
+    /// [`Metrics::lateral_accel_peak_mps2`].
+    LateralAccelPeakMps2,
 }
 
 impl MetricName {
     /// Every one, in the order messages list them.
-    pub const ALL: [MetricName; 8] = [
+    pub const ALL: [MetricName; 13] = [
         MetricName::RmsErrorKmh,
         MetricName::RmsErrorAfterRiseKmh,
         MetricName::SteadyStateErrorKmh,
@@ -169,6 +201,11 @@ impl MetricName {
         MetricName::SettlingTimeS,
         MetricName::RmsJerkMps3,
         MetricName::EnergyWh,
+        MetricName::ReversalsPerMin,
+        MetricName::LateralOffsetRmsM,
+        MetricName::LateralOffsetMaxM,
+        MetricName::HeadingErrorRmsRad,
+        MetricName::LateralAccelPeakMps2,
     ];
 
     /// The name: the [`Metrics`] field (and serde's name for it).
@@ -182,6 +219,26 @@ impl MetricName {
             Self::SettlingTimeS => "settling_time_s",
             Self::RmsJerkMps3 => "rms_jerk_mps3",
             Self::EnergyWh => "energy_wh",
+            Self::ReversalsPerMin => "reversals_per_min",
+            Self::LateralOffsetRmsM => "lateral_offset_rms_m",
+            Self::LateralOffsetMaxM => "lateral_offset_max_m",
+            Self::HeadingErrorRmsRad => "heading_error_rms_rad",
+            Self::LateralAccelPeakMps2 => "lateral_accel_peak_mps2",
+        }
+    }
+
+    /// Its unit, as plots label it.
+    pub fn unit(self) -> &'static str {
+        match self {
+            Self::RmsErrorKmh | Self::RmsErrorAfterRiseKmh | Self::SteadyStateErrorKmh | Self::MaxAbsErrorKmh => "km/h",
+            Self::OvershootPct => "%",
+            Self::SettlingTimeS => "s",
+            Self::RmsJerkMps3 => "m/s^3",
+            Self::EnergyWh => "Wh",
+            Self::ReversalsPerMin => "1/min",
+            Self::LateralOffsetRmsM | Self::LateralOffsetMaxM => "m",
+            Self::HeadingErrorRmsRad => "rad",
+            Self::LateralAccelPeakMps2 => "m/s^2",
         }
     }
 
@@ -209,6 +266,11 @@ impl Metrics {
             MetricName::SettlingTimeS => self.settling_time_s,
             MetricName::RmsJerkMps3 => self.rms_jerk_mps3,
             MetricName::EnergyWh => self.energy_wh,
+            MetricName::ReversalsPerMin => self.reversals_per_min,
+            MetricName::LateralOffsetRmsM => self.lateral_offset_rms_m,
+            MetricName::LateralOffsetMaxM => self.lateral_offset_max_m,
+            MetricName::HeadingErrorRmsRad => self.heading_error_rms_rad,
+            MetricName::LateralAccelPeakMps2 => self.lateral_accel_peak_mps2,
         }
     }
 }
@@ -343,13 +405,22 @@ pub fn drive_quality(reference: &dyn SpeedReference, rows: &[MetricSample], road
         q.band_excursions_over_2s = Some(t.excursions_over_2s);
         q.longest_excursion_s = Some(t.longest_excursion_s);
     }
-    if let (Some(first), Some(last)) = (rows.first(), rows.last()) {
-        let minutes = (last.t_s - first.t_s) / 60.0;
-        if minutes > 0.0 {
-            q.reversals_per_min = Some(count_reversals(rows) as f64 / minutes);
-        }
-    }
+    q.reversals_per_min = reversals_per_min(rows);
     q
+}
+
+/// The pedal/brake reversals a minute above which a run is flagged as chattering: one
+/// switch every 3 s on average. A human driver on the standard cycles switches a few
+/// times a minute (about one stop and start a minute on UDDS); a controller that switches
+/// more wears the brake actuator and is not a car anyone would ride in (docs/metrics.md,
+/// "Drivability"). `smooth:ga-sdc` drives UDDS at 3.6 a minute, GA-SDC at 208.
+pub const CHATTER_REVERSALS_PER_MIN: f64 = 20.0;
+
+/// Reversals per minute over `rows` (`None` for a run shorter than one row step).
+fn reversals_per_min(rows: &[MetricSample]) -> Option<f64> {
+    let (first, last) = (rows.first()?, rows.last()?);
+    let minutes = (last.t_s - first.t_s) / 60.0;
+    (minutes > 0.0).then(|| count_reversals(rows) as f64 / minutes)
 }
 
 /// A run's energy: at the wheels, the motor shaft and the battery terminals, per km,
@@ -431,6 +502,34 @@ fn count_reversals(rows: &[MetricSample]) -> u64 {
     reversals
 }
 
+/// The moving mean the peak lateral acceleration is taken over, s: the acceleration of
+/// one physics step carries the suspension's and the road's vibration, which a turn's
+/// acceleration does not.
+pub const LATERAL_ACCEL_WINDOW_S: f64 = 0.5;
+
+/// Sets the lateral metrics of a run that steered from its 10 ms rows: the lateral
+/// offset's RMS and largest magnitude, the heading error's RMS, and the peak of the
+/// lateral acceleration's [`LATERAL_ACCEL_WINDOW_S`] moving mean (docs/metrics.md).
+pub fn set_lateral_metrics(m: &mut Metrics, rows: &[MetricSample]) {
+    if rows.is_empty() {
+        return;
+    }
+    let n = rows.len() as f64;
+    let rms = |f: fn(&MetricSample) -> f64| (rows.iter().map(|r| f(r).powi(2)).sum::<f64>() / n).sqrt();
+    m.lateral_offset_rms_m = Some(rms(|r| r.lateral_m));
+    m.lateral_offset_max_m = Some(rows.iter().map(|r| r.lateral_m.abs()).fold(0.0, f64::max));
+    m.heading_error_rms_rad = Some(rms(|r| r.heading_error_rad));
+    let dt = if rows.len() > 1 { rows[1].t_s - rows[0].t_s } else { 1.0 };
+    let window = ((LATERAL_ACCEL_WINDOW_S / dt).round() as usize).clamp(1, rows.len());
+    let mut sum: f64 = rows[..window].iter().map(|r| r.lateral_accel_mps2).sum();
+    let mut peak = sum.abs();
+    for k in window..rows.len() {
+        sum += rows[k].lateral_accel_mps2 - rows[k - window].lateral_accel_mps2;
+        peak = peak.max(sum.abs());
+    }
+    m.lateral_accel_peak_mps2 = Some(peak / window as f64);
+}
+
 /// Computes the metrics of a run of `reference` from its 10 ms rows and the controller's
 /// per-step compute times.
 pub fn compute(reference: &dyn SpeedReference, rows: &[MetricSample], step_ns: &[f64]) -> Metrics {
@@ -460,6 +559,7 @@ pub fn compute(reference: &dyn SpeedReference, rows: &[MetricSample], step_ns: &
         .collect();
     m.rms_jerk_mps3 = Some((jerks.iter().map(|j| j * j).sum::<f64>() / jerks.len() as f64).sqrt());
     m.pedal_brake_reversals = Some(count_reversals(rows));
+    m.reversals_per_min = reversals_per_min(rows);
     if let Some(target) = reference.set_point_mps() {
         set_point_metrics(&mut m, rows, reference.initial_speed_mps(), target);
     }
@@ -520,6 +620,48 @@ fn set_point_metrics(m: &mut Metrics, rows: &[MetricSample], initial: f64, targe
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The lateral metrics of rows with a known offset, heading error and a step of
+    /// lateral acceleration: RMS and largest offset, RMS heading error, and the peak of
+    /// the acceleration's 0.5 s mean (a 1 m/s^2 spike of one row counts a fiftieth).
+    #[test]
+    fn lateral_metrics_of_known_rows() {
+        let rows: Vec<MetricSample> = (0..200)
+            .map(|k| {
+                let t = k as f64 * 0.01;
+                MetricSample {
+                    t_s: t,
+                    v_mps: 10.0,
+                    v_ref_mps: 10.0,
+                    a_mps2: 0.0,
+                    motor_power_w: 0.0,
+                    mode: Mode::Coast,
+                    station_m: 10.0 * t,
+                    lateral_m: if k % 2 == 0 { 0.3 } else { -0.3 },
+                    grade_rad: 0.0,
+                    heading_error_rad: if k < 100 { 0.01 } else { -0.02 },
+                    lateral_accel_mps2: if k >= 120 {
+                        2.0
+                    } else if k == 50 {
+                        1.0
+                    } else {
+                        0.0
+                    },
+                }
+            })
+            .collect();
+        let mut m = Metrics::default();
+        set_lateral_metrics(&mut m, &rows);
+        assert!((m.lateral_offset_rms_m.unwrap() - 0.3).abs() < 1e-12);
+        assert_eq!(m.lateral_offset_max_m, Some(0.3));
+        let heading = ((0.01f64.powi(2) + 0.02f64.powi(2)) / 2.0).sqrt();
+        assert!((m.heading_error_rms_rad.unwrap() - heading).abs() < 1e-12);
+        assert!((m.lateral_accel_peak_mps2.unwrap() - 2.0).abs() < 1e-12);
+        let mut spike = rows.clone();
+        spike.truncate(110);
+        set_lateral_metrics(&mut m, &spike);
+        assert!((m.lateral_accel_peak_mps2.unwrap() - 1.0 / 50.0).abs() < 1e-12);
+    }
 
     /// A metric's name is serde's name for it and the name of the `Metrics` field it
     /// reads (as the summary JSON writes it).
@@ -591,6 +733,8 @@ mod set_point_tests {
                     station_m: 0.0,
                     lateral_m: 0.0,
                     grade_rad: 0.0,
+                    heading_error_rad: 0.0,
+                    lateral_accel_mps2: 0.0,
                 }
             })
             .collect()
@@ -615,6 +759,8 @@ mod set_point_tests {
                     station_m: 0.0,
                     lateral_m: 0.0,
                     grade_rad: 0.0,
+                    heading_error_rad: 0.0,
+                    lateral_accel_mps2: 0.0,
                 }
             })
             .collect();

@@ -200,6 +200,12 @@ pub trait SpeedReference: Send + Sync {
     fn speed_cap(&self) -> Option<(f64, f64)> {
         None
     }
+    /// The drive cycle this reference is, if it is one: the EPA band rule applies to
+    /// it, and the experiment warns when the vehicle cannot follow it by that rule
+    /// (the experiment's `cycle_fit`).
+    fn drive_cycle(&self) -> Option<&cycle::DriveCycle> {
+        None
+    }
 }
 
 /// Linear interpolation in the strictly increasing `xs` at `x`: the end values at and
@@ -261,6 +267,9 @@ impl SpeedReference for WithPlannerRate {
     }
     fn speed_cap(&self) -> Option<(f64, f64)> {
         self.inner.speed_cap()
+    }
+    fn drive_cycle(&self) -> Option<&cycle::DriveCycle> {
+        self.inner.drive_cycle()
     }
 }
 
@@ -350,6 +359,9 @@ impl SpeedReference for CurvatureSpeedCap {
     }
     fn road(&self) -> Option<SharedRoad> {
         self.inner.road()
+    }
+    fn drive_cycle(&self) -> Option<&cycle::DriveCycle> {
+        self.inner.drive_cycle()
     }
 }
 

@@ -608,9 +608,12 @@ fn env_u64(name: &str, default: u64) -> u64 {
         .unwrap_or(default)
 }
 
-/// Seeds the loaders refuse unmutated: the example sweep runs a controller that only
-/// `examples/custom_cli` registers.
-const REFUSED_SEEDS: &[&str] = &["stress/examples/custom-controller.toml"];
+/// Seeds the loaders refuse unmutated: the example sweeps run a controller that only
+/// `examples/custom_cli` registers and one that only Python gives.
+const REFUSED_SEEDS: &[&str] = &[
+    "stress/examples/custom-controller.toml",
+    "stress/examples/python-controller.toml",
+];
 
 /// Every seed but [`REFUSED_SEEDS`] loads as it is, so mutations start from valid files.
 #[test]

@@ -271,7 +271,7 @@ fn unclosed_table_header_names_the_header_and_its_line() {
             "unclosed-array-table",
             "[actuators.brake]",
             "[[actuators.brake]",
-            &["table header `[[actuators.brake]`", "(line 121)"],
+            &["table header `[[actuators.brake]`", "(line 122)"],
         ),
     ];
     problems.extend(run_cases(&dir, &e2o, "toml", &cases, Platform::load));
@@ -449,6 +449,12 @@ fn vehicle_value_errors_name_key_and_range() {
             "gear_ratio = 10.23",
             "gear_ratio = 1000.0",
             &["driveline.gear_ratio", "[1, 50]"],
+        ),
+        case(
+            "absurd-governed-speed",
+            "governed_speed_mps = 22.5",
+            "governed_speed_mps = 400.0",
+            &["driveline.governed_speed_mps", "400", "[1, 150] m/s"],
         ),
         case(
             "negative-rolling-resistance",

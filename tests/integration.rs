@@ -14,6 +14,7 @@ mod controllers;
 mod cornering;
 mod curved;
 mod cycles;
+mod drivability;
 mod external_process;
 mod fmu;
 mod heightmap;

@@ -167,3 +167,75 @@ fn the_path_follower_flag_selects_a_follower() {
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(stderr.contains("one of none, pure-pursuit, stanley"), "{stderr}");
 }
+
+/// The lateral metrics of a steered run (issue 30, item 3): curve-cruise on
+/// the shipped curved hill with Stanley. The peak lateral acceleration is the turn's
+/// v^2 kappa (the road's curvature at the car's station, its 0.5 s moving mean over the
+/// run's rows) within 5 %; the largest offset is the one `by_station` reports; the RMS
+/// offset and heading error are small for a follower that holds the line. The same
+/// run without a follower on a straight road has none.
+#[test]
+fn a_steered_run_reports_its_lateral_metrics() {
+    use gradbed::experiment::Experiment;
+    let exp = Experiment::builder()
+        .data_dir(common::root())
+        .terrain("curved-hill")
+        .scenario("curve-cruise")
+        .path_follower(PathFollowerKind::Stanley)
+        .build()
+        .unwrap();
+    let mut c = exp.controller(&common::registry(), "ga-sdc").unwrap();
+    let outcome = exp.run(&mut *c).unwrap();
+    let s = &outcome.summary;
+    assert!(s.error.is_none(), "{:?}", s.error);
+    let m = &s.metrics;
+    let road = gradbed::terrain::load_road(&common::terrain_path("curved-hill")).unwrap();
+    let window = (gradbed::metrics::LATERAL_ACCEL_WINDOW_S / 0.01).round() as usize;
+    let turn: Vec<f64> = outcome
+        .samples
+        .iter()
+        .map(|r| r.v_mps * r.v_mps * road.curvature_1pm(r.station_m))
+        .collect();
+    let expected = turn
+        .windows(window)
+        .map(|w| w.iter().sum::<f64>().abs() / window as f64)
+        .fold(0.0, f64::max);
+    let peak = m.lateral_accel_peak_mps2.unwrap();
+    let by_station_max = s.by_station.iter().map(|b| b.max_abs_lateral_m).fold(0.0, f64::max);
+    eprintln!(
+        "curved hill, Stanley: lateral offset RMS {:.4} m, max {:.4} m (by station {by_station_max:.4}), heading error RMS {:.5} rad, \
+         peak lateral accel {peak:.4} m/s^2 vs v^2 kappa {expected:.4}",
+        m.lateral_offset_rms_m.unwrap(),
+        m.lateral_offset_max_m.unwrap(),
+        m.heading_error_rms_rad.unwrap()
+    );
+    assert!(
+        expected > 0.5,
+        "the run should take the R = 60 m arc at speed ({expected} m/s^2)"
+    );
+    assert!(
+        common::rel_err(peak, expected) < 0.05,
+        "peak {peak} vs v^2 kappa {expected} m/s^2"
+    );
+    assert_eq!(m.lateral_offset_max_m, Some(by_station_max));
+    assert!(m.lateral_offset_rms_m.unwrap() <= by_station_max && by_station_max < 0.5);
+    assert!(m.heading_error_rms_rad.unwrap() < 0.05);
+
+    let straight = Experiment::builder()
+        .data_dir(common::root())
+        .terrain("flat")
+        .scenario("cruise-60s")
+        .build()
+        .unwrap();
+    let mut c = straight.controller(&common::registry(), "ga-sdc").unwrap();
+    let m = straight.run(&mut *c).unwrap().summary.metrics;
+    assert_eq!(
+        (
+            m.lateral_offset_rms_m,
+            m.lateral_offset_max_m,
+            m.heading_error_rms_rad,
+            m.lateral_accel_peak_mps2
+        ),
+        (None, None, None, None)
+    );
+}

@@ -356,6 +356,90 @@ fn full_pedal_on_10pct_grade_settles_at_force_balance_speed() {
     );
 }
 
+/// The 2016 Leaf at full pedal on flat ground never passes its governed 144 km/h (its
+/// motor would turn to 160 km/h): the drive force, cut linearly to zero over the
+/// governor's band below the governed speed at the driven wheels' rolling speed, meets
+/// mu_r m g + 1/2 rho Cd A v^2 with the wheels rolling inside the band, at the speed the
+/// balance gives with the measured wheel slip, within 0.05 %.
+#[test]
+fn the_leaf_at_full_pedal_stops_at_its_governed_speed() {
+    use gradbed::vehicle::powertrain::GOVERNOR_BAND_MPS;
+    let vehicle = common::vehicle("leaf-2016");
+    let governed_mps = vehicle
+        .driveline
+        .governed_speed_mps
+        .expect("the Leaf's file has a governed speed");
+    assert_eq!(governed_mps * 3.6, 144.0, "Nissan's top speed");
+    let motor_mps = vehicle.motor.max_speed_radps() / vehicle.driveline.gear_ratio * vehicle.wheel.radius_m;
+    assert!(
+        motor_mps > 1.1 * governed_mps,
+        "the motor alone would go faster ({motor_mps:.1} m/s)"
+    );
+    let load = RoadLoad::of(&vehicle);
+    let duration = 60.0;
+    let trace = run_trace(&vehicle, common::terrain("flat"), duration, 35.0, |_| FULL_PEDAL);
+    let fastest = trace.iter().map(|s| s.v_mps).fold(f64::MIN, f64::max);
+    let settled = mean_speed(&trace, duration - 2.0, duration);
+    let drift = at(&trace, duration).v_mps - at(&trace, duration - 10.0).v_mps;
+    let slip = driven_wheel_slip(&vehicle, at(&trace, duration));
+    // Full-pedal drive force at road speed v with the wheels rolling at v (1 + slip).
+    let drive_n = |v: f64| {
+        let rim_mps = v * (1.0 + slip);
+        let omega = rim_mps / vehicle.wheel.radius_m * vehicle.driveline.gear_ratio;
+        let shaft_nm =
+            vehicle.motor.torque_nm(1.0, omega) * ((governed_mps - rim_mps) / GOVERNOR_BAND_MPS).clamp(0.0, 1.0);
+        vehicle.driveline.axle_torque_nm(shaft_nm) / vehicle.wheel.radius_m
+    };
+    let expected = common::bisect(governed_mps - 2.0 * GOVERNOR_BAND_MPS, governed_mps, |v| {
+        drive_n(v) - load.forward_resistance_n(0.0, v)
+    });
+    let err = common::rel_err(settled, expected);
+    eprintln!(
+        "Leaf, full pedal, flat: fastest {fastest:.4} m/s, settled {settled:.4} m/s (drift over last 10 s {drift:+.5}), \
+         driven-wheel slip {slip:.5}; balance in the governor's band {expected:.4} m/s, rel err {:.4} %",
+        100.0 * err
+    );
+    assert!(
+        fastest < governed_mps,
+        "reached {fastest:.4} m/s, governed at {governed_mps} m/s"
+    );
+    // The governor reads the driven wheels' rolling speed, v (1 + slip).
+    let rolling_mps = settled * (1.0 + slip);
+    assert!(
+        rolling_mps > governed_mps - GOVERNOR_BAND_MPS,
+        "the wheels settled rolling at {rolling_mps:.4} m/s, below the governor's band"
+    );
+    assert!(
+        drift.abs() < 1e-3,
+        "not settled: speed changed {drift:+.5} m/s over the last 10 s"
+    );
+    assert!(
+        err < 5e-4,
+        "settled {settled:.4} m/s vs the balance's {expected:.4} m/s ({:.4} % off, allowed 0.05 %)",
+        100.0 * err
+    );
+}
+
+/// Each shipped vehicle's top-speed bound is at most its maker's (or, for the generic
+/// van, its class's) top speed, from its file's governed speed: the e2o's 81 km/h, the
+/// 2016 Leaf's 144 km/h, the van's 120 km/h.
+#[test]
+fn shipped_vehicles_are_bounded_by_their_makers_top_speeds() {
+    for (name, maker_kmh) in [("e2o", 81.0), ("leaf-2016", 144.0), ("e-van", 120.0)] {
+        let vehicle = common::vehicle(name);
+        let bound_kmh = vehicle.top_speed_bound_mps() * 3.6;
+        eprintln!("{name}: top-speed bound {bound_kmh:.2} km/h, maker's {maker_kmh} km/h");
+        assert!(
+            bound_kmh <= maker_kmh + 0.05,
+            "{name}: its top-speed bound {bound_kmh:.2} km/h passes the maker's {maker_kmh} km/h"
+        );
+        assert!(
+            vehicle.driveline.governed_speed_mps.is_some(),
+            "{name}: no governed speed"
+        );
+    }
+}
+
 /// Every shipped terrain's heightfield collider reproduces the analytic road: probed
 /// straight down every 0.37 m over 300 m of path at y = 0 and +-1 m, its height is within
 /// 1 cm of h(x) and its grade atan2(-n_x, n_z) within 0.1 degree of atan(dh/dx) (the

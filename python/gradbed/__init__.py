@@ -21,6 +21,7 @@ import numpy as np
 
 from ._gradbed import GradbedError, NativeExperiment
 from ._gradbed import main as _main
+from ._gradbed import sweep_controllers as _sweep_controllers
 
 __all__ = ["Experiment", "Result", "GradbedError", "LongitudinalEnv", "stress", "cli"]
 
@@ -219,9 +220,22 @@ def stress(
     plots: bool = False,
 ) -> int:
     """Runs the sweep file ``sweep`` into the JSON-lines result file ``out``, as
-    ``gradbed stress`` does, with ``controllers`` (name -> factory) on its
-    ``controller`` axis beside the built-ins. Returns the exit code (0 every threshold
-    met, 1 a threshold breached); see ``cli`` for threads and the GIL."""
+    ``gradbed stress`` does, with ``controllers`` (name -> factory) registered beside
+    the built-ins. The sweep runs the controllers its ``controller`` axis names (every
+    controller when it has none): a given controller the axis does not name raises
+    GradbedError before anything runs, rather than being left out unseen. Returns the
+    exit code (0 every threshold met, 1 a threshold breached); see ``cli`` for threads
+    and the GIL."""
+    given = dict(controllers or {})
+    if given:
+        axis = _sweep_controllers(os.fspath(sweep), list(given))
+        missing = [name for name in given if name not in axis]
+        if missing:
+            raise GradbedError(
+                f"{os.fspath(sweep)}: axes.controller = {axis} does not name {', '.join(missing)}: a sweep runs only "
+                f"the controllers its file lists; add {'it' if len(missing) == 1 else 'them'} to axes.controller "
+                "(or leave the axis out to run every controller)"
+            )
     args = ["stress", os.fspath(sweep), "--out", os.fspath(out)]
     if jobs is not None:
         args += ["--jobs", str(int(jobs))]
@@ -229,4 +243,4 @@ def stress(
         args.append("--resume")
     if not plots:
         args.append("--no-plots")
-    return cli(args, controllers)
+    return cli(args, given)

@@ -486,12 +486,25 @@ fn main(py: Python<'_>, args: Vec<String>, controllers: &Bound<'_, PyDict>) -> P
     }
 }
 
+/// The controllers the sweep file at `path` runs, with `controllers` registered beside
+/// the built-ins: its `controller` axis, or every controller when it has none. Bad
+/// input raises GradbedError with the loader's message (file, key, allowed values).
+#[pyfunction]
+fn sweep_controllers(path: PathBuf, controllers: Vec<String>) -> PyResult<Vec<String>> {
+    let registry = ControllerRegistry::builtin();
+    let mut names: Vec<String> = registry.names().into_iter().map(str::to_owned).collect();
+    names.extend(controllers);
+    let sweep = gradbed::stress::Sweep::load(&path, &names).map_err(|e| GradbedError::new_err(e.to_string()))?;
+    Ok(sweep.names(gradbed::stress::AxisName::CONTROLLER))
+}
+
 /// The native module.
 #[pymodule]
 fn _gradbed(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<NativeExperiment>()?;
     m.add_class::<env::NativeEnv>()?;
     m.add_function(wrap_pyfunction!(main, m)?)?;
+    m.add_function(wrap_pyfunction!(sweep_controllers, m)?)?;
     m.add("GradbedError", m.py().get_type::<GradbedError>())?;
     Ok(())
 }

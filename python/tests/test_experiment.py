@@ -199,6 +199,43 @@ def test_a_sweep_with_a_python_controller(tmp_path, monkeypatch):
         gradbed.stress(sweep, tmp_path / "x.jsonl", controllers={"py-pi": PI(), "flaky": Flaky})
 
 
+def test_a_sweep_refuses_a_python_controller_its_axis_does_not_name(tmp_path, monkeypatch):
+    """gradbed.stress with a controller the sweep's controller axis does not name
+    (stress/ci.toml lists only built-ins) raises GradbedError naming it and the axis,
+    before any run; the shipped example that names it runs it."""
+    monkeypatch.setenv("GRADBED_DATA_DIR", str(REPO))
+    out = tmp_path / "ci.jsonl"
+    with pytest.raises(gradbed.GradbedError, match=r"axes.controller = .* does not name mine"):
+        gradbed.stress(REPO / "stress" / "ci.toml", out, controllers={"mine": PI})
+    assert not out.exists()
+    example = tmp_path / "example.toml"
+    text = (REPO / "stress" / "examples" / "python-controller.toml").read_text()
+    # One grade and one mass error: the example's axes, cut to two runs.
+    text = text.replace("[0.0, 4.0, 8.0]", "[4.0]").replace("[-20.0, 0.0, 20.0]", "[0.0]")
+    example.write_text(text)
+    code = gradbed.stress(example, out, controllers={"mine": PI}, jobs=2)
+    lines = out.read_text().splitlines()
+    assert len(lines) == 2 and sum('"mine"' in line for line in lines) == 1, lines
+    assert code == 0
+
+
+def test_a_controller_that_fails_as_it_is_made_prints_its_error_not_a_table(monkeypatch, capfd):
+    """A Python controller whose constructor raises ends the run at once: `run` exits
+    1 and prints the exception, with no table of n/a metrics."""
+
+    class Broken(PI):
+        def __init__(self):
+            raise RuntimeError("no calibration file")
+
+    monkeypatch.setenv("GRADBED_DATA_DIR", str(REPO))
+    code = gradbed.cli(["run", "--controller", "broken", "--no-record"], controllers={"broken": Broken})
+    out = capfd.readouterr().out
+    assert code == 1, out
+    assert "RuntimeError: no calibration file" in out, out
+    assert "before anything could be measured" in out, out
+    assert "rise time" not in out and "n/a" not in out, out
+
+
 def test_drive_cycle_with_air_density():
     """A shipped drive cycle runs from Python, with the energy and drive-quality
     summaries, and the air density reaches the drag (a denser air costs more aero work)."""

@@ -11,7 +11,7 @@ use serde::Serialize;
 use super::record::{RecordingsDir, RunRecordings};
 use super::{CliError, Context};
 use crate::experiment::RunSummary;
-use crate::metrics::Metrics;
+use crate::metrics::{Metrics, CHATTER_REVERSALS_PER_MIN};
 use crate::record::Tee;
 
 /// Flags of `gradbed compare`.
@@ -355,14 +355,17 @@ pub fn compare_with(
     let _ = writeln!(md, "## Every metric of every run\n");
     let _ = writeln!(
         md,
-        "| controller | scenario | terrain | rise s | RMS km/h | steady km/h | overshoot % | settling s | max km/h | energy Wh | RMS jerk m/s^3 | reversals | step ns median | step ns p99 |"
+        "| controller | scenario | terrain | rise s | RMS km/h | steady km/h | overshoot % | settling s | max km/h | energy Wh | RMS jerk m/s^3 | reversals | reversals/min | lateral RMS / max m | heading RMS rad | peak lateral m/s^2 | step ns median | step ns p99 |"
     );
-    let _ = writeln!(md, "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|");
+    let _ = writeln!(
+        md,
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"
+    );
     for r in &rows {
         let m = &r.metrics;
         let _ = writeln!(
             md,
-            "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
+            "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
             r.controller,
             r.scenario,
             r.terrain,
@@ -375,10 +378,24 @@ pub fn compare_with(
             cell(m.energy_wh, 2),
             cell(m.rms_jerk_mps3, 2),
             m.pedal_brake_reversals.map_or("n/a".into(), |x| x.to_string()),
+            reversal_rate_cell(m.reversals_per_min),
+            match (m.lateral_offset_rms_m, m.lateral_offset_max_m) {
+                (Some(rms), Some(max)) => format!("{rms:.3} / {max:.3}"),
+                _ => "n/a".into(),
+            },
+            cell(m.heading_error_rms_rad, 4),
+            cell(m.lateral_accel_peak_mps2, 2),
             cell(m.control_step_ns_median, 0),
             cell(m.control_step_ns_p99, 0),
         );
     }
+    let _ = writeln!(
+        md,
+        "\nA rate above {:.0} reversals a minute (one switch every {:.0} s) is marked `chatter`: no car is driven so \
+         (docs/metrics.md, Drivability).",
+        CHATTER_REVERSALS_PER_MIN,
+        60.0 / CHATTER_REVERSALS_PER_MIN
+    );
     let median = |c: &str| {
         let mut v: Vec<f64> = rows
             .iter()
@@ -401,6 +418,14 @@ pub fn compare_with(
         markdown: md,
         inputs,
     })
+}
+
+/// A run's reversals a minute, marked `chatter` above [`CHATTER_REVERSALS_PER_MIN`].
+pub(super) fn reversal_rate_cell(rate: Option<f64>) -> String {
+    match rate {
+        Some(r) if r > CHATTER_REVERSALS_PER_MIN => format!("{r:.1} chatter"),
+        _ => cell(rate, 1),
+    }
 }
 
 /// The recordings in `boxed`, borrowed (an `Option` does not coerce its content's

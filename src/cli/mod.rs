@@ -303,6 +303,10 @@ pub struct JunitArgs {
     /// Fail a run whose steady-state error exceeds this, km/h.
     #[arg(long = "max-steady-state-kmh", value_name = "KMH", value_parser = f64_in(0.0, 1000.0))]
     pub max_steady_state_kmh: Option<f64>,
+    /// Fail a run that switches between accelerator and brake more often than this a
+    /// minute (20 is gradbed's drivability limit: docs/metrics.md, Drivability).
+    #[arg(long = "max-reversals-per-min", value_name = "N", value_parser = f64_in(0.0, 6000.0))]
+    pub max_reversals_per_min: Option<f64>,
 }
 
 impl JunitArgs {
@@ -311,6 +315,7 @@ impl JunitArgs {
         crate::junit::RunLimits {
             max_rms_error_kmh: self.max_rms_kmh,
             max_steady_state_error_kmh: self.max_steady_state_kmh,
+            max_reversals_per_min: self.max_reversals_per_min,
         }
     }
 
@@ -338,9 +343,16 @@ impl JunitArgs {
             .map_err(CliError::bad_input)?;
         }
         match failed.first() {
-            Some(first) if self.max_rms_kmh.is_some() || self.max_steady_state_kmh.is_some() => Err(
-                CliError::run_failed(anyhow::anyhow!("{} of the runs broke a limit: {first}", failed.len())),
-            ),
+            Some(first)
+                if self.max_rms_kmh.is_some()
+                    || self.max_steady_state_kmh.is_some()
+                    || self.max_reversals_per_min.is_some() =>
+            {
+                Err(CliError::run_failed(anyhow::anyhow!(
+                    "{} of the runs broke a limit: {first}",
+                    failed.len()
+                )))
+            }
             _ => Ok(()),
         }
     }

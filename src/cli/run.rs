@@ -182,6 +182,15 @@ pub fn print_summary(s: &RunSummary) {
         s.controller,
         s.seed
     );
+    // A run that ended before it had two rows to measure (a controller that failed as
+    // it was made, or at its first step) has no metrics: say why, not a table of n/a.
+    if let (Some(e), true) = (&s.error, *m == crate::metrics::Metrics::default()) {
+        outln!(
+            "  run ended at {:.2} s, before anything could be measured: {e}",
+            s.sim_time_s
+        );
+        return;
+    }
     // A set-point's saturated rise dominates the whole-run RMS: its tracking after the
     // rise comes first.
     if m.rms_error_after_rise_kmh.is_some() {
@@ -205,9 +214,22 @@ pub fn print_summary(s: &RunSummary) {
     outln!("  energy (motor shaft)     {:>10} Wh", fmt_opt(m.energy_wh, 2));
     outln!("  RMS jerk                 {:>10} m/s^3", fmt_opt(m.rms_jerk_mps3, 2));
     outln!(
-        "  pedal/brake reversals    {:>10}",
-        m.pedal_brake_reversals.map_or("n/a".into(), |r| r.to_string())
+        "  pedal/brake reversals    {:>10} ({} a minute; drivable up to {:.0})",
+        m.pedal_brake_reversals.map_or("n/a".into(), |r| r.to_string()),
+        fmt_opt(m.reversals_per_min, 1),
+        crate::metrics::CHATTER_REVERSALS_PER_MIN
     );
+    if let (Some(rms), Some(max)) = (m.lateral_offset_rms_m, m.lateral_offset_max_m) {
+        outln!("  lateral offset RMS / max {rms:>10.3} / {max:.3} m");
+        outln!(
+            "  heading error RMS        {:>10} rad",
+            fmt_opt(m.heading_error_rms_rad, 4)
+        );
+        outln!(
+            "  peak lateral accel (0.5 s) {:>8} m/s^2",
+            fmt_opt(m.lateral_accel_peak_mps2, 2)
+        );
+    }
     if let Some(q) = &s.drive_quality {
         outln!(
             "  SAE J2951 RMSSE / ER / DR {:>9} km/h / {} % / {} %",
@@ -240,6 +262,9 @@ pub fn print_summary(s: &RunSummary) {
         s.wall_time_s,
         s.real_time_factor
     );
+    for w in &s.warnings {
+        outln!("  warning: {w}");
+    }
     if let Some(e) = &s.error {
         outln!("  run ended early: {e}");
     }

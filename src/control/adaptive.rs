@@ -348,13 +348,7 @@ impl Controller for AdaptiveGaSdc {
         let out = self.inner.step(&seen, dt_s);
         self.demanded.push(self.inner.last_step().accel_mps2, dt_s);
         let force_n = match out.mode {
-            Mode::Drive => {
-                let omega = self.model.wheel_speed_radps(m.speed_mps) * self.model.driveline.gear_ratio;
-                self.model
-                    .driveline
-                    .axle_torque_nm(self.model.motor.torque_nm(out.command.pedal, omega))
-                    / self.model.wheel_radius_m
-            }
+            Mode::Drive => self.model.drive_force_n(out.command.pedal, m.speed_mps),
             // Braking: the (negative) force GA-SDC asked the brakes for, which the model's
             // inversion gave them unless they saturated.
             Mode::Brake => self.inner.last_step().force_n.min(0.0),

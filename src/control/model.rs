@@ -85,10 +85,19 @@ impl LongitudinalModel {
         self.wheel_radius_m * force_n / (self.driveline.gear_ratio * self.driveline.efficiency)
     }
 
+    /// The drive force at accelerator `pedal` and `speed_mps`, the governor's cut
+    /// included, N.
+    pub fn drive_force_n(&self, pedal: f64, speed_mps: f64) -> f64 {
+        let omega = self.wheel_speed_radps(speed_mps) * self.driveline.gear_ratio;
+        let shaft_nm = self
+            .driveline
+            .governed_torque_nm(self.motor.torque_nm(pedal, omega), speed_mps);
+        self.driveline.axle_torque_nm(shaft_nm) / self.wheel_radius_m
+    }
+
     /// The largest drive force at `speed_mps`, N.
     pub fn max_drive_force_n(&self, speed_mps: f64) -> f64 {
-        let omega = self.wheel_speed_radps(speed_mps) * self.driveline.gear_ratio;
-        self.driveline.axle_torque_nm(self.motor.torque_nm(1.0, omega)) / self.wheel_radius_m
+        self.drive_force_n(1.0, speed_mps)
     }
 
     /// The largest brake force (positive) at `speed_mps`, N.
@@ -102,7 +111,13 @@ impl LongitudinalModel {
     pub fn actuation_for_force(&self, force_n: f64, speed_mps: f64) -> Actuation {
         let omega_wheel = self.wheel_speed_radps(speed_mps);
         if force_n > 0.0 {
-            let torque = self.motor_torque_for_force_nm(force_n);
+            // The governor passes a fraction of the motor's torque: ask the motor for
+            // the torque before it (any pedal gives nothing past the governed speed).
+            let passed = self.driveline.governor_fraction(speed_mps);
+            if passed <= 0.0 {
+                return Actuation::Pedal(1.0);
+            }
+            let torque = self.motor_torque_for_force_nm(force_n) / passed;
             Actuation::Pedal(
                 self.motor
                     .pedal_for_torque(torque, omega_wheel * self.driveline.gear_ratio),

@@ -154,12 +154,87 @@ pub struct RunSummary {
     pub air_density_kgpm3: f64,
     /// The physics failure that ended the run early, if any.
     pub error: Option<String>,
+    /// What the run's user should know that did not stop it ([`RunWarning`]): the
+    /// printed summary's `warning:` lines.
+    pub warnings: Vec<RunWarning>,
     /// Whether the run was stopped by an interrupt (Ctrl-C) rather than finishing.
     #[serde(skip)]
     pub interrupted: bool,
     /// Where the result came from (set by whoever writes it: `run --json`).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub provenance: Option<crate::provenance::Provenance>,
+}
+
+/// Something about a finished run that its user should know, which did not stop it:
+/// a verdict on how it was driven, or on whether its speed reference could be driven
+/// at all. The summary JSON's `warnings`, each with its `kind`.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum RunWarning {
+    /// The controller switched between accelerator and brake more often than
+    /// [`crate::metrics::CHATTER_REVERSALS_PER_MIN`] a minute: it chatters, and no car
+    /// would be driven so (docs/metrics.md, "Drivability").
+    Chatter {
+        /// The run's switches a minute.
+        reversals_per_min: f64,
+        /// The drivability limit, switches a minute.
+        limit_per_min: f64,
+    },
+    /// The run's drive cycle is beyond the vehicle by the EPA band rule even on flat
+    /// ground ([`cycle_fit`]): its speed error measures the vehicle, not the controller.
+    CycleBeyondVehicle {
+        /// The cycle's name.
+        cycle: String,
+        /// What limits the vehicle: its top speed, or the shortfall at full power.
+        reason: String,
+    },
+}
+
+impl std::fmt::Display for RunWarning {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Chatter {
+                reversals_per_min,
+                limit_per_min,
+            } => write!(
+                f,
+                "the controller switched between accelerator and brake {reversals_per_min:.1} times a minute, more than \
+                 the {limit_per_min:.0} a minute of a drivable car (docs/metrics.md, Drivability): it chatters"
+            ),
+            Self::CycleBeyondVehicle { cycle, reason } => write!(
+                f,
+                "the vehicle cannot follow drive cycle {cycle} within the EPA band even on flat ground: {reason}; \
+                 the speed error measures the vehicle, not the controller"
+            ),
+        }
+    }
+}
+
+/// The warnings of a run with `metrics` against `reference` driven by `vehicle` in air
+/// of density `rho_kgpm3`.
+fn run_warnings(
+    metrics: &Metrics,
+    reference: Option<&dyn SpeedReference>,
+    vehicle: &VehicleParams,
+    rho_kgpm3: f64,
+) -> Vec<RunWarning> {
+    let mut warnings = Vec::new();
+    if let Some(cycle) = reference.and_then(|r| r.drive_cycle()) {
+        if let Err(reason) = cycle_fit(vehicle, cycle, rho_kgpm3) {
+            warnings.push(RunWarning::CycleBeyondVehicle {
+                cycle: cycle.name.clone(),
+                reason,
+            });
+        }
+    }
+    let limit = crate::metrics::CHATTER_REVERSALS_PER_MIN;
+    if let Some(rate) = metrics.reversals_per_min.filter(|&r| r > limit) {
+        warnings.push(RunWarning::Chatter {
+            reversals_per_min: rate,
+            limit_per_min: limit,
+        });
+    }
+    warnings
 }
 
 /// What a run produced.
@@ -406,10 +481,13 @@ impl Experiment {
             },
         );
         controller.end_run();
-        let metrics = match reference {
+        let mut metrics = match reference {
             Some(r) => compute(r, &result.samples, &result.step_ns),
             None => Metrics::default(),
         };
+        if result.steered {
+            crate::metrics::set_lateral_metrics(&mut metrics, &result.samples);
+        }
         let drive_quality = reference.map(|r| drive_quality(r, &result.samples, &self.road_load()));
         let by_station = crate::metrics::by_station(&result.samples, crate::metrics::STATION_BIN_M);
         let end = sim.state();
@@ -418,6 +496,7 @@ impl Experiment {
             end.x_m - self.terrain.start_station_m(),
             end.battery.map(|b| b.soc),
         );
+        let warnings = run_warnings(&metrics, reference, vehicle, self.air_density_kgpm3);
         let summary = RunSummary {
             vehicle: self.vehicle_name.clone(),
             terrain: self.terrain.name().to_owned(),
@@ -440,10 +519,15 @@ impl Experiment {
                 .is_some_and(|e| e.kind == SimErrorKind::Interrupted),
             provenance: None,
             error: result.error.as_ref().map(|e| e.to_string()),
+            warnings,
         };
         if let Some(w) = rows {
             if let Some(e) = &result.error {
                 w.sink.event(e.t_s, EventKind::Failure, &e.to_string());
+            }
+            for warning in &summary.warnings {
+                w.sink
+                    .event(summary.sim_time_s, EventKind::Warning, &warning.to_string());
             }
             if w.error.is_none() {
                 if let Ok(document) = serde_json::to_value(&summary) {

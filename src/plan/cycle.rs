@@ -570,6 +570,9 @@ impl SpeedReference for DriveCycle {
     fn road(&self) -> Option<SharedRoad> {
         DriveCycle::road(self).map(|t| Arc::new(t) as SharedRoad)
     }
+    fn drive_cycle(&self) -> Option<&DriveCycle> {
+        Some(self)
+    }
 }
 
 #[cfg(test)]

@@ -695,7 +695,7 @@ impl Simulation {
             / driven_count;
         self.motor_speed_radps = mean_driven_omega * v.driveline.gear_ratio;
         let omega_m = self.motor_speed_radps;
-        let mut drive_nm = v.motor.torque_nm(self.pedal.position, omega_m);
+        let mut drive_nm = v.motor_torque_nm(self.pedal.position, omega_m);
         // The battery's power limits reach the shaft through the drive's efficiency.
         let (charge_limit_w, discharge_limit_w) = match (&v.battery, &self.battery) {
             (Some(p), Some(b)) => {
@@ -739,7 +739,7 @@ impl Simulation {
         // driven wheels' mean, so a wheel moves it by gear_ratio / driven_count.
         let axle_at = |speed: f64| {
             v.driveline
-                .axle_torque_nm(v.motor.torque_nm(self.pedal.position, speed))
+                .axle_torque_nm(v.motor_torque_nm(self.pedal.position, speed))
         };
         let axle_slope = (axle_at(self.motor_speed_radps + MOTOR_SLOPE_STEP_RADPS)
             - axle_at(self.motor_speed_radps - MOTOR_SLOPE_STEP_RADPS))

@@ -1,7 +1,8 @@
 //! Plots of a sweep, PNG and SVG (plotters), written beside the result file:
 //! - `STEM-METRIC-vs-AXIS`: the metric against an axis, per controller: median line
-//!   with the 5-95 % band;
-//! - `STEM-heatmap-CONTROLLER`: the metric's median over two axes (the controller's name
+//!   with the 5-95 % range as a bar, the controllers side by side at each value;
+//! - `STEM-heatmap-CONTROLLER`: the metric's median over two axes, on one colour scale
+//!   for all the sweep's controllers, with its colour bar (the controller's name
 //!   made a safe part of a file name by [`file_name_parts`]: `exec:python3 c.py` gives
 //!   `exec_python3_c.py`).
 //!
@@ -101,6 +102,18 @@ fn curves(sweep: &Sweep, records: &[&RunRecord], x: AxisName, metric_name: Metri
         .collect()
 }
 
+/// How far apart neighbouring controllers' points are drawn at one axis value: the
+/// controllers share 30 % of the smallest gap between axis values (of a tenth of the
+/// axis' span when there is one value).
+fn dodge_width(curves: &[Curve], span: f64) -> f64 {
+    let mut xs: Vec<f64> = curves.iter().flat_map(|(_, p)| p.iter().map(|q| q.0)).collect();
+    xs.sort_by(f64::total_cmp);
+    xs.dedup();
+    let gap = xs.windows(2).map(|w| w[1] - w[0]).fold(f64::INFINITY, f64::min);
+    let gap = if gap.is_finite() { gap } else { 0.1 * span };
+    0.3 * gap / curves.len().max(1) as f64
+}
+
 fn padded(lo: f64, hi: f64) -> (f64, f64) {
     if hi > lo {
         let pad = 0.04 * (hi - lo);
@@ -129,7 +142,11 @@ fn draw_curves<DB: DrawingBackend>(
         .flat_map(|(_, p)| p.iter().map(|q| q.3))
         .filter(|y| y.is_finite())
         .fold(0.0, f64::max);
-    let (x0, x1) = padded(x0, x1);
+    // Each controller's points sit a little to the side of the axis value (dodged), with
+    // their 5-95 % range as a bar: overlapping filled bands could not be told apart.
+    let dodge = dodge_width(curves, x1 - x0);
+    let spread = 0.5 * (curves.len() as f64 - 1.0).max(0.0) * dodge + 0.3 * dodge;
+    let (x0, x1) = padded(x0 - spread, x1 + spread);
     let mut chart = ChartBuilder::on(&root)
         .caption(title, ("sans-serif", 22))
         .margin(16)
@@ -144,23 +161,31 @@ fn draw_curves<DB: DrawingBackend>(
         .label_style(("sans-serif", 15))
         .draw()
         .map_err(err)?;
+    let n = curves.len() as f64;
     for (k, (name, points)) in curves.iter().enumerate() {
         let color = SERIES_COLORS[k % SERIES_COLORS.len()];
-        let mut band: Vec<(f64, f64)> = points.iter().map(|q| (q.0, q.3)).collect();
-        band.extend(points.iter().rev().map(|q| (q.0, q.1)));
-        chart
-            .draw_series(std::iter::once(Polygon::new(band, color.mix(0.18).filled())))
-            .map_err(err)?;
+        let dx = (k as f64 - 0.5 * (n - 1.0)) * dodge;
+        let cap = 0.3 * dodge;
         chart
             .draw_series(LineSeries::new(
-                points.iter().map(|q| (q.0, q.2)),
+                points.iter().map(|q| (q.0 + dx, q.2)),
                 color.stroke_width(2),
             ))
             .map_err(err)?
-            .label(format!("{name} (median, 5-95 % band)"))
+            .label(format!("{name} (median; bar: 5-95 %)"))
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
         chart
-            .draw_series(points.iter().map(|q| Circle::new((q.0, q.2), 3, color.filled())))
+            .draw_series(points.iter().flat_map(|q| {
+                let x = q.0 + dx;
+                [
+                    PathElement::new(vec![(x, q.1), (x, q.3)], color.stroke_width(2)),
+                    PathElement::new(vec![(x - cap, q.1), (x + cap, q.1)], color.stroke_width(2)),
+                    PathElement::new(vec![(x - cap, q.3), (x + cap, q.3)], color.stroke_width(2)),
+                ]
+            }))
+            .map_err(err)?;
+        chart
+            .draw_series(points.iter().map(|q| Circle::new((q.0 + dx, q.2), 4, color.filled())))
             .map_err(err)?;
     }
     chart
@@ -198,20 +223,69 @@ fn grid(sweep: &Sweep, runs: &[&RunRecord], a: AxisName, b: AxisName, metric_nam
     (xs, ys, cells)
 }
 
+/// The colour scale every heatmap of a sweep shares: the lowest and highest median of
+/// any controller's cells (a flat scale is widened so it has a span).
+fn shared_scale(grids: &[Grid]) -> (f64, f64) {
+    let (lo, hi) = grids
+        .iter()
+        .flat_map(|g| g.2.values())
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| (a.min(v), b.max(v)));
+    (lo, if hi > lo { hi } else { lo + 1e-9 })
+}
+
+/// Width of a heatmap's colour bar area (bar, ticks and the metric's name), px.
+const COLOR_BAR_AREA_PX: u32 = 130;
+/// Steps the colour bar is drawn in.
+const COLOR_BAR_STEPS: u32 = 120;
+
+/// The colour bar: the scale from `lo` (bottom) to `hi`, ticks in the metric's unit.
+fn draw_color_bar<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    (lo, hi): (f64, f64),
+    desc: &str,
+) -> Result<(), String> {
+    let mut bar = ChartBuilder::on(area)
+        .margin_top(54)
+        .margin_bottom(64)
+        .margin_right(8)
+        .y_label_area_size(0)
+        .right_y_label_area_size(70)
+        .build_cartesian_2d(0.0..1.0, lo..hi)
+        .map_err(err)?;
+    bar.configure_mesh()
+        .disable_mesh()
+        .disable_x_axis()
+        .y_desc(desc)
+        .y_labels(12)
+        .label_style(("sans-serif", 14))
+        .draw()
+        .map_err(err)?;
+    let step = (hi - lo) / f64::from(COLOR_BAR_STEPS);
+    bar.draw_series((0..COLOR_BAR_STEPS).map(|k| {
+        let v0 = lo + step * f64::from(k);
+        let color = ViridisRGB::get_color_normalized(v0 + 0.5 * step, lo, hi);
+        Rectangle::new([(0.0, v0), (1.0, v0 + step)], color.filled())
+    }))
+    .map_err(err)?;
+    Ok(())
+}
+
 fn draw_heatmap<DB: DrawingBackend>(
     root: DrawingArea<DB, Shift>,
     title: &str,
     x_desc: &str,
     y_desc: &str,
     (xs, ys, cells): &Grid,
+    scale: (f64, f64),
+    value_desc: &str,
 ) -> Result<(), String> {
     root.fill(&WHITE).map_err(err)?;
-    let (lo, hi) = cells
-        .values()
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| (a.min(v), b.max(v)));
-    let hi = if hi > lo { hi } else { lo + 1e-9 };
+    let (lo, hi) = scale;
+    let (width, _) = root.dim_in_pixel();
+    let (main, bar_area) = root.split_horizontally(width.saturating_sub(COLOR_BAR_AREA_PX));
+    draw_color_bar(&bar_area, scale, value_desc)?;
     let (nx, ny) = (xs.len() as u32, ys.len() as u32);
-    let mut chart = ChartBuilder::on(&root)
+    let mut chart = ChartBuilder::on(&main)
         .caption(title, ("sans-serif", 22))
         .margin(16)
         .x_label_area_size(48)
@@ -357,23 +431,36 @@ fn write_plots(sweep: &Sweep, records: &BTreeMap<u64, RunRecord>, results: &Path
         if !c.is_empty() {
             let title = format!("{} against {}", spec.metric, spec.x.key());
             let name = format!("-{}-vs-{}", spec.metric, spec.x.key());
-            let (xd, yd) = (axis_desc(spec.x), spec.metric.to_string());
+            let (xd, yd) = (axis_desc(spec.x), format!("{} ({})", spec.metric, spec.metric.unit()));
             png_and_svg!(results, name, written, draw_curves(&title, &xd, &yd, &c));
         }
     }
     if let Some((a, b)) = spec.heatmap {
         let controllers = sweep.names(AxisName::CONTROLLER);
-        for (c, stem) in controllers.iter().zip(file_name_parts(&controllers)) {
-            let c = c.clone();
-            let mine: Vec<&RunRecord> = all.iter().copied().filter(|r| r.params.controller == c).collect();
-            let g = grid(sweep, &mine, a, b, spec.metric);
+        let grids: Vec<Grid> = controllers
+            .iter()
+            .map(|c| {
+                let mine: Vec<&RunRecord> = all.iter().copied().filter(|r| r.params.controller == *c).collect();
+                grid(sweep, &mine, a, b, spec.metric)
+            })
+            .collect();
+        // One colour scale for the metric across the controllers' heatmaps, so the same
+        // colour is the same value in each.
+        let scale = shared_scale(&grids);
+        let value_desc = format!("median {} ({})", spec.metric, spec.metric.unit());
+        for ((c, stem), g) in controllers.iter().zip(file_name_parts(&controllers)).zip(&grids) {
             if g.2.is_empty() {
                 continue;
             }
             let title = format!("{c}: median {} over {} and {}", spec.metric, a.key(), b.key());
             let name = format!("-heatmap-{stem}");
             let (xd, yd) = (axis_desc(a), axis_desc(b));
-            png_and_svg!(results, name, written, draw_heatmap(&title, &xd, &yd, &g));
+            png_and_svg!(
+                results,
+                name,
+                written,
+                draw_heatmap(&title, &xd, &yd, g, scale, &value_desc)
+            );
         }
     }
     Ok(written)
@@ -382,6 +469,21 @@ fn write_plots(sweep: &Sweep, records: &BTreeMap<u64, RunRecord>, results: &Path
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Every heatmap of a sweep shares one scale, the lowest to the highest median of
+    /// any controller's cells; a flat one is widened to have a span.
+    #[test]
+    fn heatmaps_share_one_colour_scale() {
+        let grid = |cells: &[((usize, usize), f64)]| -> Grid {
+            (vec!["0".into()], vec!["0".into()], cells.iter().copied().collect())
+        };
+        let ga = grid(&[((0, 0), 0.18), ((0, 1), 0.95)]);
+        let pid = grid(&[((0, 0), 0.85), ((0, 1), 1.48)]);
+        assert_eq!(shared_scale(&[ga.clone(), pid]), (0.18, 1.48));
+        let flat = grid(&[((0, 0), 2.0)]);
+        let (lo, hi) = shared_scale(&[flat]);
+        assert!(lo == 2.0 && hi > lo);
+    }
 
     #[test]
     fn controller_names_become_safe_distinct_file_name_parts() {

@@ -252,6 +252,9 @@ pub struct Report {
     pub failures: Vec<Failure>,
     /// Threshold verdicts.
     pub thresholds: Vec<ThresholdVerdict>,
+    /// How the drawn axes were sampled ([`Sweep::sampling_rule`]); absent without one.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub sampling: Option<String>,
     /// Where it came from (set by whoever writes it: `gradbed stress`).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub provenance: Option<crate::provenance::Provenance>,
@@ -343,6 +346,7 @@ pub fn build(sweep: &Sweep, fingerprint: &str, records: &BTreeMap<u64, RunRecord
         tables,
         failures,
         thresholds,
+        sampling: sweep.sampling_rule(),
         provenance: None,
         replay_flags: sweep.overrides.flags(),
     }
@@ -438,6 +442,9 @@ pub fn render(report: &Report, sweep_path: &str, max_failures_listed: usize) -> 
         "{} runs of {} (sweep {})",
         report.runs, report.expected_runs, report.sweep
     );
+    if let Some(rule) = &report.sampling {
+        let _ = writeln!(s, "sampling: {rule}");
+    }
     for t in &report.tables {
         let _ = writeln!(
             s,

@@ -593,6 +593,28 @@ impl Sweep {
         self.cells() * self.samples
     }
 
+    /// How the drawn axes are sampled, a sentence for the report; `None` without one.
+    pub fn sampling_rule(&self) -> Option<String> {
+        let drawn: Vec<&str> = self
+            .axes
+            .iter()
+            .filter(|a| matches!(a.values, AxisValues::Distribution(_)))
+            .map(|a| a.name.key())
+            .collect();
+        if drawn.is_empty() {
+            return None;
+        }
+        let (axes, n) = (drawn.join(", "), self.samples);
+        Some(if self.common_draws {
+            format!(
+                "{axes} drawn {n} times, the same {n} draws in every cell (common_draws = true: draw k meets the same \
+                 values, noise and road in each cell); common_draws = false draws anew for every run"
+            )
+        } else {
+            format!("{axes} drawn anew for every run, {n} per cell (common_draws = false)")
+        })
+    }
+
     /// The names listed on a text axis.
     pub fn names(&self, name: AxisName) -> Vec<String> {
         match &self.axis(name).values {

@@ -275,8 +275,20 @@ impl VehicleParams {
     }
 
     /// A speed the vehicle cannot exceed under its own power on flat ground: the motor's
-    /// speed limit through the gearbox, m/s.
+    /// speed limit through the gearbox, or the governed speed if lower, m/s.
     pub fn top_speed_bound_mps(&self) -> f64 {
-        self.motor.max_speed_radps() / self.driveline.gear_ratio * self.wheel.radius_m
+        let motor_mps = self.motor.max_speed_radps() / self.driveline.gear_ratio * self.wheel.radius_m;
+        self.driveline
+            .governed_speed_mps
+            .map_or(motor_mps, |g| motor_mps.min(g))
+    }
+
+    /// The motor's shaft torque at accelerator `pedal` and shaft speed `omega_radps`,
+    /// as the governor passes it (the road speed the shaft's speed means through the
+    /// gearbox and the wheel), N m.
+    pub fn motor_torque_nm(&self, pedal: f64, omega_radps: f64) -> f64 {
+        let road_speed_mps = omega_radps / self.driveline.gear_ratio * self.wheel.radius_m;
+        self.driveline
+            .governed_torque_nm(self.motor.torque_nm(pedal, omega_radps), road_speed_mps)
     }
 }

@@ -182,14 +182,48 @@ pub struct DrivelineParams {
     pub efficiency: f64,
     /// The driven axle.
     pub driven_axle: DrivenAxle,
+    /// The road speed the vehicle's controller governs it to, m/s (the maker's top
+    /// speed): the drive torque falls linearly to zero over the last
+    /// [`GOVERNOR_BAND_MPS`] below it (generating torque is untouched). None: only the
+    /// motor's own limits.
+    #[serde(default)]
+    pub governed_speed_mps: Option<f64>,
 }
+
+/// The speed band below a governed speed over which the governor takes the drive
+/// torque from full to zero, m/s (2 km/h).
+pub const GOVERNOR_BAND_MPS: f64 = 2.0 / 3.6;
 
 impl DrivelineParams {
     /// Checks ranges.
     pub fn check(&self, c: &Checker) -> Result<(), ConfigError> {
         check!(c, range, "driveline.", self.gear_ratio, 1.0, 50.0, "")?;
         check!(c, range_open_low, "driveline.", self.efficiency, 0.0, 1.0, "")?;
+        if let Some(governed_speed_mps) = self.governed_speed_mps {
+            check!(c, range, "driveline.", governed_speed_mps, 1.0, 150.0, "m/s")?;
+        }
         Ok(())
+    }
+
+    /// The fraction of the motor's drive torque the governor lets through at road speed
+    /// `road_speed_mps` (the driven wheels' rolling speed): 1 up to [`GOVERNOR_BAND_MPS`]
+    /// below the governed speed, 0 at and above it, linear between; 1 without a governor.
+    pub fn governor_fraction(&self, road_speed_mps: f64) -> f64 {
+        match self.governed_speed_mps {
+            Some(governed_mps) => ((governed_mps - road_speed_mps.abs()) / GOVERNOR_BAND_MPS).clamp(0.0, 1.0),
+            None => 1.0,
+        }
+    }
+
+    /// A motor's shaft torque `motor_torque_nm` as the governor passes it at road speed
+    /// `road_speed_mps`: drive torque scaled by [`Self::governor_fraction`], generating
+    /// torque as it is.
+    pub fn governed_torque_nm(&self, motor_torque_nm: f64, road_speed_mps: f64) -> f64 {
+        if motor_torque_nm > 0.0 {
+            motor_torque_nm * self.governor_fraction(road_speed_mps)
+        } else {
+            motor_torque_nm
+        }
     }
 
     /// Total torque at the driven axle (N m) for a motor shaft torque.
@@ -248,8 +282,32 @@ mod tests {
             gear_ratio: 10.0,
             efficiency: 0.8,
             driven_axle: DrivenAxle::Rear,
+            governed_speed_mps: None,
         };
         assert!((d.axle_torque_nm(10.0) - 80.0).abs() < 1e-12);
         assert!((d.axle_torque_nm(-10.0) + 125.0).abs() < 1e-12);
+    }
+
+    /// The governor passes the whole drive torque below its band, none at or above the
+    /// governed speed, the straight line between, and generating torque always.
+    #[test]
+    fn governor_cuts_drive_torque_over_its_band() {
+        let d = DrivelineParams {
+            gear_ratio: 8.19,
+            efficiency: 0.97,
+            driven_axle: DrivenAxle::Front,
+            governed_speed_mps: Some(40.0),
+        };
+        assert_eq!(d.governed_torque_nm(200.0, 40.0 - GOVERNOR_BAND_MPS), 200.0);
+        assert_eq!(d.governed_torque_nm(200.0, 10.0), 200.0);
+        assert!((d.governed_torque_nm(200.0, 40.0 - 0.25 * GOVERNOR_BAND_MPS) - 50.0).abs() < 1e-9);
+        assert_eq!(d.governed_torque_nm(200.0, 40.0), 0.0);
+        assert_eq!(d.governed_torque_nm(200.0, 45.0), 0.0);
+        assert_eq!(d.governed_torque_nm(-30.0, 45.0), -30.0);
+        let free = DrivelineParams {
+            governed_speed_mps: None,
+            ..d
+        };
+        assert_eq!(free.governed_torque_nm(200.0, 45.0), 200.0);
     }
 }
