@@ -454,3 +454,43 @@ fn bad_survey_inputs_name_file_and_key() {
     ))
     .unwrap();
 }
+
+/// A CSV or GPX terrain without `start_station_m` starts the car at the profile's
+/// first station plus the 20 m run-up (the documented default of 0 lay before every
+/// survey's run-up and was always refused), and runs from there; a start given still
+/// wins.
+#[test]
+fn a_survey_without_a_start_station_starts_after_its_run_up() {
+    let dir = TempDir::new().unwrap();
+    fs::write(
+        dir.path().join("p.csv"),
+        "distance_m,elevation_m\n100,5\n150,6\n200,6.5\n300,7\n",
+    )
+    .unwrap();
+    let body = "description = \"x\"\n\n[surface]\nname = \"dry\"\nfriction_scale = 1.0\n\n[profile]\nkind = \"csv\"\npath = \"p.csv\"\n";
+    let path = dir.path().join("csv.toml");
+    fs::write(&path, body).unwrap();
+    let terrain = Terrain::load(&path).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(terrain.start_station_m, 120.0);
+    let given = dir.path().join("given.toml");
+    fs::write(&given, format!("start_station_m = 150.0\n{body}")).unwrap();
+    assert_eq!(Terrain::load(&given).unwrap().start_station_m, 150.0);
+    // The shipped GPX survey without its start: its track's first station (0) + 20 m.
+    let gpx_dir = common::root().join("terrains");
+    let shipped = fs::read_to_string(gpx_dir.join("synthetic-survey.toml")).unwrap();
+    let unstarted: String = shipped
+        .lines()
+        .filter(|l| !l.starts_with("start_station_m"))
+        .map(|l| format!("{l}\n"))
+        .collect();
+    let tmp = dir.path().join("unstarted.toml");
+    fs::write(
+        &tmp,
+        unstarted.replace("profiles/", &format!("{}/profiles/", gpx_dir.display())),
+    )
+    .unwrap();
+    let t = Terrain::load(&tmp).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(t.start_station_m, 20.0);
+    let out = common::gradbed(&["drive", "--terrain", tmp.to_str().unwrap(), "--duration", "5"]);
+    assert_eq!(out.status.code(), Some(0), "{}", common::describe(&out));
+}

@@ -160,7 +160,10 @@ impl Terrain {
         let c = Checker::new(path);
         let (cell_size_m, road_width_m, friction_scale) =
             check_surface_keys(&c, file.cell_size_m, file.road_width_m, file.surface.friction_scale)?;
-        let start_station_m = c.range("start_station_m", file.start_station_m.unwrap_or(0.0), -1e6, 1e6, "m")?;
+        let mut start_station_m = c.range("start_station_m", file.start_station_m.unwrap_or(0.0), -1e6, 1e6, "m")?;
+        // A surveyed profile's start, when the file gives none, is its first station
+        // that leaves room for the run-up (0 would lie before most surveys' run-up).
+        let given_start_m = file.start_station_m.map(|_| start_station_m);
         let profile = match file.profile {
             ProfileFile::Flat {} => Profile::Flat,
             ProfileFile::ConstantGrade { grade_pct } => Profile::ConstantSlope {
@@ -248,7 +251,9 @@ impl Terrain {
                 let columns = csv_columns(&c, distance_column, distance_unit, elevation_column, elevation_unit)?;
                 let smoothing = smoothing_settings(&c, smoothing)?;
                 let survey = csv_survey(&csv_path, columns.as_ref()).map_err(|e| unusable(&c, &csv_path, e))?;
-                surveyed_profile(&c, &survey, smoothing, start_station_m)?
+                let (profile, start_m) = surveyed_profile(&c, &survey, smoothing, given_start_m)?;
+                start_station_m = start_m;
+                profile
             }
             ProfileFile::Gpx {
                 path: gpx,
@@ -287,7 +292,9 @@ impl Terrain {
                     }
                 }
                 let survey = gpx_survey(&gpx_path, &parsed, track, segment).map_err(|e| unusable(&c, &gpx_path, e))?;
-                surveyed_profile(&c, &survey, smoothing, start_station_m)?
+                let (profile, start_m) = surveyed_profile(&c, &survey, smoothing, given_start_m)?;
+                start_station_m = start_m;
+                profile
             }
         };
         let ambient = file.ambient.ambient(&c)?;
@@ -479,15 +486,16 @@ fn smoothing_settings(c: &Checker, file: Option<SmoothingFile>) -> Result<Option
     }))
 }
 
-/// The road through a survey's points: the car's start and run-up must fit on it; the
-/// points are smoothed when asked; the cubic Hermite spline through them
-/// ([`Profile::table`]) must keep within [`MAX_ABS_SLOPE`].
+/// The road through a survey's points and the car's start on it: the start given
+/// (`None`: the first station that leaves room for the run-up), which with its run-up
+/// must fit on it; the points are smoothed when asked; the cubic Hermite spline through
+/// them ([`Profile::table`]) must keep within [`MAX_ABS_SLOPE`].
 fn surveyed_profile(
     c: &Checker,
     survey: &Survey,
     smoothing: Option<Smoothing>,
-    start_station_m: f64,
-) -> Result<Profile, ConfigError> {
+    start_station_m: Option<f64>,
+) -> Result<(Profile, f64), ConfigError> {
     let (x, h) = (&survey.x_m, &survey.h_m);
     let profile_path = survey.path.display();
     let kind = match survey.origin {
@@ -510,6 +518,7 @@ fn surveyed_profile(
         ));
     }
     let min_start = x0 + super::RUN_UP_M;
+    let start_station_m = start_station_m.unwrap_or(min_start);
     if start_station_m < min_start || start_station_m >= x1 - super::RUN_UP_M {
         return Err(c.error(
             "start_station_m",
@@ -525,7 +534,7 @@ fn surveyed_profile(
         if let Some((i, message)) = steep_spline(&table) {
             return Err(unusable(c, &survey.path, survey.interval_error(i, message)));
         }
-        return Ok(table);
+        return Ok((table, start_station_m));
     };
     let (grid_x, grid_h) = smoothing.apply(x, h).map_err(|e| {
         c.error(
@@ -542,7 +551,7 @@ fn surveyed_profile(
             message,
         ));
     }
-    Ok(table)
+    Ok((table, start_station_m))
 }
 
 /// Where the interpolant of a tabulated profile, not only its points, leaves
