@@ -9,6 +9,7 @@ mod adaptive;
 mod architecture;
 mod autoware;
 mod banked;
+mod battery;
 mod compare_flags;
 mod controllers;
 mod cornering;

@@ -195,6 +195,15 @@ pub enum SimErrorKind {
         /// What the controller reported: the step, and what went wrong.
         message: String,
     },
+    /// The battery's state of charge reached 0: the motor has nothing left to drive
+    /// with, and the run ends (a range test's end, a failure of any other run).
+    #[error("the battery is empty (state of charge 0) after {:.3} km, at station {station_m:.1} m", distance_m / 1000.0)]
+    BatteryEmpty {
+        /// Distance along the road from the start, m.
+        distance_m: f64,
+        /// Station of the centre of mass, m.
+        station_m: f64,
+    },
     /// The car reached an end of the road.
     #[error("the car left the terrain at station {x_m:.1} m (the road covers {x_min_m:.1} to {x_max_m:.1} m)")]
     OffTerrain {
@@ -209,7 +218,7 @@ pub enum SimErrorKind {
 
 /// A run stopped by a physics failure (or an interrupt), with the sim time it happened.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error("{} at t = {t_s:.3} s: {kind}", match kind { SimErrorKind::Interrupted => "stopped", SimErrorKind::Controller { .. } => "controller failure", _ => "physics failure" })]
+#[error("{} at t = {t_s:.3} s: {kind}", match kind { SimErrorKind::Interrupted => "stopped", SimErrorKind::Controller { .. } => "controller failure", SimErrorKind::BatteryEmpty { .. } => "battery empty", _ => "physics failure" })]
 pub struct SimError {
     /// Sim time, s.
     pub t_s: f64,
@@ -708,7 +717,10 @@ impl Simulation {
             }
             _ => (f64::INFINITY, f64::INFINITY),
         };
-        if drive_nm > 0.0 && omega_m > 0.0 {
+        // No power, no torque: an empty battery drives nothing, at standstill too.
+        if drive_nm > 0.0 && discharge_limit_w <= 0.0 {
+            drive_nm = 0.0;
+        } else if drive_nm > 0.0 && omega_m > 0.0 {
             drive_nm = drive_nm.min(discharge_limit_w / omega_m);
         }
         // Brake blending: the motor generates what it can of the map's demand.
@@ -1234,6 +1246,12 @@ impl Simulation {
         }
         let half = 0.5 * self.vehicle.chassis.body_length_m + TERRAIN_END_MARGIN_M;
         let (station_m, _) = self.terrain.road_coordinates_m(p.x, p.y);
+        if self.battery.is_some_and(|b| b.soc <= 0.0) {
+            return fail(SimErrorKind::BatteryEmpty {
+                distance_m: station_m - self.terrain.start_station_m(),
+                station_m,
+            });
+        }
         let near_low = station_m - half - TILE_SWAP_MARGIN_M < self.extent.x_min_m;
         let near_high = station_m + half + TILE_SWAP_MARGIN_M > self.extent.x_max_m;
         if (near_low && !self.road_ends.0) || (near_high && !self.road_ends.1) {

@@ -1,0 +1,95 @@
+//! An empty battery (issue 31, battery): no power, no torque, at any speed; the run
+//! ends as a failure naming the distance, its trace kept.
+
+use std::fs;
+
+use crate::common;
+
+use gradbed::experiment::Experiment;
+use gradbed::sim::SimErrorKind;
+use tempfile::TempDir;
+
+/// The 2016 Leaf with its battery at `soc` at the start, as a vehicle file in `dir`.
+fn leaf_at(dir: &TempDir, soc: f64) -> std::path::PathBuf {
+    let text = fs::read_to_string(common::vehicle_path("leaf-2016")).unwrap();
+    assert!(
+        text.contains("initial_soc = 0.9"),
+        "the shipped Leaf's initial_soc moved: update the test"
+    );
+    let path = dir.path().join("leaf-low.toml");
+    fs::write(
+        &path,
+        text.replace("initial_soc = 0.9", &format!("initial_soc = {soc}")),
+    )
+    .unwrap();
+    path
+}
+
+/// A Leaf starting with 0.2 % charge (59 Wh of its 30 kWh) climbing a 5 % grade at
+/// cruise: the state of charge reaches 0 within the run and the run ends there as a
+/// battery-empty failure naming the distance driven; the charge drawn is the
+/// battery's 0.2 % of 82 Ah (the state of charge integrates the current), and the
+/// terminal energy is at most the open-circuit voltage's over that charge.
+#[test]
+fn an_empty_battery_ends_the_run() {
+    let dir = TempDir::new().unwrap();
+    let exp = Experiment::builder()
+        .data_dir(common::root())
+        .vehicle(leaf_at(&dir, 0.002).to_str().unwrap())
+        .terrain("slope-5pct")
+        .scenario("cruise-60s")
+        .build()
+        .unwrap();
+    let mut c = exp.controller(&common::registry(), "ga-sdc").unwrap();
+    let outcome = exp.run(&mut *c).unwrap();
+    let failure = outcome.failure.expect("the battery should run out within the run");
+    let SimErrorKind::BatteryEmpty { distance_m, .. } = failure.kind else {
+        panic!("expected an empty battery, got {failure}");
+    };
+    let s = &outcome.summary;
+    eprintln!("{}; energy {:?}", s.error.as_deref().unwrap_or(""), s.energy);
+    assert!(
+        s.error.as_deref().unwrap().starts_with("battery empty at t = "),
+        "{:?}",
+        s.error
+    );
+    assert!(failure.t_s < 55.0 && distance_m > 10.0, "{failure}");
+    assert_eq!(s.energy.final_soc, Some(0.0));
+    let battery = exp.platform().vehicle.battery.as_ref().unwrap();
+    let charge_c = 0.002 * battery.capacity_ah * 3600.0;
+    let ocv_bound_j = battery.ocv_v(0.002) * charge_c;
+    let drawn_j = (s.energy.battery_discharge_mj.unwrap() - s.energy.battery_regen_mj.unwrap()) * 1e6;
+    assert!(
+        drawn_j <= ocv_bound_j && drawn_j > 0.9 * ocv_bound_j,
+        "drew {drawn_j} J, bound {ocv_bound_j} J"
+    );
+}
+
+/// `gradbed run` on an empty battery exits 1 (a failed run) and keeps the trace up to
+/// the moment the battery ran out.
+#[test]
+fn the_cli_exits_1_and_keeps_the_trace() {
+    let dir = TempDir::new().unwrap();
+    let vehicle = leaf_at(&dir, 0.002);
+    let csv = dir.path().join("t.csv");
+    let out = common::gradbed(&[
+        "run",
+        "--vehicle",
+        vehicle.to_str().unwrap(),
+        "--terrain",
+        "slope-5pct",
+        "--scenario",
+        "cruise-60s",
+        "--no-record",
+        "--csv",
+        csv.to_str().unwrap(),
+    ]);
+    assert_eq!(out.status.code(), Some(1), "{}", common::describe(&out));
+    assert!(
+        String::from_utf8_lossy(&out.stdout).contains("the battery is empty"),
+        "{}",
+        common::describe(&out)
+    );
+    let rows = fs::read_to_string(&csv).unwrap().lines().count();
+    assert!(rows > 100, "{rows} rows kept");
+}
