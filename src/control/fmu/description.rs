@@ -84,8 +84,11 @@ pub(super) struct ModelDescription {
     pub version: u8,
     /// FMI 2.0's `guid`, FMI 3.0's `instantiationToken`.
     pub token: String,
-    /// `None` for a model-exchange-only FMU.
+    /// `None` for an FMU without a `<CoSimulation>` interface.
     pub co_simulation: Option<CoSimulation>,
+    /// The interfaces the file declares, in the standard's order (`ModelExchange`,
+    /// `CoSimulation`, `ScheduledExecution`).
+    pub interfaces: Vec<&'static str>,
     pub variables: Vec<Variable>,
     /// Unit name -> its definition (units without a `<BaseUnit>` are left out).
     pub units: HashMap<String, UnitDef>,
@@ -250,6 +253,10 @@ fn parse_tree(xml: &str) -> Result<Element, String> {
 // ---------------------------------------------------------------------------------
 // The model description.
 
+/// The interface elements of a model description (FMI 3.0's three; FMI 2.0 has the
+/// first two).
+const INTERFACES: [&str; 3] = ["ModelExchange", "CoSimulation", "ScheduledExecution"];
+
 /// The causalities FMI 3.0 allows; FMI 2.0's are the same but the first.
 const CAUSALITIES_3: [&str; 7] = [
     "structuralParameter",
@@ -314,6 +321,10 @@ impl ModelDescription {
                 once_per_process: cs.boolean("canBeInstantiatedOnlyOncePerProcess")?,
             }),
         };
+        let interfaces = INTERFACES
+            .into_iter()
+            .filter(|name| root.child(name).is_some())
+            .collect();
         let units = read_units(&root)?;
         let type_units = read_type_units(&root, version);
         let variables = match root.child("ModelVariables") {
@@ -322,6 +333,7 @@ impl ModelDescription {
         };
         Ok(Self {
             version,
+            interfaces,
             token,
             co_simulation,
             variables,

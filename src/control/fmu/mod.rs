@@ -373,7 +373,7 @@ pub fn prepare(name: &str, ctx: &SettingsContext) -> Result<PreparedController, 
     let cs = md
         .co_simulation
         .as_ref()
-        .ok_or_else(|| fmu_err(MODEL_EXCHANGE_ONLY.to_owned()))?;
+        .ok_or_else(|| fmu_err(no_co_simulation(&md.interfaces)))?;
     let binary = load_binary(unpacked.path(), &cs.model_identifier, version).map_err(fmu_err)?;
     let once = cs.once_per_process;
     let variables = &md.variables;
@@ -695,9 +695,27 @@ fn unpack(path: &Path) -> Result<(tempfile::TempDir, ModelDescription), String> 
     Ok((dir, md))
 }
 
-/// Why an FMU without a `<CoSimulation>` element is refused (FMI 2.0 and 3.0 alike).
-const MODEL_EXCHANGE_ONLY: &str =
-    "offers model exchange only (no <CoSimulation> in modelDescription.xml): gradbed steps co-simulation FMUs";
+/// Why an FMU without a `<CoSimulation>` element is refused (FMI 2.0 and 3.0 alike),
+/// naming the interfaces it does declare (`interfaces`, the elements' names).
+fn no_co_simulation(interfaces: &[&str]) -> String {
+    let offered: Vec<&str> = interfaces
+        .iter()
+        .map(|i| match *i {
+            "ModelExchange" => "model exchange",
+            "ScheduledExecution" => "scheduled execution",
+            other => other,
+        })
+        .collect();
+    let what = match offered.as_slice() {
+        [] => "declares no interface (no <ModelExchange>, <CoSimulation> or <ScheduledExecution>)".to_owned(),
+        [one] => format!("offers {one} only (no <CoSimulation> in modelDescription.xml)"),
+        many => format!(
+            "offers {} only (no <CoSimulation> in modelDescription.xml)",
+            many.join(" and ")
+        ),
+    };
+    format!("{what}: gradbed steps co-simulation FMUs")
+}
 
 /// The platform folder under `binaries/` for this machine in FMI `version`
 /// (FMI 2.0: `linux64`, `win64`, `darwin64`, ...; FMI 3.0: `x86_64-linux`, ...).
@@ -950,6 +968,30 @@ impl Controller for FmuController {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// An FMU without co-simulation is refused naming what it does offer: scheduled
+    /// execution alone (FMI 3.0) is not called model exchange.
+    #[test]
+    fn a_refusal_names_the_interfaces_offered() {
+        let read = |body: &str| {
+            let xml = format!(
+                "<fmiModelDescription fmiVersion=\"3.0\" instantiationToken=\"t\">{body}</fmiModelDescription>"
+            );
+            let md = ModelDescription::parse(&xml).unwrap();
+            assert!(md.co_simulation.is_none());
+            no_co_simulation(&md.interfaces)
+        };
+        assert!(read("<ScheduledExecution modelIdentifier=\"m\"/>")
+            .starts_with("offers scheduled execution only (no <CoSimulation>"));
+        assert!(
+            read("<ModelExchange modelIdentifier=\"m\"/>").starts_with("offers model exchange only (no <CoSimulation>")
+        );
+        assert!(
+            read("<ModelExchange modelIdentifier=\"m\"/><ScheduledExecution modelIdentifier=\"m\"/>")
+                .starts_with("offers model exchange and scheduled execution only")
+        );
+        assert!(read("").starts_with("declares no interface"));
+    }
 
     #[test]
     fn quantities_round_trip_their_names() {
