@@ -239,3 +239,43 @@ fn a_steered_run_reports_its_lateral_metrics() {
         (None, None, None, None)
     );
 }
+
+/// `drive` takes `--path-follower` as `run` does: with Stanley the car at pedal 0.6
+/// drives the whole curved hill (40 s, over 200 m) within 0.5 m of the centre line; held
+/// straight it leaves the road in the bend and the run fails (exit 1).
+#[test]
+fn drive_steers_with_a_path_follower() {
+    let dir = tempfile::TempDir::new().unwrap();
+    let csv = dir.path().join("d.csv");
+    let args = [
+        "drive",
+        "--terrain",
+        "curved-hill",
+        "--pedal",
+        "0.6",
+        "--duration",
+        "40",
+    ];
+    let mut steered = args.to_vec();
+    steered.extend(["--path-follower", "stanley", "--csv", csv.to_str().unwrap()]);
+    let out = common::gradbed(&steered);
+    assert_eq!(out.status.code(), Some(0), "{}", common::describe(&out));
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let (lat, x) = (
+        header.iter().position(|h| *h == "lateral_m").unwrap(),
+        header.iter().position(|h| *h == "x_m").unwrap(),
+    );
+    let rows: Vec<Vec<f64>> = lines
+        .map(|l| l.split(',').map(|v| v.parse().unwrap_or(f64::NAN)).collect())
+        .collect();
+    let worst = rows.iter().map(|r| r[lat].abs()).fold(0.0, f64::max);
+    let travelled = rows.last().unwrap()[x] - rows[0][x];
+    assert!(
+        travelled > 200.0 && worst < 0.5,
+        "travelled {travelled} m, worst offset {worst} m"
+    );
+    let out = common::gradbed(&args);
+    assert_eq!(out.status.code(), Some(1), "{}", common::describe(&out));
+}

@@ -48,6 +48,11 @@ pub struct DriveArgs {
     /// Seed of all sensor noise.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
+    /// The path follower that steers along the road's centre line while the pedals are
+    /// held (as `run --path-follower`): `none` (straight ahead), `pure-pursuit` or
+    /// `stanley`.
+    #[arg(long = "path-follower", value_name = "FOLLOWER", default_value_t = PathFollowerKind::None)]
+    pub path_follower: PathFollowerKind,
     /// Recording (none by default for `drive`).
     #[command(flatten)]
     pub record: super::record::RecordArgs,
@@ -138,6 +143,7 @@ pub(super) fn drive(args: DriveArgs, ctx: &Context) -> Result<(), CliError> {
         .initial_speed_mps(args.initial_speed_mps)
         .physics_rate_hz(args.physics_rate_hz)
         .seed(args.seed)
+        .path_follower(args.path_follower)
         .build()
         .map_err(CliError::bad_input)?;
     let recording = super::record::file_path(&args.record, None);
