@@ -241,8 +241,9 @@ fn a_steered_run_reports_its_lateral_metrics() {
 }
 
 /// `drive` takes `--path-follower` as `run` does: with Stanley the car at pedal 0.6
-/// drives the whole curved hill (40 s, over 200 m) within 0.5 m of the centre line; held
-/// straight it leaves the road in the bend and the run fails (exit 1).
+/// drives the whole curved hill (40 s, over 200 m) within 0.5 m of the centre line;
+/// without a follower the run is refused before it starts (exit 2, naming the flag and
+/// the bend), as `run` is; `controller` (the controller steers itself) is allowed.
 #[test]
 fn drive_steers_with_a_path_follower() {
     let dir = tempfile::TempDir::new().unwrap();
@@ -277,5 +278,35 @@ fn drive_steers_with_a_path_follower() {
         "travelled {travelled} m, worst offset {worst} m"
     );
     let out = common::gradbed(&args);
-    assert_eq!(out.status.code(), Some(1), "{}", common::describe(&out));
+    assert_eq!(out.status.code(), Some(2), "{}", common::describe(&out));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stderr.contains("path_follower = none: road curved-hill bends at station")
+            && stderr.contains("--path-follower stanley"),
+        "{stderr}"
+    );
+    let out = common::gradbed(&[
+        "run",
+        "--terrain",
+        "curved-hill",
+        "--scenario",
+        "curve-cruise",
+        "--no-record",
+    ]);
+    assert_eq!(out.status.code(), Some(2), "{}", common::describe(&out));
+    let own = common::gradbed(&[
+        "drive",
+        "--terrain",
+        "curved-hill",
+        "--pedal",
+        "0.6",
+        "--duration",
+        "5",
+        "--path-follower",
+        "controller",
+    ]);
+    assert_eq!(own.status.code(), Some(0), "{}", common::describe(&own));
+    // A straight road needs no follower.
+    let out = common::gradbed(&["drive", "--terrain", "flat", "--duration", "5"]);
+    assert_eq!(out.status.code(), Some(0), "{}", common::describe(&out));
 }

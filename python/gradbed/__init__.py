@@ -120,6 +120,10 @@ class Experiment:
         open_loop: no scenario: the controller drives with no reference.
         air_density_kgpm3: the air density (default: the terrain's ``[ambient]``,
             ISA sea level 1.225 kg/m^3).
+        path_follower: what steers along the road's centre line, as ``run
+            --path-follower``: ``"none"`` (the default: straight ahead, refused on a
+            road that bends within the run's reach), ``"pure-pursuit"``,
+            ``"stanley"``, or ``"controller"`` (the controller's own steering).
 
     Raises:
         GradbedError: bad input, with the CLI's message (file, key, allowed range).
@@ -138,6 +142,7 @@ class Experiment:
         data_dir: Optional[PathLike] = None,
         open_loop: bool = False,
         air_density_kgpm3: Optional[float] = None,
+        path_follower: Optional[str] = None,
     ):
         self._native = NativeExperiment(
             str(vehicle),
@@ -151,6 +156,7 @@ class Experiment:
             None if data_dir is None else os.fspath(data_dir),
             bool(open_loop),
             air_density_kgpm3,
+            None if path_follower is None else str(path_follower),
         )
 
     @property

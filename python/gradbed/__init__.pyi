@@ -31,6 +31,7 @@ class Experiment:
         data_dir: Optional[PathLike] = ...,
         open_loop: bool = ...,
         air_density_kgpm3: Optional[float] = ...,
+        path_follower: Optional[str] = ...,
     ) -> None: ...
     @property
     def controllers(self) -> List[str]: ...

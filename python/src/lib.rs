@@ -53,6 +53,7 @@ pub(crate) struct Settings {
     initial_speed_mps: Option<f64>,
     data_dir: PathBuf,
     open_loop: bool,
+    path_follower: Option<String>,
 }
 
 impl Settings {
@@ -79,7 +80,15 @@ impl Settings {
             initial_speed_mps,
             data_dir: data_dir.unwrap_or_else(gradbed::config::data_dir),
             open_loop,
+            path_follower: None,
         }
+    }
+
+    /// The path follower by name (`none`, `pure-pursuit`, `stanley`, `controller`;
+    /// default `none`).
+    pub(crate) fn with_path_follower(mut self, name: Option<&str>) -> Self {
+        self.path_follower = name.map(str::to_owned);
+        self
     }
 
     /// The air density, kg/m^3 (default: the terrain's).
@@ -121,6 +130,12 @@ impl Settings {
         if let Some(v) = self.initial_speed_mps {
             b = b.initial_speed_mps(v);
         }
+        if let Some(name) = &self.path_follower {
+            let kind = name
+                .parse()
+                .map_err(|e: String| format!("path_follower = {name:?}: {e}"))?;
+            b = b.path_follower(kind);
+        }
         b.build().map_err(|e| format!("{:#}", anyhow::Error::from(e)))
     }
 }
@@ -135,7 +150,7 @@ struct NativeExperiment {
 #[pymethods]
 impl NativeExperiment {
     #[new]
-    #[pyo3(signature = (vehicle, terrain, scenario, seed, control_rate_hz, physics_rate_hz, duration_s, initial_speed_mps, data_dir, open_loop, air_density_kgpm3=None))]
+    #[pyo3(signature = (vehicle, terrain, scenario, seed, control_rate_hz, physics_rate_hz, duration_s, initial_speed_mps, data_dir, open_loop, air_density_kgpm3=None, path_follower=None))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         vehicle: &str,
@@ -149,6 +164,7 @@ impl NativeExperiment {
         data_dir: Option<PathBuf>,
         open_loop: bool,
         air_density_kgpm3: Option<f64>,
+        path_follower: Option<&str>,
     ) -> PyResult<Self> {
         let settings = Settings::new(
             vehicle,
@@ -161,7 +177,8 @@ impl NativeExperiment {
             data_dir,
             open_loop,
         )
-        .with_air_density(air_density_kgpm3);
+        .with_air_density(air_density_kgpm3)
+        .with_path_follower(path_follower);
         let exp = settings.build(seed, None).map_err(bad)?;
         Ok(Self {
             exp,

@@ -236,6 +236,21 @@ def test_a_controller_that_fails_as_it_is_made_prints_its_error_not_a_table(monk
     assert "rise time" not in out and "n/a" not in out, out
 
 
+def test_a_curved_road_needs_a_path_follower():
+    """On the curved hill a run with nothing steering is refused (GradbedError naming
+    the flag); with Stanley it drives the curve within half a metre of the centre
+    line and reports its lateral metrics."""
+    with pytest.raises(gradbed.GradbedError, match="path_follower = none: road curved-hill bends"):
+        gradbed.Experiment(data_dir=REPO, terrain="curved-hill", scenario="curve-cruise")
+    with pytest.raises(gradbed.GradbedError, match="unknown path follower"):
+        gradbed.Experiment(data_dir=REPO, terrain="curved-hill", scenario="curve-cruise", path_follower="autopilot")
+    result = gradbed.Experiment(data_dir=REPO, terrain="curved-hill", scenario="curve-cruise", path_follower="stanley").run("ga-sdc")
+    metrics = result.summary["metrics"]
+    assert result.summary["error"] is None
+    assert 0 < metrics["lateral_offset_max_m"] < 0.5, metrics
+    assert metrics["lateral_accel_peak_mps2"] > 0.5, metrics
+
+
 def test_drive_cycle_with_air_density():
     """A shipped drive cycle runs from Python, with the energy and drive-quality
     summaries, and the air density reaches the drag (a denser air costs more aero work)."""

@@ -49,8 +49,8 @@ pub struct DriveArgs {
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
     /// The path follower that steers along the road's centre line while the pedals are
-    /// held (as `run --path-follower`): `none` (straight ahead), `pure-pursuit` or
-    /// `stanley`.
+    /// held (as `run --path-follower`): `none` (straight ahead: refused on a road that
+    /// bends), `pure-pursuit` or `stanley`.
     #[arg(long = "path-follower", value_name = "FOLLOWER", default_value_t = PathFollowerKind::None)]
     pub path_follower: PathFollowerKind,
     /// Recording (none by default for `drive`).
@@ -90,12 +90,7 @@ pub struct BenchArgs {
 /// Whether `road` curves anywhere within [`BENCH_CURVE_PROBE_M`] of its start (sampled
 /// every metre): the bench then steers by default.
 fn curves_near_start(road: &dyn Road) -> bool {
-    let start_m = road.start_station_m();
-    let end_m = road.domain_m().map_or(f64::INFINITY, |d| d.1);
-    (0..BENCH_CURVE_PROBE_M as usize)
-        .map(|k| start_m + k as f64)
-        .take_while(|&s| s <= end_m)
-        .any(|s| road.curvature_1pm(s) != 0.0)
+    crate::terrain::bend_within(road, BENCH_CURVE_PROBE_M - 1.0).is_some()
 }
 
 /// How far past its start `bench` looks for a bend, m.
@@ -214,11 +209,13 @@ pub(super) fn drive(args: DriveArgs, ctx: &Context) -> Result<(), CliError> {
 }
 
 pub(super) fn bench(args: BenchArgs, ctx: &Context) -> Result<(), CliError> {
+    // The experiment only loads the inputs: the bench steers its drive itself, below.
     let exp = ctx
         .experiment()
         .vehicle(&args.vehicle)
         .terrain(&args.terrain)
         .physics_rate_hz(args.physics_rate_hz)
+        .path_follower(PathFollowerKind::Controller)
         .build()
         .map_err(CliError::bad_input)?;
     let (vehicle, terrain) = (exp.platform().vehicle.clone(), exp.shared_terrain());

@@ -72,7 +72,9 @@ pub struct RunArgs {
     #[arg(long = "physics-rate", value_name = "HZ", value_parser = super::f64_in(crate::experiment::PHYSICS_RATE_RANGE_HZ.0, crate::experiment::PHYSICS_RATE_RANGE_HZ.1))]
     pub physics_rate_hz: Option<f64>,
     /// The path follower that steers along the road's centre line: `none` (straight
-    /// ahead, or an `exec:` controller's own `steer_rad`), `pure-pursuit` or `stanley`.
+    /// ahead; refused on a road that bends within the run's reach), `pure-pursuit`,
+    /// `stanley`, or `controller` (the controller's own `steer_rad`: an `exec:` or FMU
+    /// controller that steers itself).
     #[arg(long = "path-follower", value_name = "FOLLOWER", default_value_t = PathFollowerKind::None)]
     pub path_follower: PathFollowerKind,
     /// Cap the speed reference where the road curves: at most sqrt(a / |curvature|)

@@ -142,32 +142,39 @@ impl PathFollower for Stanley {
 /// Which path follower a run uses (`--path-follower`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum PathFollowerKind {
-    /// None: the longitudinal controller's own `steer_rad` (0 for every built-in one).
+    /// None: no follower steers; the car goes where the longitudinal controller's own
+    /// `steer_rad` takes it (0 for every built-in one: straight ahead). Refused on a
+    /// road that bends within the run's reach.
     #[default]
     None,
     /// [`PurePursuit`].
     PurePursuit,
     /// [`Stanley`].
     Stanley,
+    /// No follower: the controller steers itself through its `steer_rad` (an `exec:`
+    /// or FMU controller that does); allowed on a road that bends.
+    Controller,
 }
 
 impl PathFollowerKind {
     /// Every kind, in the order the CLI lists them.
-    pub const ALL: [PathFollowerKind; 3] = [Self::None, Self::PurePursuit, Self::Stanley];
+    pub const ALL: [PathFollowerKind; 4] = [Self::None, Self::PurePursuit, Self::Stanley, Self::Controller];
 
-    /// `none`, `pure-pursuit` or `stanley`.
+    /// `none`, `pure-pursuit`, `stanley` or `controller`.
     pub fn name(self) -> &'static str {
         match self {
             Self::None => "none",
             Self::PurePursuit => "pure-pursuit",
             Self::Stanley => "stanley",
+            Self::Controller => "controller",
         }
     }
 
-    /// The follower with its default tuning for `geometry` (`None` for `none`).
+    /// The follower with its default tuning for `geometry` (`None` for `none` and
+    /// `controller`).
     pub fn build(self, geometry: SteeringGeometry) -> Option<Box<dyn PathFollower + Send>> {
         match self {
-            Self::None => None,
+            Self::None | Self::Controller => None,
             Self::PurePursuit => Some(Box::new(PurePursuit::new(geometry))),
             Self::Stanley => Some(Box::new(Stanley::new(geometry))),
         }

@@ -404,7 +404,7 @@ impl ExperimentBuilder {
             (0.0, 0.5),
             "rad",
         )?;
-        Ok(Experiment {
+        let exp = Experiment {
             vehicle_name: self.vehicle_name.unwrap_or(file_name),
             vehicle_source,
             input_files,
@@ -423,8 +423,44 @@ impl ExperimentBuilder {
             controller_config: self.controller_config,
             path_follower: self.path_follower,
             localization: self.localization,
-        })
+        };
+        check_steered(&exp)?;
+        Ok(exp)
     }
+}
+
+/// The farthest an unsteered run is checked for a bend, m.
+const MAX_BEND_REACH_M: f64 = 20_000.0;
+
+/// Refuses a run that nothing steers (`path_follower = none`) on a road that bends
+/// within its reach (the vehicle's top speed over the run's duration): the car would
+/// go straight on and leave the road.
+fn check_steered(exp: &Experiment) -> Result<(), ExperimentError> {
+    if exp.path_follower != crate::control::lateral::PathFollowerKind::None {
+        return Ok(());
+    }
+    let speed_mps = exp
+        .platform
+        .vehicle
+        .top_speed_bound_mps()
+        .max(exp.initial_speed_mps().abs());
+    let reach_m = (speed_mps * exp.duration_s() + 50.0).min(MAX_BEND_REACH_M);
+    let Some(bend) = crate::terrain::bend_within(&*exp.terrain, reach_m) else {
+        return Ok(());
+    };
+    Err(ExperimentError::Setting {
+        key: "path_follower",
+        value: "none".into(),
+        allowed: format!(
+            "road {} bends at station {:.0} m (radius down to {:.0} m at station {:.0} m) within the run's reach \
+             and nothing steers: the car would leave it; give --path-follower stanley or pure-pursuit (a sweep's \
+             path_follower, ExperimentBuilder::path_follower), or controller for a controller that steers itself",
+            exp.terrain.name(),
+            bend.first_station_m,
+            1.0 / bend.tightest_curvature_1pm.abs(),
+            bend.tightest_station_m
+        ),
+    })
 }
 
 fn check_range(key: &'static str, value: f64, (lo, hi): (f64, f64), unit: &str) -> Result<(), ExperimentError> {

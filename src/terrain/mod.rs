@@ -152,6 +152,43 @@ pub trait Road {
 /// A road shared between the simulation and its users (the recorder, tests).
 pub type SharedRoad = Arc<dyn Road + Send + Sync>;
 
+/// Where a road bends within a reach of its start ([`bend_within`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Bend {
+    /// The first station with a curvature, m.
+    pub first_station_m: f64,
+    /// The station of the largest |curvature|, m.
+    pub tightest_station_m: f64,
+    /// That curvature, 1/m (positive left).
+    pub tightest_curvature_1pm: f64,
+}
+
+/// How `road` bends within `reach_m` past its start (sampled every metre, up to the end
+/// of its domain); `None` for a road straight over that reach.
+pub fn bend_within(road: &dyn Road, reach_m: f64) -> Option<Bend> {
+    let start_m = road.start_station_m();
+    let end_m = road.domain_m().map_or(f64::INFINITY, |d| d.1);
+    let mut bend: Option<Bend> = None;
+    for s in (0..=reach_m.max(0.0) as usize)
+        .map(|k| start_m + k as f64)
+        .take_while(|&s| s <= end_m)
+    {
+        let kappa = road.curvature_1pm(s);
+        if kappa == 0.0 {
+            continue;
+        }
+        let b = bend.get_or_insert(Bend {
+            first_station_m: s,
+            tightest_station_m: s,
+            tightest_curvature_1pm: kappa,
+        });
+        if kappa.abs() > b.tightest_curvature_1pm.abs() {
+            (b.tightest_station_m, b.tightest_curvature_1pm) = (s, kappa);
+        }
+    }
+    bend
+}
+
 /// Loads any road file: the one entry point the experiment and the sweeps use, so a
 /// new kind of road file is a new branch here, not a change to its users. Every
 /// road file is a terrain file ([`Terrain::load`]), a height map (top-level `kind =
