@@ -494,3 +494,56 @@ fn a_survey_without_a_start_station_starts_after_its_run_up() {
     let out = common::gradbed(&["drive", "--terrain", tmp.to_str().unwrap(), "--duration", "5"]);
     assert_eq!(out.status.code(), Some(0), "{}", common::describe(&out));
 }
+
+/// Every point field GPX allows is accepted (issue 31): GPX 1.1's `<magvar>` and GPX
+/// 1.0's `<course>`, `<url>`, `<urlname>` (which the gpx crate refuses) are skipped, and
+/// such a track gives the same profile as the same track without them; a field the
+/// standard does not have is still refused, naming it.
+#[test]
+fn gpx_points_may_carry_every_standard_field() {
+    use gradbed::terrain::survey::{read_gpx, read_profile_gpx};
+    let dir = TempDir::new().unwrap();
+    let points = |extra: &str| -> String {
+        (0..40)
+            .map(|k| {
+                let lat = 48.0 + k as f64 * 0.0001;
+                format!(
+                    r#"<trkpt lat="{lat}" lon="11.0"><ele>{}</ele>{extra}</trkpt>"#,
+                    500.0 + k as f64 * 0.3
+                )
+            })
+            .collect()
+    };
+    let write = |name: &str, version: &str, extra: &str| {
+        let path = dir.path().join(name);
+        fs::write(
+            &path,
+            format!(
+                r#"<?xml version="1.0"?><gpx version="{version}" creator="t"><trk><trkseg>{}</trkseg></trk></gpx>"#,
+                points(extra)
+            ),
+        )
+        .unwrap();
+        path
+    };
+    let profile = |path: &std::path::Path| {
+        let gpx = read_gpx(path).unwrap_or_else(|e| panic!("{e}"));
+        read_profile_gpx(path, &gpx, 0, None).unwrap()
+    };
+    let plain = profile(&write("plain.gpx", "1.1", ""));
+    let v11 = profile(&write(
+        "v11.gpx",
+        "1.1",
+        "<time>2020-01-01T00:00:00Z</time><magvar>2.5</magvar><sat>7</sat>",
+    ));
+    let v10 = profile(&write(
+        "v10.gpx",
+        "1.0",
+        "<course>12.5</course><speed>3.0</speed><magvar>2.5</magvar><url>http://example.org</url><urlname>x</urlname>",
+    ));
+    assert_eq!(plain, v11);
+    assert_eq!(plain, v10);
+    let bad = write("bad.gpx", "1.1", "<colour>red</colour>");
+    let message = read_gpx(&bad).unwrap_err().to_string();
+    assert!(message.contains("colour"), "{message}");
+}

@@ -339,14 +339,80 @@ pub(crate) fn csv_survey(path: &Path, columns: Option<&CsvColumns>) -> Result<Su
     })
 }
 
-/// Parses a GPX file of at most [`crate::config::MAX_INPUT_BYTES`].
+/// The point elements of GPX (waypoint, route point, track point).
+const GPX_POINTS: [&str; 3] = ["wpt", "rtept", "trkpt"];
+
+/// The standard point fields the gpx crate refuses, by version: GPX 1.1's `magvar`; GPX
+/// 1.0's `magvar`, `course`, `url` and `urlname`. gradbed reads none of them.
+fn unread_point_field(gpx_1_0: bool, name: &str) -> bool {
+    name == "magvar" || (gpx_1_0 && matches!(name, "course" | "url" | "urlname"))
+}
+
+/// `text` with the point fields of [`unread_point_field`] cut out (each element whole,
+/// with its content), so the gpx crate reads every field the standard allows; the text
+/// as it is when it has none, or is not well-formed (the crate then says why).
+fn without_unread_point_fields(text: &str) -> std::borrow::Cow<'_, str> {
+    use xmlparser::{ElementEnd, Token};
+    let mut stack: Vec<&str> = Vec::new();
+    let mut gpx_1_0 = false;
+    let mut cuts: Vec<(usize, usize)> = Vec::new();
+    // The field being cut: its start and its depth.
+    let mut cutting: Option<(usize, usize)> = None;
+    for token in xmlparser::Tokenizer::from(text) {
+        let Ok(token) = token else {
+            return std::borrow::Cow::Borrowed(text);
+        };
+        match token {
+            Token::ElementStart { local, span, .. } => {
+                let parent_is_point = stack.last().is_some_and(|p| GPX_POINTS.contains(p));
+                if cutting.is_none() && parent_is_point && unread_point_field(gpx_1_0, local.as_str()) {
+                    cutting = Some((span.start(), stack.len()));
+                }
+                stack.push(local.as_str());
+            }
+            Token::Attribute { local, value, .. }
+                if stack.len() == 1 && stack[0] == "gpx" && local.as_str() == "version" =>
+            {
+                gpx_1_0 = value.as_str() == "1.0";
+            }
+            Token::ElementEnd { end, span } if !matches!(end, ElementEnd::Open) => {
+                stack.pop();
+                if let Some((start, _)) = cutting.filter(|&(_, depth)| depth == stack.len()) {
+                    cuts.push((start, span.end()));
+                    cutting = None;
+                }
+            }
+            _ => {}
+        }
+    }
+    if cuts.is_empty() {
+        return std::borrow::Cow::Borrowed(text);
+    }
+    let mut kept = String::with_capacity(text.len());
+    let mut at = 0;
+    for (start, end) in cuts {
+        kept.push_str(&text[at..start]);
+        at = end;
+    }
+    kept.push_str(&text[at..]);
+    std::borrow::Cow::Owned(kept)
+}
+
+/// Parses a GPX file of at most [`crate::config::MAX_INPUT_BYTES`]: GPX 1.0 or 1.1, every
+/// field the standard allows (those gradbed does not read and the gpx crate does not
+/// know are cut first: [`unread_point_field`]).
 pub fn read_gpx(path: &Path) -> Result<gpx::Gpx, ConfigError> {
     let bytes =
         crate::config::read_capped(path, crate::config::MAX_INPUT_BYTES).map_err(|error| ConfigError::Read {
             path: path.to_owned(),
             error,
         })?;
-    gpx::read(bytes.as_slice()).map_err(|e| {
+    let text = std::str::from_utf8(&bytes).map(without_unread_point_fields);
+    let bytes: &[u8] = match &text {
+        Ok(t) => t.as_bytes(),
+        Err(_) => &bytes,
+    };
+    gpx::read(bytes).map_err(|e| {
         // The crate's XML errors keep the parser's position in their source.
         let mut message = format!("not a readable GPX file: {e}");
         let mut source = std::error::Error::source(&e);
