@@ -126,6 +126,7 @@ pub fn run_closed_loop(
     let mut signals = Vec::new();
     let controller = RefCell::new(controller);
     let lateral = settings.lateral;
+    let steered = lateral.is_some();
     let road = sim.shared_terrain();
     let wall = Instant::now();
     let result = try_run_perceived(
@@ -177,8 +178,9 @@ pub fn run_closed_loop(
                     station_m: state.x_m,
                     lateral_m: state.lateral_m,
                     grade_rad: state.grade_rad,
-                    heading_error_rad: heading_error_rad(state, &*road),
-                    lateral_accel_mps2: lateral_accel_mps2(state),
+                    // Only a steered run has lateral metrics: the others skip the road query.
+                    heading_error_rad: if steered { heading_error_rad(state, &*road) } else { 0.0 },
+                    lateral_accel_mps2: if steered { lateral_accel_mps2(state) } else { 0.0 },
                 });
             }
             on_row(&ClosedLoopRow {
@@ -197,7 +199,7 @@ pub fn run_closed_loop(
         error: result.err(),
         sim_time_s: last_t,
         wall_time_s: wall.elapsed().as_secs_f64(),
-        steered: lateral.is_some(),
+        steered,
     }
 }
 

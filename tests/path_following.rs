@@ -248,18 +248,21 @@ fn a_steered_run_reports_its_lateral_metrics() {
 fn drive_steers_with_a_path_follower() {
     let dir = tempfile::TempDir::new().unwrap();
     let csv = dir.path().join("d.csv");
-    let args = [
-        "drive",
-        "--terrain",
-        "curved-hill",
-        "--pedal",
-        "0.6",
-        "--duration",
-        "40",
-    ];
-    let mut steered = args.to_vec();
-    steered.extend(["--path-follower", "stanley", "--csv", csv.to_str().unwrap()]);
-    let out = common::gradbed(&steered);
+    // `drive` on the curved hill at pedal 0.6 for `duration`, with `extra` flags.
+    let drive = |duration: &str, extra: &[&str]| {
+        let mut args = vec![
+            "drive",
+            "--terrain",
+            "curved-hill",
+            "--pedal",
+            "0.6",
+            "--duration",
+            duration,
+        ];
+        args.extend_from_slice(extra);
+        common::gradbed(&args)
+    };
+    let out = drive("40", &["--path-follower", "stanley", "--csv", csv.to_str().unwrap()]);
     assert_eq!(out.status.code(), Some(0), "{}", common::describe(&out));
     let text = std::fs::read_to_string(&csv).unwrap();
     let mut lines = text.lines();
@@ -277,7 +280,7 @@ fn drive_steers_with_a_path_follower() {
         travelled > 200.0 && worst < 0.5,
         "travelled {travelled} m, worst offset {worst} m"
     );
-    let out = common::gradbed(&args);
+    let out = drive("40", &[]);
     assert_eq!(out.status.code(), Some(2), "{}", common::describe(&out));
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(
@@ -294,17 +297,7 @@ fn drive_steers_with_a_path_follower() {
         "--no-record",
     ]);
     assert_eq!(out.status.code(), Some(2), "{}", common::describe(&out));
-    let own = common::gradbed(&[
-        "drive",
-        "--terrain",
-        "curved-hill",
-        "--pedal",
-        "0.6",
-        "--duration",
-        "5",
-        "--path-follower",
-        "controller",
-    ]);
+    let own = drive("5", &["--path-follower", "controller"]);
     assert_eq!(own.status.code(), Some(0), "{}", common::describe(&own));
     // A straight road needs no follower.
     let out = common::gradbed(&["drive", "--terrain", "flat", "--duration", "5"]);

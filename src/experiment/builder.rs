@@ -433,18 +433,14 @@ impl ExperimentBuilder {
 const MAX_BEND_REACH_M: f64 = 20_000.0;
 
 /// Refuses a run that nothing steers (`path_follower = none`) on a road that bends
-/// within its reach (the vehicle's top speed over the run's duration): the car would
-/// go straight on and leave the road.
+/// within its reach (the road the simulation is built for:
+/// [`crate::sim::SimConfig::for_duration`]): the car would go straight on and leave it.
 fn check_steered(exp: &Experiment) -> Result<(), ExperimentError> {
     if exp.path_follower != crate::control::lateral::PathFollowerKind::None {
         return Ok(());
     }
-    let speed_mps = exp
-        .platform
-        .vehicle
-        .top_speed_bound_mps()
-        .max(exp.initial_speed_mps().abs());
-    let reach_m = (speed_mps * exp.duration_s() + 50.0).min(MAX_BEND_REACH_M);
+    let config = crate::sim::SimConfig::for_duration(&exp.platform.vehicle, exp.duration_s(), exp.initial_speed_mps());
+    let reach_m = config.road_ahead_m.min(MAX_BEND_REACH_M);
     let Some(bend) = crate::terrain::bend_within(&*exp.terrain, reach_m) else {
         return Ok(());
     };

@@ -102,16 +102,27 @@ fn curves(sweep: &Sweep, records: &[&RunRecord], x: AxisName, metric_name: Metri
         .collect()
 }
 
+/// The share of the smallest gap between axis values the controllers' dodged points
+/// spread over.
+const DODGE_SHARE: f64 = 0.3;
+/// A range bar's cap, each side, as a share of the dodge.
+const CAP_SHARE: f64 = 0.3;
+/// The gap taken, as a share of the axis' span, when the axis has one value.
+const LONE_VALUE_GAP_SHARE: f64 = 0.1;
+
 /// How far apart neighbouring controllers' points are drawn at one axis value: the
-/// controllers share 30 % of the smallest gap between axis values (of a tenth of the
-/// axis' span when there is one value).
+/// controllers share [`DODGE_SHARE`] of the smallest gap between axis values.
 fn dodge_width(curves: &[Curve], span: f64) -> f64 {
     let mut xs: Vec<f64> = curves.iter().flat_map(|(_, p)| p.iter().map(|q| q.0)).collect();
     xs.sort_by(f64::total_cmp);
     xs.dedup();
     let gap = xs.windows(2).map(|w| w[1] - w[0]).fold(f64::INFINITY, f64::min);
-    let gap = if gap.is_finite() { gap } else { 0.1 * span };
-    0.3 * gap / curves.len().max(1) as f64
+    let gap = if gap.is_finite() {
+        gap
+    } else {
+        LONE_VALUE_GAP_SHARE * span
+    };
+    DODGE_SHARE * gap / curves.len().max(1) as f64
 }
 
 fn padded(lo: f64, hi: f64) -> (f64, f64) {
@@ -145,7 +156,7 @@ fn draw_curves<DB: DrawingBackend>(
     // Each controller's points sit a little to the side of the axis value (dodged), with
     // their 5-95 % range as a bar: overlapping filled bands could not be told apart.
     let dodge = dodge_width(curves, x1 - x0);
-    let spread = 0.5 * (curves.len() as f64 - 1.0).max(0.0) * dodge + 0.3 * dodge;
+    let spread = 0.5 * (curves.len() as f64 - 1.0).max(0.0) * dodge + CAP_SHARE * dodge;
     let (x0, x1) = padded(x0 - spread, x1 + spread);
     let mut chart = ChartBuilder::on(&root)
         .caption(title, ("sans-serif", 22))
@@ -165,7 +176,7 @@ fn draw_curves<DB: DrawingBackend>(
     for (k, (name, points)) in curves.iter().enumerate() {
         let color = SERIES_COLORS[k % SERIES_COLORS.len()];
         let dx = (k as f64 - 0.5 * (n - 1.0)) * dodge;
-        let cap = 0.3 * dodge;
+        let cap = CAP_SHARE * dodge;
         chart
             .draw_series(LineSeries::new(
                 points.iter().map(|q| (q.0 + dx, q.2)),
