@@ -148,49 +148,47 @@ fn bad_curved_road_files_name_the_key() {
     expect_error("start.toml", &start, &["key `start_station_m`", "[0, 350]"]);
 }
 
-/// OpenDRIVE: paramPoly3 is refused naming the road and the key; a file with two
-/// roads takes the first and says so; a gap between geometries names the geometry; a
-/// planView without geometries and a road without lanes (where the reader would
-/// panic) are errors naming the file.
+/// OpenDRIVE (issue 31 changed this on purpose: paramPoly3 is read now, and errors
+/// name the element, the road and the line): a gap between geometries names the road,
+/// the line and the geometry; a planView without geometries, a road without lanes and
+/// a file that is not XML are refused naming the file; a file with two roads takes
+/// the first and says so; vendor elements (`userData` anywhere, a roadMark without
+/// `color`, objects of any type) are ignored.
 #[test]
 fn opendrive_limits_are_clear() {
     let shipped = fs::read_to_string(common::root().join("terrains/opendrive-example.xodr")).unwrap();
-    let poly = shipped.replacen(
-        "<arc curvature=\"0.016666666666666666\"/>",
-        "<paramPoly3 aU=\"0\" bU=\"1\" cU=\"0\" dU=\"0\" aV=\"0\" bV=\"0\" cV=\"0\" dV=\"0\" pRange=\"arcLength\"/>",
-        1,
-    );
-    expect_error(
-        "poly.xodr",
-        &poly,
-        &[
-            "key `road[id=1].planView.geometry[2]`",
-            "paramPoly3",
-            "line, an arc or a spiral",
-        ],
-    );
     let gap = shipped.replacen("x=\"99.557835939149413\"", "x=\"99.6\"", 1);
     expect_error(
         "gap.xodr",
         &gap,
-        &["road[id=1].planView.geometry[2]", "does not continue"],
-    );
-    let empty = shipped.replacen(
-        "<geometry s=\"0.0\" x=\"0.0\" y=\"0.0\" hdg=\"0.0\" length=\"60.0\">\n                <line/>\n            </geometry>",
-        "",
-        1,
+        &["line 19: <geometry> of road id=\"1\"", "geometry 2 does not continue"],
     );
     let empty = {
-        let start = empty.find("<planView>").unwrap();
-        let end = empty.find("</planView>").unwrap();
-        format!("{}<planView>{}", &empty[..start], &empty[end..])
+        let start = shipped.find("<planView>").unwrap();
+        let end = shipped.find("</planView>").unwrap();
+        format!("{}<planView>{}", &shipped[..start], &shipped[end..])
     };
-    expect_error("empty.xodr", &empty, &["<planView> without <geometry>"]);
-    expect_error("garbage.xodr", "<OpenDRIVE><road", &["OpenDRIVE"]);
+    expect_error(
+        "empty.xodr",
+        &empty,
+        &["<planView> of road id=\"1\"", "holds no <geometry>"],
+    );
+    expect_error("garbage.xodr", "<OpenDRIVE><road", &["not well-formed XML"]);
+    expect_error("other.xodr", "<gpx version=\"1.1\"/>", &["not an OpenDRIVE file"]);
     let start = shipped.find("<lanes>").unwrap();
     let end = shipped.find("</lanes>").unwrap() + "</lanes>".len();
     let no_lanes = format!("{}{}", &shipped[..start], &shipped[end..]);
-    expect_error("no-lanes.xodr", &no_lanes, &["`lanes`"]);
+    expect_error(
+        "no-lanes.xodr",
+        &no_lanes,
+        &["<road> of road id=\"1\"", "has no <lanes>"],
+    );
+    let bad_number = shipped.replacen("hdg=\"0.33333333333333331\"", "hdg=\"north\"", 1);
+    expect_error(
+        "number.xodr",
+        &bad_number,
+        &["line 19", "`hdg` = \"north\" must be a finite number"],
+    );
     // Two roads: the first is taken.
     let road_start = shipped.find("<road ").unwrap();
     let road_end = shipped.find("</road>").unwrap() + "</road>".len();
@@ -202,10 +200,31 @@ fn opendrive_limits_are_clear() {
     let path = _dir.path().join("two.xodr");
     let curved = CurvedRoad::load_opendrive(&path).unwrap();
     assert!(
-        curved.description.contains("road id 1") && curved.description.contains("first of 2 roads"),
+        curved.description.contains("road id 1") && curved.description.contains("the first of the file's 2 roads"),
         "{}",
         curved.description
     );
+    // Vendor content the standard allows is ignored: the road is the same.
+    let vendor = shipped
+        .replacen("<header ", "<userData/><header ", 1)
+        .replacen("</header>", "<userData><vectorScene program=\"x\"/></userData></header>", 1)
+        .replacen(
+            "<width sOffset=\"0.0\" a=\"4.0\" b=\"0.0\" c=\"0.0\" d=\"0.0\"/>",
+            "<width sOffset=\"0.0\" a=\"4.0\" b=\"0.0\" c=\"0.0\" d=\"0.0\"/><roadMark sOffset=\"0\" type=\"solid\"/><userData code=\"x\"/>",
+            1,
+        )
+        .replacen(
+            "</lanes>",
+            "</lanes><objects><object id=\"9\" type=\"guide-post\" s=\"3\" t=\"4\"/></objects><signals/>",
+            1,
+        );
+    assert_ne!(vendor, shipped);
+    let (_dir, vendor_road) = load_text("vendor.xodr", &vendor);
+    let vendor_road = vendor_road.unwrap_or_else(|e| panic!("{e}"));
+    for s in [0.0, 77.0, 150.0, 349.0] {
+        assert_eq!(vendor_road.height_m(s, 1.0), road.height_m(s, 1.0));
+        assert_eq!(vendor_road.road_coordinates_m(s, 2.0), road.road_coordinates_m(s, 2.0));
+    }
 }
 
 /// The strip under the simulator is the analytic road across the corridor: probed

@@ -1,6 +1,6 @@
 //! A road's centre line in the horizontal plane: a sequence of OpenDRIVE planView
-//! geometries (line, arc, spiral), the pose at a station and the projection of a world
-//! point onto the line.
+//! geometries (line, arc, spiral, parametric cubic), the pose at a station and the
+//! projection of a world point onto the line.
 //!
 //! Each geometry starts at a station `s`, a world point (x, y) and a heading, and runs
 //! for a length; its curvature is 0 (line), constant (arc) or linear in the station
@@ -10,6 +10,15 @@
 //! at most [`SPIRAL_KNOT_SPACING_M`] apart (and at most 0.05 rad of heading apart), so
 //! a pose costs one 8-point rule: the Fresnel integrals to about 1e-15 relative (the
 //! tests check C(1) and S(1)).
+//!
+//! A parametric cubic (OpenDRIVE's paramPoly3, and poly3 as the parametric cubic
+//! u = p, v = poly3(p)) is a point (u(p), v(p)) of the geometry's local frame, p from
+//! 0 to its end. Its arc length is tabulated by the 8-point rule over knots of p at
+//! most [`PARAM_KNOT_SPACING_M`] of arc apart; the station's p is found by Newton's
+//! method on the arc length from the knot below it. The station scales to the arc
+//! length so that the geometry's end is at its stated length (the file's `length`),
+//! whatever the polynomial's own arc length (a paramPoly3 with `pRange="arcLength"`
+//! is rarely parametrised by arc length exactly).
 //!
 //! Past the line's ends the centre line goes on straight along its end tangents, so
 //! every world point has road coordinates and every station a pose.
@@ -27,6 +36,10 @@ use std::f64::consts::{FRAC_PI_2, PI, TAU};
 pub const SPIRAL_KNOT_SPACING_M: f64 = 2.0;
 /// Largest heading change between a spiral's quadrature knots, rad.
 const SPIRAL_KNOT_HEADING_RAD: f64 = 0.05;
+/// Largest arc length between a parametric cubic's knots, m.
+pub const PARAM_KNOT_SPACING_M: f64 = 1.0;
+/// Convergence of the parametric cubic's arc-length inversion, m.
+const PARAM_TOLERANCE_M: f64 = 1e-12;
 /// Largest heading change of a projection piece, rad.
 pub const PIECE_MAX_HEADING_RAD: f64 = PI / 8.0;
 /// Largest length of a projection piece, m.
@@ -64,6 +77,88 @@ pub enum Curve {
         /// Curvature at its end, 1/m.
         end_curvature_1pm: f64,
     },
+    /// A parametric cubic in the geometry's local frame (u along its start heading,
+    /// v to the left): u(p) = u[0] + u[1] p + u[2] p^2 + u[3] p^3, v(p) likewise, for
+    /// p from 0 to `p_end` (OpenDRIVE's paramPoly3: `p_end` 1 for `pRange =
+    /// "normalized"`, the geometry's length for `"arcLength"`).
+    ParamPoly3 {
+        /// u's coefficients, constant term first, m per unit of p^k.
+        u: [f64; 4],
+        /// v's coefficients, constant term first.
+        v: [f64; 4],
+        /// The parameter at the geometry's end.
+        p_end: f64,
+    },
+}
+
+impl Curve {
+    /// OpenDRIVE's poly3 (v = a + b u + c u^2 + d u^3 in the local frame, over a
+    /// length of arc `length_m`) as the parametric cubic u = p, v = poly3(p): `p_end`
+    /// is the u at which the arc length reaches `length_m` (Newton's method on the
+    /// 8-point rule's arc length). `None` when the numbers are not finite or the length
+    /// not positive.
+    pub fn poly3(a: f64, b: f64, c: f64, d: f64, length_m: f64) -> Option<Curve> {
+        let (u, v) = ([0.0, 1.0, 0.0, 0.0], [a, b, c, d]);
+        if ![a, b, c, d, length_m].iter().all(|x| x.is_finite()) || length_m <= 0.0 {
+            return None;
+        }
+        // Arc length of [0, p] by the 8-point rule over pieces of at most 1 m of u.
+        let arc = |p: f64| {
+            let n = (p.abs() / PARAM_KNOT_SPACING_M).ceil().max(1.0) as usize;
+            let h = p / n as f64;
+            (0..n)
+                .map(|k| param_arc(&u, &v, k as f64 * h, (k + 1) as f64 * h))
+                .sum::<f64>()
+        };
+        let mut p = length_m / param_speed(&u, &v, 0.0);
+        for _ in 0..100 {
+            let f = arc(p) - length_m;
+            let step = f / param_speed(&u, &v, p);
+            p -= step;
+            if !p.is_finite() {
+                return None;
+            }
+            if step.abs() <= PARAM_TOLERANCE_M {
+                break;
+            }
+        }
+        Some(Curve::ParamPoly3 { u, v, p_end: p })
+    }
+}
+
+/// c[0] + c[1] p + c[2] p^2 + c[3] p^3.
+fn cubic(c: &[f64; 4], p: f64) -> f64 {
+    c[0] + p * (c[1] + p * (c[2] + p * c[3]))
+}
+
+/// The cubic's first derivative.
+fn cubic_d1(c: &[f64; 4], p: f64) -> f64 {
+    c[1] + p * (2.0 * c[2] + 3.0 * c[3] * p)
+}
+
+/// The cubic's second derivative.
+fn cubic_d2(c: &[f64; 4], p: f64) -> f64 {
+    2.0 * c[2] + 6.0 * c[3] * p
+}
+
+/// |d(u, v)/dp| at p.
+fn param_speed(u: &[f64; 4], v: &[f64; 4], p: f64) -> f64 {
+    cubic_d1(u, p).hypot(cubic_d1(v, p))
+}
+
+/// The arc length of (u, v) from p0 to p1 (one 8-point rule).
+fn param_arc(u: &[f64; 4], v: &[f64; 4], p0: f64, p1: f64) -> f64 {
+    let half = 0.5 * (p1 - p0);
+    let mid = 0.5 * (p0 + p1);
+    half * GAUSS_LEGENDRE_8
+        .iter()
+        .map(|&(t, w)| w * param_speed(u, v, mid + half * t))
+        .sum::<f64>()
+}
+
+/// The coefficients of q(t) = c(w - t): the cubic run backwards from p = w.
+fn cubic_reversed(c: &[f64; 4], w: f64) -> [f64; 4] {
+    [cubic(c, w), -cubic_d1(c, w), c[2] + 3.0 * c[3] * w, -c[3]]
 }
 
 /// One planView geometry: where it starts, how long it is and how it curves.
@@ -81,6 +176,59 @@ pub struct Geometry {
     pub length_m: f64,
     /// Its curvature.
     pub curve: Curve,
+}
+
+impl Geometry {
+    /// The pose at the geometry's start (a parametric cubic's first point, which its
+    /// constant terms may move off (x, y)).
+    pub fn start_pose(&self) -> Pose2 {
+        Segment::new(*self).pose_at(0.0)
+    }
+
+    /// The pose at the geometry's end.
+    pub fn end_pose(&self) -> Pose2 {
+        Segment::new(*self).pose_at(self.length_m)
+    }
+
+    /// The same geometry driven the other way, from its end to its start, starting at
+    /// station `start_station_m`: a line or arc or spiral starts at the end pose turned
+    /// about (its curvatures negated, a spiral's swapped); a parametric cubic keeps
+    /// its local frame and runs its polynomials backwards (p' = p_end - p).
+    pub fn reversed(&self, start_station_m: f64) -> Geometry {
+        let curve = match self.curve {
+            Curve::Line => Curve::Line,
+            Curve::Arc { curvature_1pm } => Curve::Arc {
+                curvature_1pm: -curvature_1pm,
+            },
+            Curve::Spiral {
+                start_curvature_1pm,
+                end_curvature_1pm,
+            } => Curve::Spiral {
+                start_curvature_1pm: -end_curvature_1pm,
+                end_curvature_1pm: -start_curvature_1pm,
+            },
+            Curve::ParamPoly3 { u, v, p_end } => {
+                return Geometry {
+                    start_station_m,
+                    curve: Curve::ParamPoly3 {
+                        u: cubic_reversed(&u, p_end),
+                        v: cubic_reversed(&v, p_end),
+                        p_end,
+                    },
+                    ..*self
+                };
+            }
+        };
+        let end = self.end_pose();
+        Geometry {
+            start_station_m,
+            x_m: end.x_m,
+            y_m: end.y_m,
+            heading_rad: wrap_angle(end.heading_rad + PI),
+            length_m: self.length_m,
+            curve,
+        }
+    }
 }
 
 /// A point of the centre line: position, heading and curvature.
@@ -135,6 +283,11 @@ struct Segment {
     /// A spiral's knots: (local station, x, y), the first at 0.
     knots: Vec<(f64, f64, f64)>,
     knot_spacing_m: f64,
+    /// A parametric cubic's knots: (arc length, p), the first (0, 0).
+    arc_knots: Vec<(f64, f64)>,
+    /// A parametric cubic's arc length per unit of station (its arc length over its
+    /// stated length); 1 otherwise.
+    arc_per_station: f64,
 }
 
 impl Segment {
@@ -143,7 +296,22 @@ impl Segment {
             geometry,
             knots: Vec::new(),
             knot_spacing_m: geometry.length_m.max(f64::MIN_POSITIVE),
+            arc_knots: Vec::new(),
+            arc_per_station: 1.0,
         };
+        if let Curve::ParamPoly3 { u, v, p_end } = geometry.curve {
+            let n = ((geometry.length_m / PARAM_KNOT_SPACING_M).ceil().max(4.0) as usize).min(1_000_000);
+            let h = p_end / n as f64;
+            let mut arc = 0.0;
+            segment.arc_knots.push((0.0, 0.0));
+            for k in 0..n {
+                arc += param_arc(&u, &v, k as f64 * h, (k + 1) as f64 * h);
+                segment.arc_knots.push((arc, (k + 1) as f64 * h));
+            }
+            if arc > 0.0 && geometry.length_m > 0.0 {
+                segment.arc_per_station = arc / geometry.length_m;
+            }
+        }
         if let Curve::Spiral {
             start_curvature_1pm,
             end_curvature_1pm,
@@ -179,7 +347,38 @@ impl Segment {
                 start_curvature_1pm,
                 end_curvature_1pm,
             } => start_curvature_1pm + (end_curvature_1pm - start_curvature_1pm) * u / self.geometry.length_m,
+            Curve::ParamPoly3 { u: cu, v: cv, .. } => {
+                let p = self.param_at(u);
+                let (du, dv) = (cubic_d1(&cu, p), cubic_d1(&cv, p));
+                (du * cubic_d2(&cv, p) - dv * cubic_d2(&cu, p)) / du.hypot(dv).powi(3)
+            }
         }
+    }
+
+    /// A parametric cubic's p at local station `u`: Newton's method on the arc length
+    /// from the knot below (past the ends: from the end knot, on the polynomial).
+    fn param_at(&self, u: f64) -> f64 {
+        let Curve::ParamPoly3 { u: cu, v: cv, .. } = self.geometry.curve else {
+            return u;
+        };
+        let target = u * self.arc_per_station;
+        let last = self.arc_knots.len() - 2;
+        let k = self
+            .arc_knots
+            .partition_point(|&(a, _)| a <= target)
+            .saturating_sub(1)
+            .min(last);
+        let (arc_k, p_k) = self.arc_knots[k];
+        let mut p = p_k + (target - arc_k) / param_speed(&cu, &cv, p_k);
+        for _ in 0..50 {
+            let f = arc_k + param_arc(&cu, &cv, p_k, p) - target;
+            let step = f / param_speed(&cu, &cv, p);
+            p -= step;
+            if step.abs() <= PARAM_TOLERANCE_M || !p.is_finite() {
+                break;
+            }
+        }
+        p
     }
 
     fn heading_at(&self, u: f64) -> f64 {
@@ -194,6 +393,40 @@ impl Segment {
                 let rate = (end_curvature_1pm - start_curvature_1pm) / g.length_m;
                 g.heading_rad + start_curvature_1pm * u + 0.5 * rate * u * u
             }
+            Curve::ParamPoly3 { u: cu, v: cv, .. } => {
+                let p = self.param_at(u);
+                g.heading_rad + cubic_d1(&cv, p).atan2(cubic_d1(&cu, p))
+            }
+        }
+    }
+
+    /// The largest |curvature| over the geometry, 1/m (a parametric cubic's at its
+    /// knots and their mid points).
+    fn max_abs_curvature_1pm(&self) -> f64 {
+        match self.geometry.curve {
+            Curve::ParamPoly3 { .. } => {
+                let n = 2 * (self.arc_knots.len() - 1);
+                (0..=n)
+                    .map(|k| self.curvature_at(self.geometry.length_m * k as f64 / n as f64).abs())
+                    .fold(0.0, f64::max)
+            }
+            _ => self
+                .curvature_at(0.0)
+                .abs()
+                .max(self.curvature_at(self.geometry.length_m).abs()),
+        }
+    }
+
+    /// The total heading change along the geometry, rad (a parametric cubic's summed
+    /// over its knots, so an S-bend counts both turns).
+    fn total_turn_rad(&self) -> f64 {
+        match self.geometry.curve {
+            Curve::ParamPoly3 { .. } => {
+                let n = self.arc_knots.len() - 1;
+                let at = |k: usize| self.heading_at(self.geometry.length_m * k as f64 / n as f64);
+                (0..n).map(|k| wrap_angle(at(k + 1) - at(k)).abs()).sum()
+            }
+            _ => (self.heading_at(self.geometry.length_m) - self.geometry.heading_rad).abs(),
         }
     }
 
@@ -230,6 +463,12 @@ impl Segment {
                 let (u0, x0, y0) = self.knots[k];
                 let (dx, dy) = self.spiral_chord(u0, u);
                 (x0 + dx, y0 + dy)
+            }
+            Curve::ParamPoly3 { u: cu, v: cv, .. } => {
+                let p = self.param_at(u);
+                let (lu, lv) = (cubic(&cu, p), cubic(&cv, p));
+                let (s, c) = g.heading_rad.sin_cos();
+                (g.x_m + lu * c - lv * s, g.y_m + lu * s + lv * c)
             }
         };
         Pose2 {
@@ -277,6 +516,16 @@ impl Centerline {
     /// [`CONTINUITY_TOLERANCE_RAD`] in heading; lengths must be positive and
     /// curvatures within [`MAX_ABS_CURVATURE_1PM`].
     pub fn new(geometries: Vec<Geometry>) -> Result<Self, CenterlineError> {
+        Self::with_tolerance(geometries, CONTINUITY_TOLERANCE_M, CONTINUITY_TOLERANCE_RAD)
+    }
+
+    /// [`Centerline::new`] with other continuity tolerances: in station and position
+    /// `tolerance_m`, in heading `tolerance_rad`.
+    pub fn with_tolerance(
+        geometries: Vec<Geometry>,
+        tolerance_m: f64,
+        tolerance_rad: f64,
+    ) -> Result<Self, CenterlineError> {
         if geometries.is_empty() {
             return Err(CenterlineError::Empty);
         }
@@ -297,6 +546,26 @@ impl Centerline {
                     start_curvature_1pm,
                     end_curvature_1pm,
                 } => vec![start_curvature_1pm, end_curvature_1pm],
+                Curve::ParamPoly3 { u, v, p_end } => {
+                    if !u.iter().chain(&v).chain([&p_end]).all(|x| x.is_finite()) || p_end <= 0.0 {
+                        return Err(invalid(format!(
+                            "a parametric cubic's coefficients must be finite and its end parameter positive: {g:?}"
+                        )));
+                    }
+                    // A cusp (d(u, v)/dp = 0) has no heading.
+                    let seg = Segment::new(g);
+                    let n = seg.arc_knots.len() - 1;
+                    if let Some(k) = (0..=n).find(|&k| {
+                        param_speed(&u, &v, p_end * k as f64 / n as f64).partial_cmp(&0.0)
+                            != Some(std::cmp::Ordering::Greater)
+                    }) {
+                        return Err(invalid(format!(
+                            "the parametric cubic stops (d(u, v)/dp = 0) at p = {}",
+                            p_end * k as f64 / n as f64
+                        )));
+                    }
+                    vec![seg.max_abs_curvature_1pm()]
+                }
             };
             if let Some(k) = curvatures
                 .iter()
@@ -306,38 +575,37 @@ impl Centerline {
                     "curvature {k} 1/m must be in [-{MAX_ABS_CURVATURE_1PM}, {MAX_ABS_CURVATURE_1PM}] 1/m"
                 )));
             }
+            let segment = Segment::new(g);
             if let Some(prev) = segments.last() {
                 let end_u = prev.geometry.length_m;
                 let end = prev.pose_at(end_u);
+                let start = segment.pose_at(0.0);
                 let ds = g.start_station_m - (prev.geometry.start_station_m + end_u);
-                let dp = (g.x_m - end.x_m).hypot(g.y_m - end.y_m);
-                let dh = wrap_angle(g.heading_rad - end.heading_rad);
-                if ds.abs() > CONTINUITY_TOLERANCE_M
-                    || dp > CONTINUITY_TOLERANCE_M
-                    || dh.abs() > CONTINUITY_TOLERANCE_RAD
-                {
+                let dp = (start.x_m - end.x_m).hypot(start.y_m - end.y_m);
+                let dh = wrap_angle(start.heading_rad - end.heading_rad);
+                if ds.abs() > tolerance_m || dp > tolerance_m || dh.abs() > tolerance_rad {
                     return Err(CenterlineError::Discontinuous {
                         index,
                         what: format!(
-                            "the previous one ends at station {:.6} m, ({:.6}, {:.6}) m, heading {:.6} rad; this one starts at station {:.6} m, ({:.6}, {:.6}) m, heading {:.6} rad (allowed gaps: {CONTINUITY_TOLERANCE_M} m, {CONTINUITY_TOLERANCE_RAD} rad)",
+                            "the previous one ends at station {:.6} m, ({:.6}, {:.6}) m, heading {:.6} rad; this one starts at station {:.6} m, ({:.6}, {:.6}) m, heading {:.6} rad (allowed gaps: {tolerance_m} m, {tolerance_rad} rad)",
                             prev.geometry.start_station_m + end_u,
                             end.x_m,
                             end.y_m,
                             end.heading_rad,
                             g.start_station_m,
-                            g.x_m,
-                            g.y_m,
-                            g.heading_rad
+                            start.x_m,
+                            start.y_m,
+                            start.heading_rad
                         ),
                     });
                 }
             }
-            segments.push(Segment::new(g));
+            segments.push(segment);
         }
         let mut pieces = Vec::new();
         for (i, seg) in segments.iter().enumerate() {
             let g = &seg.geometry;
-            let turn = (seg.heading_at(g.length_m) - g.heading_rad).abs();
+            let turn = seg.total_turn_rad();
             let n = ((turn / PIECE_MAX_HEADING_RAD).ceil())
                 .max((g.length_m / PIECE_MAX_LENGTH_M).ceil())
                 .max(1.0) as usize;
@@ -403,7 +671,7 @@ impl Centerline {
     pub fn max_abs_curvature_1pm(&self) -> f64 {
         self.segments
             .iter()
-            .map(|s| s.curvature_at(0.0).abs().max(s.curvature_at(s.geometry.length_m).abs()))
+            .map(Segment::max_abs_curvature_1pm)
             .fold(0.0, f64::max)
     }
 
@@ -506,7 +774,7 @@ impl Centerline {
                 let u = u_mid + wrap_angle(heading - seg.heading_at(u_mid)) / k;
                 u.clamp(piece.u0, piece.u1)
             }
-            Curve::Spiral { .. } => self.project_on_spiral(seg, piece, x_m, y_m),
+            Curve::Spiral { .. } | Curve::ParamPoly3 { .. } => self.project_on_curve(seg, piece, x_m, y_m),
         };
         let p = seg.pose_at(u);
         let (sin, cos) = p.heading_rad.sin_cos();
@@ -515,11 +783,12 @@ impl Centerline {
         (g.start_station_m + u, lateral, dx.hypot(dy))
     }
 
-    /// The local station of a spiral piece's point nearest to (x, y): the root of
+    /// The local station of a spiral's or a parametric cubic's piece's point nearest to
+    /// (x, y): the root of
     /// f(u) = (p - P(u)) . T(u) (positive while p lies ahead), by Newton's method kept
     /// within a shrinking bracket (bisection when a step would leave it); an end of the
     /// piece when f does not change sign over it.
-    fn project_on_spiral(&self, seg: &Segment, piece: &Piece, x_m: f64, y_m: f64) -> f64 {
+    fn project_on_curve(&self, seg: &Segment, piece: &Piece, x_m: f64, y_m: f64) -> f64 {
         let f_and_slope = |u: f64| {
             let p = seg.pose_at(u);
             let (sin, cos) = p.heading_rad.sin_cos();
@@ -788,5 +1057,180 @@ mod tests {
         assert!(Centerline::new(vec![tight]).is_err());
         let nan = Geometry { x_m: f64::NAN, ..g };
         assert!(Centerline::new(vec![nan]).is_err());
+    }
+
+    fn at(geometry: Geometry, u: f64) -> Pose2 {
+        Segment::new(geometry).pose_at(u)
+    }
+
+    /// A parametric cubic u = p, v = 0 over p in [0, L] is the line of length L: the
+    /// same point, heading and zero curvature at every station.
+    #[test]
+    fn a_straight_param_poly3_is_the_line() {
+        let line = Geometry {
+            start_station_m: 0.0,
+            x_m: 3.0,
+            y_m: -2.0,
+            heading_rad: 0.7,
+            length_m: 40.0,
+            curve: Curve::Line,
+        };
+        let param = Geometry {
+            curve: Curve::ParamPoly3 {
+                u: [0.0, 1.0, 0.0, 0.0],
+                v: [0.0; 4],
+                p_end: 40.0,
+            },
+            ..line
+        };
+        for k in 0..=40 {
+            let (a, b) = (at(line, k as f64), at(param, k as f64));
+            assert!(
+                (a.x_m - b.x_m).abs() < 1e-12 && (a.y_m - b.y_m).abs() < 1e-12,
+                "{a:?} {b:?}"
+            );
+            assert!((a.heading_rad - b.heading_rad).abs() < 1e-15 && b.curvature_1pm == 0.0);
+        }
+    }
+
+    /// A poly3 v = c u^2 of arc length L ends at the u where the parabola's arc length
+    /// (u/2) sqrt(1 + 4c^2u^2) + asinh(2cu)/(4c) is L, at (u, c u^2); its curvature at
+    /// u is 2c / (1 + 4c^2u^2)^(3/2).
+    #[test]
+    fn a_poly3_parabola_matches_its_arc_length_and_curvature() {
+        let (c, length_m) = (0.01, 80.0);
+        let arc = |u: f64| 0.5 * u * (1.0 + 4.0 * c * c * u * u).sqrt() + (2.0 * c * u).asinh() / (4.0 * c);
+        let (mut lo, mut hi) = (0.0, length_m);
+        for _ in 0..200 {
+            let mid = 0.5 * (lo + hi);
+            if arc(mid) < length_m {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        let u_end = 0.5 * (lo + hi);
+        let curve = Curve::poly3(0.0, 0.0, c, 0.0, length_m).unwrap();
+        let Curve::ParamPoly3 { p_end, .. } = curve else {
+            panic!("{curve:?}")
+        };
+        assert!((p_end - u_end).abs() < 1e-9, "{p_end} vs {u_end}");
+        let g = Geometry {
+            start_station_m: 0.0,
+            x_m: 0.0,
+            y_m: 0.0,
+            heading_rad: 0.0,
+            length_m,
+            curve,
+        };
+        let end = at(g, length_m);
+        assert!(
+            (end.x_m - u_end).abs() < 1e-9 && (end.y_m - c * u_end * u_end).abs() < 1e-9,
+            "{end:?}"
+        );
+        for k in 0..=8 {
+            let s = length_m * k as f64 / 8.0;
+            let u = {
+                let (mut lo, mut hi) = (0.0, u_end);
+                for _ in 0..200 {
+                    let mid = 0.5 * (lo + hi);
+                    if arc(mid) < s {
+                        lo = mid;
+                    } else {
+                        hi = mid;
+                    }
+                }
+                0.5 * (lo + hi)
+            };
+            let p = at(g, s);
+            assert!((p.x_m - u).abs() < 1e-9, "station {s}: x {} vs {u}", p.x_m);
+            let kappa = 2.0 * c / (1.0 + 4.0 * c * c * u * u).powf(1.5);
+            assert!(
+                (p.curvature_1pm - kappa).abs() < 1e-12,
+                "station {s}: {} vs {kappa}",
+                p.curvature_1pm
+            );
+            assert!((p.heading_rad - (2.0 * c * u).atan()).abs() < 1e-12);
+        }
+    }
+
+    /// A paramPoly3 given over p in [0, 1] (`pRange = "normalized"`) and the same
+    /// curve over p in [0, L] (`"arcLength"`, its coefficients scaled by L^-k) are the
+    /// same points at the same stations.
+    #[test]
+    fn normalized_and_arc_length_param_poly3_agree() {
+        let length_m = 50.0;
+        let (u, v) = ([0.0, 48.0, 3.0, -1.0], [0.0, 0.0, 6.0, -2.5]);
+        let scale = |c: [f64; 4]| [c[0], c[1] / length_m, c[2] / length_m.powi(2), c[3] / length_m.powi(3)];
+        let g = |curve| Geometry {
+            start_station_m: 0.0,
+            x_m: 1.0,
+            y_m: 2.0,
+            heading_rad: -0.3,
+            length_m,
+            curve,
+        };
+        let normalized = g(Curve::ParamPoly3 { u, v, p_end: 1.0 });
+        let arc_length = g(Curve::ParamPoly3 {
+            u: scale(u),
+            v: scale(v),
+            p_end: length_m,
+        });
+        for k in 0..=25 {
+            let (a, b) = (at(normalized, 2.0 * k as f64), at(arc_length, 2.0 * k as f64));
+            assert!((a.x_m - b.x_m).hypot(a.y_m - b.y_m) < 1e-9, "{a:?} {b:?}");
+            assert!((a.heading_rad - b.heading_rad).abs() < 1e-12);
+        }
+        // The end is where the polynomial ends, whatever its own arc length.
+        let end = at(normalized, length_m);
+        let (s, c) = (-0.3f64).sin_cos();
+        let (lu, lv) = (u.iter().sum::<f64>(), v.iter().sum::<f64>());
+        assert!((end.x_m - (1.0 + lu * c - lv * s)).abs() < 1e-9 && (end.y_m - (2.0 + lu * s + lv * c)).abs() < 1e-9);
+    }
+
+    /// Every kind of geometry driven backwards passes the same points in the opposite
+    /// order: the reversed geometry's pose at u is the original's at L - u, heading
+    /// turned by pi and curvature negated.
+    #[test]
+    fn reversed_geometries_retrace_their_points() {
+        let base = Geometry {
+            start_station_m: 5.0,
+            x_m: 10.0,
+            y_m: -4.0,
+            heading_rad: 1.2,
+            length_m: 60.0,
+            curve: Curve::Line,
+        };
+        let curves = [
+            Curve::Line,
+            Curve::Arc { curvature_1pm: 0.02 },
+            Curve::Spiral {
+                start_curvature_1pm: -0.01,
+                end_curvature_1pm: 0.03,
+            },
+            Curve::ParamPoly3 {
+                u: [0.0, 55.0, 4.0, -1.0],
+                v: [0.0, 0.0, 9.0, -4.0],
+                p_end: 1.0,
+            },
+        ];
+        for curve in curves {
+            let g = Geometry { curve, ..base };
+            let r = g.reversed(100.0);
+            assert_eq!(r.start_station_m, 100.0);
+            for k in 0..=12 {
+                let u = base.length_m * k as f64 / 12.0;
+                let (a, b) = (at(g, base.length_m - u), at(r, u));
+                assert!(
+                    (a.x_m - b.x_m).hypot(a.y_m - b.y_m) < 1e-9,
+                    "{curve:?} at {u}: {a:?} {b:?}"
+                );
+                assert!(
+                    wrap_angle(a.heading_rad + PI - b.heading_rad).abs() < 1e-9,
+                    "{curve:?} at {u}"
+                );
+                assert!((a.curvature_1pm + b.curvature_1pm).abs() < 1e-9, "{curve:?} at {u}");
+            }
+        }
     }
 }

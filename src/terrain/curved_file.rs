@@ -1,6 +1,5 @@
-//! The files of curved roads: the curved-road TOML form (`[[plan_view]]` entries) and
-//! OpenDRIVE `.xodr` files (read with the `opendrive` crate), both into a checked
-//! [`CurvedRoad`].
+//! The files of curved roads: the curved-road TOML form (`[[plan_view]]` entries) into
+//! a checked [`CurvedRoad`], and the checks it shares with OpenDRIVE maps.
 //!
 //! The TOML form:
 //!
@@ -31,21 +30,15 @@
 //! a_rad = 0.0                  # positive: the road falls to the right
 //! ```
 //!
-//! An OpenDRIVE file gives its first road's planView (line, arc and spiral geometries;
-//! poly3 and paramPoly3 are refused), elevationProfile and lateralProfile's
-//! superelevation (its cross-section shapes are refused); a file with several roads
-//! takes the first, and the road's description says so. The road's width is the sum
-//! of its first lane section's lane widths at its start (the terrain file's default
-//! when the lanes give borders); cell size and surface are the terrain file's defaults.
+//! OpenDRIVE files are read by [`super::opendrive`], with this module's checks.
 
 use std::path::Path;
 
 use serde::Deserialize;
 
-use super::centerline::{Centerline, CenterlineError, Curve, Geometry};
+use super::centerline::{Centerline, CenterlineError, Curve};
 use super::curved::{CubicProfile, CubicSection, CurvedRoad};
-use super::file::ROAD_WIDTH_RANGE_M;
-use super::{Surface, DEFAULT_ROAD_WIDTH_M, MAX_ABS_SLOPE, RUN_UP_M};
+use super::{Surface, MAX_ABS_SLOPE, RUN_UP_M};
 use crate::config::{read_input_text, read_toml, Checker, ConfigError};
 
 /// Largest |superelevation|, rad (about 17 degrees, a 30 % cross slope).
@@ -146,17 +139,17 @@ pub fn is_curved_road_file(path: &Path) -> bool {
 }
 
 /// Key names of one file form, for the shared checks.
-struct Keys {
-    geometry: &'static str,
-    length: &'static str,
-    curvature: &'static str,
-    start_curvature: &'static str,
-    end_curvature: &'static str,
-    elevation: &'static str,
-    superelevation: &'static str,
+pub(super) struct Keys {
+    pub(super) geometry: &'static str,
+    pub(super) length: &'static str,
+    pub(super) curvature: &'static str,
+    pub(super) start_curvature: &'static str,
+    pub(super) end_curvature: &'static str,
+    pub(super) elevation: &'static str,
+    pub(super) superelevation: &'static str,
 }
 
-const TOML_KEYS: Keys = Keys {
+pub(super) const TOML_KEYS: Keys = Keys {
     geometry: "plan_view",
     length: "length_m",
     curvature: "curvature_1pm",
@@ -166,7 +159,7 @@ const TOML_KEYS: Keys = Keys {
     superelevation: "superelevation",
 };
 
-const XODR_KEYS: Keys = Keys {
+pub(super) const XODR_KEYS: Keys = Keys {
     geometry: "planView.geometry",
     length: "length",
     curvature: "curvature",
@@ -178,12 +171,12 @@ const XODR_KEYS: Keys = Keys {
 
 /// The largest |curvature| a road of `road_width_m` may have: its strip must not fold
 /// on the inside of a curve, so the radius must be at least the width.
-fn max_curvature_1pm(road_width_m: f64) -> f64 {
+pub(super) fn max_curvature_1pm(road_width_m: f64) -> f64 {
     1.0 / road_width_m
 }
 
 /// Checks a geometry's length and curvatures against the road's width.
-fn check_curve(
+pub(super) fn check_curve(
     c: &Checker,
     keys: &Keys,
     i: usize,
@@ -196,7 +189,9 @@ fn check_curve(
     let k_max = max_curvature_1pm(road_width_m);
     let unit = &format!("1/m (a radius of at least the road's width, {road_width_m} m)");
     match curve {
-        Curve::Line => {}
+        // A parametric cubic's curvature varies along it: the centre line checks it
+        // (Centerline::new) and the road's loader against its width.
+        Curve::Line | Curve::ParamPoly3 { .. } => {}
         Curve::Arc { curvature_1pm } => {
             c.range(&key(keys.curvature), curvature_1pm, -k_max, k_max, unit)?;
         }
@@ -212,7 +207,7 @@ fn check_curve(
 }
 
 /// A [`CenterlineError`] as the file's error.
-fn centerline_error(c: &Checker, keys: &Keys, e: CenterlineError) -> ConfigError {
+pub(super) fn centerline_error(c: &Checker, keys: &Keys, e: CenterlineError) -> ConfigError {
     match &e {
         CenterlineError::Empty => c.error(keys.geometry, "[]", "must list at least one geometry"),
         CenterlineError::Invalid { index, .. } | CenterlineError::Discontinuous { index, .. } => {
@@ -222,7 +217,7 @@ fn centerline_error(c: &Checker, keys: &Keys, e: CenterlineError) -> ConfigError
 }
 
 /// Checks cubic sections (finite, stations strictly increasing) and builds the profile.
-fn cubic_profile(
+pub(super) fn cubic_profile(
     c: &Checker,
     key: &str,
     station_key: &str,
@@ -260,7 +255,7 @@ fn cubic_profile(
 
 /// Checks the elevation's slope and the superelevation's angle at every cell of the
 /// road's stations.
-fn check_profiles(c: &Checker, keys: &Keys, road: &CurvedRoad) -> Result<(), ConfigError> {
+pub(super) fn check_profiles(c: &Checker, keys: &Keys, road: &CurvedRoad) -> Result<(), ConfigError> {
     let (s0, s1) = road.centerline.station_range_m();
     let n = ((s1 - s0) / road.cell_size_m).ceil() as usize;
     for k in 0..=n {
@@ -291,7 +286,7 @@ fn check_profiles(c: &Checker, keys: &Keys, road: &CurvedRoad) -> Result<(), Con
 }
 
 /// The file's stem, e.g. `curved-hill`.
-fn stem(path: &Path) -> String {
+pub(super) fn stem(path: &Path) -> String {
     path.file_stem()
         .map(|s| s.to_string_lossy().into_owned())
         .unwrap_or_default()
@@ -389,178 +384,10 @@ impl CurvedRoad {
         check_profiles(&c, &TOML_KEYS, &road)?;
         Ok(road)
     }
-
-    /// Loads an OpenDRIVE file's first road (see the module's documentation for what
-    /// is read and what is refused).
-    pub fn load_opendrive(path: &Path) -> Result<Self, ConfigError> {
-        use opendrive::road::geometry::geometry_type::GeometryType;
-        let text = read_input_text(path)?;
-        let c = Checker::new(path);
-        let parse_error = |message: String| ConfigError::Parse {
-            path: path.to_owned(),
-            key_hint: String::new(),
-            message,
-        };
-        // The crate's reader panics on a planView without geometries (it unwraps a
-        // non-empty vector): refuse that first.
-        if let Some(at) = empty_plan_view(&text) {
-            return Err(parse_error(format!(
-                "a <planView> without <geometry> (line {at}): a road needs at least one geometry"
-            )));
-        }
-        // The crate's reader unwraps some required elements (a road's planView or
-        // lanes, a lane section's center): a file without them makes it panic, which
-        // is caught here and refused (the panic's message still reaches stderr).
-        let drive = std::panic::catch_unwind(|| opendrive::core::OpenDrive::from_xml_str(&text))
-            .map_err(|_| {
-                parse_error(
-                    "not an OpenDRIVE file the reader accepts: a required element is missing (every <road> needs a <planView> with geometries and <lanes> with a <laneSection> holding a <center> lane)"
-                        .into(),
-                )
-            })?
-            .map_err(|e| parse_error(format!("not an OpenDRIVE file the reader accepts: {e}")))?;
-        let roads = drive.road.len();
-        let Some(road) = drive.road.first() else {
-            return Err(c.error("road", "none", "an OpenDRIVE file must hold at least one <road>"));
-        };
-        let road_key = |k: &str| format!("road[id={}].{k}", road.id);
-        let keys = Keys {
-            geometry: "planView.geometry",
-            ..XODR_KEYS
-        };
-        let mut geometries = Vec::with_capacity(road.plan_view.geometry.len());
-        for (i, g) in road.plan_view.geometry.iter().enumerate() {
-            let curve = match &g.r#type {
-                GeometryType::Line(_) => Curve::Line,
-                GeometryType::Arc(a) => Curve::Arc {
-                    curvature_1pm: a.curvature.value,
-                },
-                GeometryType::Spiral(s) => Curve::Spiral {
-                    start_curvature_1pm: s.curvature_start.value,
-                    end_curvature_1pm: s.curvature_end.value,
-                },
-                GeometryType::Poly3(_) | GeometryType::ParamPoly3(_) => {
-                    let kind = if matches!(g.r#type, GeometryType::Poly3(_)) {
-                        "poly3"
-                    } else {
-                        "paramPoly3"
-                    };
-                    return Err(c.error(
-                        &road_key(&format!("planView.geometry[{i}]")),
-                        kind,
-                        "is not supported: a geometry must be a line, an arc or a spiral",
-                    ));
-                }
-            };
-            check_curve(&c, &keys, i, g.length.value, curve, DEFAULT_ROAD_WIDTH_M)
-                .map_err(|e| rekey(e, &road_key("")))?;
-            geometries.push(Geometry {
-                start_station_m: g.s.value,
-                x_m: g.x.value,
-                y_m: g.y.value,
-                heading_rad: g.hdg.value,
-                length_m: g.length.value,
-                curve,
-            });
-        }
-        let centerline =
-            Centerline::new(geometries).map_err(|e| rekey(centerline_error(&c, &keys, e), &road_key("")))?;
-        let elevation = cubic_profile(
-            &c,
-            &road_key(XODR_KEYS.elevation),
-            "s",
-            road.elevation_profile
-                .iter()
-                .flat_map(|p| p.elevation.iter())
-                .map(|e| CubicSection::new(e.s, e.a, e.b, e.c, e.d))
-                .collect(),
-            1e4,
-        )?;
-        if let Some(shape) = road.lateral_profile.as_ref().filter(|p| !p.shape.is_empty()) {
-            return Err(c.error(
-                &road_key("lateralProfile.shape"),
-                format!("{} shapes", shape.shape.len()),
-                "is not supported: a cross section is read from superelevation alone",
-            ));
-        }
-        let superelevation = cubic_profile(
-            &c,
-            &road_key(XODR_KEYS.superelevation),
-            "s",
-            road.lateral_profile
-                .iter()
-                .flat_map(|p| p.super_elevation.iter())
-                .map(|e| CubicSection::new(e.s, e.a, e.b, e.c, e.d))
-                .collect(),
-            MAX_ABS_SUPERELEVATION_RAD,
-        )?;
-        let mut curved = CurvedRoad::new(&stem(path), centerline);
-        let name = road.name.clone().filter(|n| !n.is_empty()).unwrap_or_default();
-        curved.description = format!(
-            "OpenDRIVE road id {}{} (the first of {roads} road{} in the file)",
-            road.id,
-            if name.is_empty() {
-                String::new()
-            } else {
-                format!(" `{name}`")
-            },
-            if roads == 1 { "" } else { "s" }
-        );
-        curved.source = path.to_owned();
-        curved.elevation = elevation;
-        curved.superelevation = superelevation;
-        if let Some(width_m) = lane_width_m(road) {
-            curved.road_width_m = c.range(
-                &road_key("lanes.laneSection[0]"),
-                width_m,
-                ROAD_WIDTH_RANGE_M.0,
-                ROAD_WIDTH_RANGE_M.1,
-                "m (the sum of its lanes' widths at its start)",
-            )?;
-            let k_max = max_curvature_1pm(curved.road_width_m);
-            if curved.centerline.max_abs_curvature_1pm() > k_max {
-                return Err(c.error(
-                    &road_key("planView"),
-                    format!("curvature {:.4} 1/m", curved.centerline.max_abs_curvature_1pm()),
-                    format!("must be at most {k_max:.4} 1/m: a radius of at least the road's width ({width_m} m, from its lanes)"),
-                ));
-            }
-        }
-        let keys = Keys {
-            elevation: "elevationProfile",
-            superelevation: "lateralProfile",
-            ..XODR_KEYS
-        };
-        check_profiles(&c, &keys, &curved).map_err(|e| rekey(e, &road_key("")))?;
-        Ok(curved)
-    }
-}
-
-/// The width of a road's first lane section at its start: the sum of its left and
-/// right lanes' first width entries' constant terms; `None` when a lane gives its
-/// border instead, or there are no side lanes.
-fn lane_width_m(road: &opendrive::road::Road) -> Option<f64> {
-    use opendrive::lane::lane_choice::LaneChoice;
-    let section = road.lanes.lane_section.first();
-    let lanes = section
-        .left
-        .iter()
-        .flat_map(|l| l.lane.iter().map(|lane| &lane.base))
-        .chain(section.right.iter().flat_map(|r| r.lane.iter().map(|lane| &lane.base)));
-    let mut total_m = 0.0;
-    let mut any = false;
-    for lane in lanes {
-        match lane.choice.first()? {
-            LaneChoice::Width(w) => total_m += w.a,
-            LaneChoice::Border(_) => return None,
-        }
-        any = true;
-    }
-    any.then_some(total_m)
 }
 
 /// `e` with its key prefixed by `prefix` (a value error; others unchanged).
-fn rekey(e: ConfigError, prefix: &str) -> ConfigError {
+pub(super) fn rekey(e: ConfigError, prefix: &str) -> ConfigError {
     match e {
         ConfigError::Value {
             path,
@@ -575,25 +402,4 @@ fn rekey(e: ConfigError, prefix: &str) -> ConfigError {
         },
         other => other,
     }
-}
-
-/// The line of the first `<planView>` that holds no `<geometry>`, if any (a plain text
-/// scan; `<planView/>` counts).
-fn empty_plan_view(text: &str) -> Option<usize> {
-    let line_of = |at: usize| text[..at].matches('\n').count() + 1;
-    let mut from = 0;
-    while let Some(i) = text[from..].find("<planView") {
-        let start = from + i;
-        let rest = &text[start..];
-        let head_end = rest.find('>')?;
-        if rest[..head_end].ends_with('/') {
-            return Some(line_of(start));
-        }
-        let close = rest.find("</planView").unwrap_or(rest.len());
-        if !rest[..close].contains("<geometry") {
-            return Some(line_of(start));
-        }
-        from = start + head_end;
-    }
-    None
 }

@@ -264,7 +264,15 @@ impl Terrain {
                 let gpx_path = path.parent().unwrap_or(Path::new(".")).join(gpx);
                 let smoothing = smoothing_settings(&c, smoothing)?;
                 let parsed = read_gpx(&gpx_path).map_err(|e| unusable(&c, &gpx_path, e))?;
-                let track = track.unwrap_or(0);
+                // Default: the first track with points (exporters often write an
+                // empty track first).
+                let track = track.unwrap_or_else(|| {
+                    parsed
+                        .tracks
+                        .iter()
+                        .position(|t| t.segments.iter().map(|s| s.points.len()).sum::<usize>() >= 2)
+                        .unwrap_or(0)
+                });
                 let tracks = parsed.tracks.len();
                 if track >= tracks && tracks > 0 {
                     return Err(c.error(

@@ -224,6 +224,7 @@ pub fn generated_road(
                         start_curvature_1pm,
                         end_curvature_1pm,
                     } => (start_curvature_1pm, end_curvature_1pm),
+                    Curve::ParamPoly3 { .. } => unreachable!("a serpentine has no parametric cubics"),
                 };
                 let (e0, e1) = (-bank_rad * k0 * radius_m, -bank_rad * k1 * radius_m);
                 CubicSection::new(g.start_station_m, e0, (e1 - e0) / g.length_m, 0.0, 0.0)

@@ -20,6 +20,7 @@ mod file;
 pub mod generated;
 mod heightfield;
 pub mod heightmap;
+pub mod opendrive;
 pub mod profile;
 pub mod relief;
 mod relief_file;
@@ -193,8 +194,9 @@ pub fn bend_within(road: &dyn Road, reach_m: f64) -> Option<Bend> {
 /// new kind of road file is a new branch here, not a change to its users. Every
 /// road file is a terrain file ([`Terrain::load`]), a height map (top-level `kind =
 /// "height-map"`: [`heightmap::HeightMapRoad`]), a curved-road file (TOML with
-/// `[[plan_view]]`: [`curved::CurvedRoad::load`]) or an OpenDRIVE file (`.xodr`:
-/// [`curved::CurvedRoad::load_opendrive`]).
+/// `[[plan_view]]`: [`curved::CurvedRoad::load`]), an OpenDRIVE file (`.xodr`: its
+/// first road, [`opendrive::load`]) or a road file that picks a road or route of one
+/// (`kind = "opendrive"`: [`opendrive::load_road_file`]).
 pub fn load_road(path: &std::path::Path) -> Result<SharedRoad, crate::config::ConfigError> {
     Ok(match load_road_file(path)? {
         LoadedRoad::Terrain(terrain) => Arc::new(terrain),
@@ -221,7 +223,12 @@ pub enum LoadedRoad {
 pub fn load_road_file(path: &std::path::Path) -> Result<LoadedRoad, crate::config::ConfigError> {
     let other = |road: SharedRoad, content: String| LoadedRoad::Other { road, content };
     if path.extension().is_some_and(|e| e.eq_ignore_ascii_case("xodr")) {
-        let road = curved::CurvedRoad::load_opendrive(path)?;
+        let road = opendrive::load(path)?;
+        let content = format!("{road:?}");
+        return Ok(other(Arc::new(road), content));
+    }
+    if road_file_kind(path).as_deref() == Some(opendrive::OPENDRIVE_KIND) {
+        let road = opendrive::load_road_file(path)?;
         let content = format!("{road:?}");
         return Ok(other(Arc::new(road), content));
     }

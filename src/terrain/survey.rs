@@ -348,9 +348,20 @@ fn unread_point_field(gpx_1_0: bool, name: &str) -> bool {
     name == "magvar" || (gpx_1_0 && matches!(name, "course" | "url" | "urlname"))
 }
 
-/// `text` with the point fields of [`unread_point_field`] cut out (each element whole,
-/// with its content), so the gpx crate reads every field the standard allows; the text
-/// as it is when it has none, or is not well-formed (the crate then says why).
+/// GPX 1.0's fields the gpx crate refuses outside points too (in a route, a track or
+/// the file's head): `url` and `urlname`.
+fn unread_field(gpx_1_0: bool, name: &str) -> bool {
+    gpx_1_0 && matches!(name, "url" | "urlname")
+}
+
+/// The text fields (xsd:string) of GPX 1.0 and 1.1 that may be empty (`<desc/>`), which
+/// the gpx crate refuses ("no string content"); gradbed reads none of them.
+const TEXT_FIELDS: [&str; 8] = ["name", "cmt", "desc", "src", "sym", "type", "keywords", "author"];
+
+/// `text` with the fields the gpx crate refuses and gradbed does not read cut out
+/// (each element whole, with its content): [`unread_point_field`]s, [`unread_field`]s
+/// and empty [`TEXT_FIELDS`], so the crate reads every field the standard allows; the
+/// text as it is when it has none, or is not well-formed (the crate then says why).
 fn without_unread_point_fields(text: &str) -> std::borrow::Cow<'_, str> {
     use xmlparser::{ElementEnd, Token};
     let mut stack: Vec<&str> = Vec::new();
@@ -358,39 +369,70 @@ fn without_unread_point_fields(text: &str) -> std::borrow::Cow<'_, str> {
     let mut cuts: Vec<(usize, usize)> = Vec::new();
     // The field being cut: its start and its depth.
     let mut cutting: Option<(usize, usize)> = None;
+    // A text field just opened, nothing in it yet: its start and depth.
+    let mut empty_so_far: Option<(usize, usize)> = None;
+    let mut started_at = 0;
     for token in xmlparser::Tokenizer::from(text) {
         let Ok(token) = token else {
             return std::borrow::Cow::Borrowed(text);
         };
         match token {
             Token::ElementStart { local, span, .. } => {
+                empty_so_far = None;
+                let name = local.as_str();
                 let parent_is_point = stack.last().is_some_and(|p| GPX_POINTS.contains(p));
-                if cutting.is_none() && parent_is_point && unread_point_field(gpx_1_0, local.as_str()) {
+                if cutting.is_none()
+                    && ((parent_is_point && unread_point_field(gpx_1_0, name)) || unread_field(gpx_1_0, name))
+                {
                     cutting = Some((span.start(), stack.len()));
                 }
-                stack.push(local.as_str());
+                started_at = span.start();
+                stack.push(name);
             }
             Token::Attribute { local, value, .. }
                 if stack.len() == 1 && stack[0] == "gpx" && local.as_str() == "version" =>
             {
                 gpx_1_0 = value.as_str() == "1.0";
             }
-            Token::ElementEnd { end, span } if !matches!(end, ElementEnd::Open) => {
+            Token::ElementEnd { end, span } => {
+                let is_text_field = stack.last().is_some_and(|n| TEXT_FIELDS.contains(n));
+                match end {
+                    ElementEnd::Open => {
+                        empty_so_far = is_text_field.then_some((started_at, stack.len()));
+                        continue;
+                    }
+                    ElementEnd::Empty if is_text_field && cutting.is_none() => {
+                        cuts.push((started_at, span.end()));
+                    }
+                    ElementEnd::Close(..) => {
+                        if let Some((start, _)) = empty_so_far.filter(|&(_, d)| d == stack.len()) {
+                            if cutting.is_none() {
+                                cuts.push((start, span.end()));
+                            }
+                        }
+                    }
+                    ElementEnd::Empty => {}
+                }
+                empty_so_far = None;
                 stack.pop();
                 if let Some((start, _)) = cutting.filter(|&(_, depth)| depth == stack.len()) {
                     cuts.push((start, span.end()));
                     cutting = None;
                 }
             }
-            _ => {}
+            _ => empty_so_far = None,
         }
     }
     if cuts.is_empty() {
         return std::borrow::Cow::Borrowed(text);
     }
+    cuts.sort_unstable();
     let mut kept = String::with_capacity(text.len());
     let mut at = 0;
     for (start, end) in cuts {
+        if start < at {
+            continue; // inside a cut already made
+        }
         kept.push_str(&text[at..start]);
         at = end;
     }

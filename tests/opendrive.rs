@@ -1,0 +1,213 @@
+//! OpenDRIVE routes (issue 31): a road picked by id, routes over road links and
+//! junction connections (a road driven backward, a connecting road the route list
+//! leaves out), and a kilometre through a CARLA town at 10 m/s.
+
+use crate::common;
+
+use std::path::{Path, PathBuf};
+
+use gradbed::control::lateral::PathFollowerKind;
+use gradbed::experiment::Experiment;
+use gradbed::terrain::opendrive::{load_selection, RouteSpec, Selection};
+
+/// A map: road 1 (a 100 m line along +x from the origin) enters junction J, whose
+/// connecting road 10 (a 20 m line) goes straight on and 11 (an arc of R = 20 m, a
+/// quarter turn) turns left; road 10 ends at the end of road 2, a 100 m line drawn
+/// from x = 220 back toward -x, climbing 5 % along its own stations.
+const MAP: &str = r#"<?xml version="1.0"?>
+<OpenDRIVE>
+  <header revMajor="1" revMinor="6"><userData code="x"/></header>
+  <road id="1" length="100" junction="-1">
+    <link><successor elementType="junction" elementId="J"/></link>
+    <planView><geometry s="0" x="0" y="0" hdg="0" length="100"><line/></geometry></planView>
+    <lanes><laneSection s="0">
+      <left><lane id="1" type="driving"><width sOffset="0" a="3.5" b="0" c="0" d="0"/></lane>
+            <lane id="2" type="sidewalk"><width sOffset="0" a="2" b="0" c="0" d="0"/></lane></left>
+      <center><lane id="0" type="none"/></center>
+      <right><lane id="-1" type="driving"><width sOffset="0" a="3.5" b="0" c="0" d="0"/><roadMark sOffset="0" type="solid"/></lane></right>
+    </laneSection></lanes>
+  </road>
+  <road id="11" length="31.41592653589793" junction="J">
+    <link><predecessor elementType="road" elementId="1" contactPoint="end"/></link>
+    <planView><geometry s="0" x="100" y="0" hdg="0" length="31.41592653589793"><arc curvature="0.05"/></geometry></planView>
+    <lanes><laneSection s="0"><center><lane id="0" type="none"/></center>
+      <right><lane id="-1" type="driving"><width sOffset="0" a="3.5"/></lane></right></laneSection></lanes>
+  </road>
+  <road id="10" length="20" junction="J">
+    <link><predecessor elementType="road" elementId="1" contactPoint="end"/>
+          <successor elementType="road" elementId="2" contactPoint="end"/></link>
+    <planView><geometry s="0" x="100" y="0" hdg="0" length="20"><line/></geometry></planView>
+    <lanes><laneSection s="0"><center><lane id="0" type="none"/></center>
+      <right><lane id="-1" type="driving"><width sOffset="0" a="3.5"/></lane></right></laneSection></lanes>
+  </road>
+  <road id="2" length="100" junction="-1">
+    <link><successor elementType="junction" elementId="J"/></link>
+    <planView><geometry s="0" x="220" y="0" hdg="3.141592653589793" length="100"><line/></geometry></planView>
+    <elevationProfile><elevation s="0" a="0" b="0.05" c="0" d="0"/></elevationProfile>
+    <lateralProfile><superelevation s="0" a="0.02" b="0" c="0" d="0"/></lateralProfile>
+    <lanes><laneSection s="0"><center><lane id="0" type="none"/></center>
+      <right><lane id="-1" type="driving"><width sOffset="0" a="3.5"/></lane></right></laneSection></lanes>
+    <objects><object id="5" type="guide-post" s="1" t="1"/></objects>
+  </road>
+  <junction id="J">
+    <connection id="0" incomingRoad="1" connectingRoad="11" contactPoint="start"/>
+    <connection id="1" incomingRoad="1" connectingRoad="10" contactPoint="start"/>
+  </junction>
+</OpenDRIVE>
+"#;
+
+fn map(dir: &Path) -> PathBuf {
+    let path = dir.join("junction.xodr");
+    std::fs::write(&path, MAP).unwrap();
+    path
+}
+
+fn select(road_id: &str, route: RouteSpec) -> Selection {
+    Selection {
+        road_id: Some(road_id.to_owned()),
+        route,
+    }
+}
+
+/// A route by length from road 1 goes straight through the junction (connecting road
+/// 10 turns least) and on along road 2 backward: the centre line is the x axis from 0
+/// to 220 m, the heading 0 throughout; road 2's elevation is its own 5 % climb run
+/// backward (0.05 (220 - x)) and its superelevation negated (the road falls to the
+/// other side when driven the other way); the width is twice road 1's driving lane
+/// (the sidewalk is not driven).
+#[test]
+fn a_route_follows_links_and_drives_a_road_backward() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = map(dir.path());
+    let road = load_selection(&path, &select("1", RouteSpec::Length(200.0))).unwrap();
+    assert!(road.description.contains("1, 10, 2 (backward)"), "{}", road.description);
+    assert_eq!(road.centerline.station_range_m(), (0.0, 220.0));
+    for s in [0.0, 50.0, 100.0, 110.0, 120.0, 170.0, 219.0] {
+        let p = road.centerline.pose(s);
+        assert!((p.x_m - s).abs() < 1e-9 && p.y_m.abs() < 1e-9, "station {s}: {p:?}");
+        assert!(p.heading_rad.abs() < 1e-9, "station {s}: {p:?}");
+    }
+    for x in [125.0, 170.0, 215.0] {
+        let expected = 0.05 * (220.0 - x);
+        assert!(
+            (road.elevation.value(x) - expected).abs() < 1e-9,
+            "x {x}: {}",
+            road.elevation.value(x)
+        );
+        assert!((road.superelevation.value(x) + 0.02).abs() < 1e-12);
+    }
+    assert_eq!(road.elevation.value(50.0), 0.0);
+    assert_eq!(road.road_width_m, 7.0);
+    // The same route named by its roads, the connecting road left out.
+    let listed = load_selection(&path, &select("1", RouteSpec::Roads(vec!["1".into(), "2".into()]))).unwrap();
+    assert_eq!(listed.description, road.description);
+    // Turning left: road 11's quarter circle.
+    let left = load_selection(&path, &select("1", RouteSpec::Roads(vec!["1".into(), "11".into()]))).unwrap();
+    let end = left.centerline.pose(100.0 + 31.41592653589793);
+    assert!(
+        (end.x_m - 120.0).abs() < 1e-9 && (end.y_m - 20.0).abs() < 1e-9,
+        "{end:?}"
+    );
+}
+
+/// Routes that cannot be driven are refused naming what is in the file: a road that
+/// does not exist (with the file's road ids), a road that does not follow (with what
+/// does), a road named twice.
+#[test]
+fn bad_routes_are_refused_naming_the_roads() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = map(dir.path());
+    let err = |selection: Selection| load_selection(&path, &selection).unwrap_err().to_string();
+    let e = err(select("5", RouteSpec::Single));
+    assert!(
+        e.contains("no <road> with id=\"5\": the file has 4 roads (1, 11, 10, 2)"),
+        "{e}"
+    );
+    let e = err(select(
+        "1",
+        RouteSpec::Roads(vec!["1".into(), "10".into(), "11".into()]),
+    ));
+    assert!(
+        e.contains("\"11\", does not follow this road") && e.contains("what follows there: 2"),
+        "{e}"
+    );
+    let e = err(select("1", RouteSpec::Roads(vec!["1".into(), "10".into(), "1".into()])));
+    assert!(e.contains("names road \"1\" twice"), "{e}");
+}
+
+/// A road file picks the route, and its errors name its keys.
+#[test]
+fn a_road_file_picks_a_route() {
+    let dir = tempfile::tempdir().unwrap();
+    map(dir.path());
+    let file = dir.path().join("route.toml");
+    std::fs::write(
+        &file,
+        "kind = \"opendrive\"\ndescription = \"through J\"\nopendrive = \"junction.xodr\"\nroute = [\"1\", \"2\"]\nstart_station_m = 30.0\n",
+    )
+    .unwrap();
+    let road = gradbed::terrain::load_road(&file).unwrap();
+    assert_eq!(road.start_station_m(), 30.0);
+    assert_eq!(road.domain_m(), Some((0.0, 220.0)));
+    std::fs::write(
+        &file,
+        "kind = \"opendrive\"\nopendrive = \"junction.xodr\"\nroute = [\"1\"]\nroute_length_m = 5.0\n",
+    )
+    .unwrap();
+    let e = gradbed::terrain::load_road(&file).err().unwrap().to_string();
+    assert!(
+        e.contains("route.toml") && e.contains("`route_length_m`") && e.contains("not both"),
+        "{e}"
+    );
+}
+
+/// A kilometre and more through a CARLA town (Town04's longest road and the roads that
+/// follow it, turning least at junctions) driven at 10 m/s with Stanley: the car
+/// holds the road's reference line within 0.2 m.
+#[test]
+fn a_kilometre_through_a_carla_town_at_10_mps() {
+    let dir = tempfile::tempdir().unwrap();
+    let town = common::root().join("tests/data/third-party/opendrive/carla/Town04.xodr");
+    let file = dir.path().join("town04.toml");
+    // Road 45 is Town04's longest (585 m of its highway loop).
+    std::fs::write(
+        &file,
+        format!(
+            "kind = \"opendrive\"\nopendrive = {:?}\nroad_id = \"45\"\nroute_length_m = 1500.0\n",
+            town.display().to_string()
+        ),
+    )
+    .unwrap();
+    let road = gradbed::terrain::load_road(&file).unwrap();
+    let (_, end_m) = road.domain_m().unwrap();
+    eprintln!("{}", road.name());
+    assert!(end_m >= 1100.0, "{end_m}");
+    let scenario = dir.path().join("cruise.toml");
+    let duration_s = 5.0 + (1050.0 - 25.0) / 10.0;
+    std::fs::write(
+        &scenario,
+        format!("description = \"10 m/s\"\nplanner_rate_hz = 10.0\nlookahead_s = 1.0\nmin_horizon_s = 0.5\nsegments = [\n  {{ until_s = 5.0, target_mps = 10.0, shape = \"ramp\" }},\n  {{ until_s = {duration_s}, target_mps = 10.0, shape = \"ramp\" }},\n]\n"),
+    )
+    .unwrap();
+    let exp = Experiment::builder()
+        .data_dir(common::root())
+        .terrain(file.to_str().unwrap())
+        .scenario(scenario.to_str().unwrap())
+        .path_follower(PathFollowerKind::Stanley)
+        .build()
+        .unwrap();
+    let mut c = exp.controller(&common::registry(), "pid").unwrap();
+    let outcome = exp.run(&mut *c).unwrap();
+    let s = &outcome.summary;
+    assert!(s.error.is_none(), "{:?}", s.error);
+    let last = outcome.samples.last().unwrap();
+    let offset = s.metrics.lateral_offset_max_m.unwrap();
+    eprintln!(
+        "Town04: {:.0} m at {:.2} m/s mean, lateral offset max {offset:.3} m, RMS {:.3} m",
+        last.station_m - road.start_station_m(),
+        (last.station_m - road.start_station_m()) / s.sim_time_s,
+        s.metrics.lateral_offset_rms_m.unwrap()
+    );
+    assert!(last.station_m - road.start_station_m() >= 1000.0, "{}", last.station_m);
+    assert!(offset <= 0.2, "{offset}");
+}
