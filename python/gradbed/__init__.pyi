@@ -60,6 +60,9 @@ class LongitudinalEnv:
         speed_weight: float = ...,
         jerk_weight: float = ...,
         reversal_weight: float = ...,
+        speed_scale_mps: float = ...,
+        jerk_scale_mps3: float = ...,
+        term_clip: Optional[float] = ...,
         render_mode: Optional[str] = ...,
         air_density_kgpm3: Optional[float] = ...,
     ) -> None: ...

@@ -18,11 +18,28 @@ Action: ``Box(-1, 1, (1,))``: positive is accelerator travel, negative brake tra
 (``action="signed"``, the default); or ``Box(0, 1, (2,))``, ``(pedal, brake)``
 (``action="pedals"``).
 
-Reward, per step: ``-(speed_weight * e^2 + jerk_weight * j^2 + reversal_weight * r)``
+Reward, per step (``info["reward_terms"]`` holds the three terms before weighting)::
+
+    reward = -(speed_weight    * min((e / speed_scale_mps)^2, term_clip)
+               + jerk_weight     * min((j / jerk_scale_mps3)^2, term_clip)
+               + reversal_weight * r)
+
 with ``e`` the reference minus the *true* speed (m/s), ``j`` the true acceleration's
 change over the step divided by the step (m/s^3), and ``r`` 1 when the action switches
-between accelerator and brake (a pedal/brake reversal), else 0. Defaults 1.0, 0.001,
-0.1.
+between accelerator and brake (a pedal/brake reversal), else 0. Defaults: scales 2 m/s
+and 50 m/s^3, ``term_clip`` 16 (each term saturates at 4 scales: 8 m/s, 200 m/s^3;
+``None``: no clip), weights 1, 1, 0.1. So each term is of order 1 for a poor
+controller and well below 1 for a good one. Measured per step on the 20 s set-point at
+100 Hz (python/README.md, "Reward"): in speed, standing still costs 4, rolling back
+down the hill with no pedal 8.3, the test suite's PI 0.39 (0.16 from 8 s on, past its
+climb to 4 m/s); in jerk, bang-bang pedal/brake 4.1, the PI 0.0007; a uniformly random
+action reverses on 53 % of the steps (0.05). The clip keeps one outlier step (a
+kerb's jerk) from outweighing an episode. A return is a sum over steps, so it scales
+with ``control_rate_hz`` and ``duration_s``.
+
+The reward used to be unscaled, ``-(e^2 + 0.001 j^2 + 0.1 r)`` (about -3,100 for the
+PI's 20 s episode, -32,000 standing still); ``speed_scale_mps=1, jerk_scale_mps3=1,
+term_clip=None, jerk_weight=0.001`` gives it exactly.
 
 Episodes end at the scenario's end (``truncated``) or at a physics failure
 (``terminated``, the reason in ``info["error"]``). ``reset(seed=s)`` is reproducible:
@@ -67,8 +84,11 @@ class LongitudinalEnv(gym.Env):
         data_dir: Optional[str] = None,
         action: str = "signed",
         speed_weight: float = 1.0,
-        jerk_weight: float = 0.001,
+        jerk_weight: float = 1.0,
         reversal_weight: float = 0.1,
+        speed_scale_mps: float = 2.0,
+        jerk_scale_mps3: float = 50.0,
+        term_clip: Optional[float] = 16.0,
         render_mode: Optional[str] = None,
         air_density_kgpm3: Optional[float] = None,
     ):
@@ -87,6 +107,12 @@ class LongitudinalEnv(gym.Env):
         )
         self.action_kind = action
         self.weights = (float(speed_weight), float(jerk_weight), float(reversal_weight))
+        if not (speed_scale_mps > 0.0 and jerk_scale_mps3 > 0.0):
+            raise ValueError(f"speed_scale_mps = {speed_scale_mps}, jerk_scale_mps3 = {jerk_scale_mps3}: must be > 0")
+        if term_clip is not None and not term_clip > 0.0:
+            raise ValueError(f"term_clip = {term_clip}: must be > 0 (or None, no clip)")
+        self.scales = (float(speed_scale_mps), float(jerk_scale_mps3))
+        self.term_clip = np.inf if term_clip is None else float(term_clip)
         self.render_mode = render_mode
         self.observation_space = spaces.Box(-np.inf, np.inf, shape=(len(OBSERVATION_NAMES),), dtype=np.float64)
         if action == "signed":
@@ -123,10 +149,18 @@ class LongitudinalEnv(gym.Env):
             self._sign = sign
         self._accel_mps2, self._t_s = accel_mps2, t_s
         w_speed, w_jerk, w_reversal = self.weights
-        reward = -(w_speed * speed_error_mps**2 + w_jerk * jerk**2 + w_reversal * reversal)
+        speed_term = min((speed_error_mps / self.scales[0]) ** 2, self.term_clip)
+        jerk_term = min((jerk / self.scales[1]) ** 2, self.term_clip)
+        reward = -(w_speed * speed_term + w_jerk * jerk_term + w_reversal * reversal)
         terminated = bool(done and why is not None)
         truncated = bool(done and why is None)
-        info: Dict[str, Any] = {"t_s": t_s, "speed_error_mps": speed_error_mps, "pedal": pedal, "brake": brake}
+        info: Dict[str, Any] = {
+            "t_s": t_s,
+            "speed_error_mps": speed_error_mps,
+            "pedal": pedal,
+            "brake": brake,
+            "reward_terms": {"speed": speed_term, "jerk": jerk_term, "reversal": reversal},
+        }
         if why is not None:
             info["error"] = why
         return np.asarray(observation, dtype=np.float64), float(reward), terminated, truncated, info

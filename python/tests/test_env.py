@@ -135,3 +135,38 @@ def test_bad_settings_and_actions_are_refused():
     with pytest.raises(gradbed.GradbedError, match="reset"):
         env.step([0.1])
     env.close()
+
+
+def test_the_reward_is_the_documented_formula():
+    """Per step, reward = -(w_e min((e/s_e)^2, c) + w_j min((j/s_j)^2, c) + w_r r), the
+    terms in info["reward_terms"]; scales 1, no clip and weights 1, 0.001, 0.1 give the
+    old unscaled reward exactly. The same bang-bang run (jerks beyond 50 m/s^3, errors
+    beyond 2 m/s) through the old form, the defaults and a clip of 1."""
+
+    def episode(steps=1500, **kwargs):
+        env = LongitudinalEnv(data_dir=REPO, **kwargs)
+        obs, _ = env.reset(seed=4)
+        rows = []
+        for _ in range(steps):
+            obs, reward, _, _, info = env.step([1.0 if obs[3] > obs[0] else -1.0])
+            terms = info["reward_terms"]
+            rows.append((reward, info["speed_error_mps"], terms["speed"], terms["jerk"], terms["reversal"]))
+        env.close()
+        return np.array(rows).T
+
+    reward, e, e_sq, j_sq, r = episode(jerk_weight=0.001, speed_scale_mps=1.0, jerk_scale_mps3=1.0, term_clip=None)
+    # The old code's arithmetic, Python floats (x ** 2 may differ from numpy's x * x by an ulp).
+    np.testing.assert_array_equal(e_sq, [x**2 for x in e.tolist()])
+    np.testing.assert_array_equal(reward, [-(x**2 + 0.001 * y + 0.1 * z) for x, y, z in zip(e.tolist(), j_sq, r)])
+    assert j_sq.max() > 50.0**2 and e.max() > 2.0 and r.sum() > 10
+
+    new = episode()
+    np.testing.assert_array_equal(new[1], e)  # the same run
+    np.testing.assert_array_equal(new[4], r)
+    np.testing.assert_allclose(new[2], np.minimum((e / 2.0) ** 2, 16.0), rtol=1e-12)
+    np.testing.assert_allclose(new[3], np.minimum(j_sq / 50.0**2, 16.0), rtol=1e-12)
+    np.testing.assert_array_equal(new[0], -(new[2] + new[3] + 0.1 * new[4]))
+
+    clipped = episode(term_clip=1.0)
+    np.testing.assert_array_equal(clipped[2:4], np.minimum(new[2:4], 1.0))
+    assert clipped[2].max() == 1.0 and clipped[3].max() == 1.0
