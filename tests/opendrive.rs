@@ -182,13 +182,7 @@ fn a_kilometre_through_a_carla_town_at_10_mps() {
     let (_, end_m) = road.domain_m().unwrap();
     eprintln!("{}", road.name());
     assert!(end_m >= 1100.0, "{end_m}");
-    let scenario = dir.path().join("cruise.toml");
-    let duration_s = 5.0 + (1050.0 - 25.0) / 10.0;
-    std::fs::write(
-        &scenario,
-        format!("description = \"10 m/s\"\nplanner_rate_hz = 10.0\nlookahead_s = 1.0\nmin_horizon_s = 0.5\nsegments = [\n  {{ until_s = 5.0, target_mps = 10.0, shape = \"ramp\" }},\n  {{ until_s = {duration_s}, target_mps = 10.0, shape = \"ramp\" }},\n]\n"),
-    )
-    .unwrap();
+    let scenario = common::cruise_scenario(dir.path(), 10.0, 5.0 + (1050.0 - 25.0) / 10.0);
     let exp = Experiment::builder()
         .data_dir(common::root())
         .terrain(file.to_str().unwrap())

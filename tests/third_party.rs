@@ -120,19 +120,6 @@ const CORPUS_LATERAL_ACCEL_MPS2: f64 = 1.0;
 /// The longest drive of a corpus run, m.
 const CORPUS_ROUTE_M: f64 = 300.0;
 
-/// A scenario in `dir`: up to `speed_mps` in 5 s, held for `duration_s`.
-fn cruise_scenario(dir: &Path, speed_mps: f64, duration_s: f64) -> PathBuf {
-    let path = dir.join("cruise.toml");
-    std::fs::write(
-        &path,
-        format!(
-            "description = \"cruise\"\nplanner_rate_hz = 10.0\nlookahead_s = 1.0\nmin_horizon_s = 0.5\nsegments = [\n  {{ until_s = 5.0, target_mps = {speed_mps}, shape = \"ramp\" }},\n  {{ until_s = {duration_s}, target_mps = {speed_mps}, shape = \"ramp\" }},\n]\n"
-        ),
-    )
-    .unwrap();
-    path
-}
-
 /// Drives `terrain` (a road file) at the corpus speed for as far as it goes (at most
 /// [`CORPUS_ROUTE_M`], stopping 10 m short of its end), steered by Stanley when the
 /// road bends; returns the summary's error (if any) and its largest lateral offset.
@@ -146,7 +133,7 @@ fn drive(dir: &Path, terrain: &Path) -> Result<Drive, String> {
         .fold(0.0, f64::max);
     // 5 s of ramp cover 2.5 v; the rest at v.
     let duration_s = (5.0 + (room_m - 2.5 * CORPUS_SPEED_MPS) / CORPUS_SPEED_MPS).max(6.0);
-    let scenario = cruise_scenario(dir, CORPUS_SPEED_MPS, duration_s);
+    let scenario = common::cruise_scenario(dir, CORPUS_SPEED_MPS, duration_s);
     let exp = Experiment::builder()
         .data_dir(common::root())
         .terrain(terrain.to_str().unwrap())

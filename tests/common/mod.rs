@@ -230,3 +230,16 @@ impl CircleDriver {
         }
     }
 }
+
+/// A scenario file in `dir`: a ramp up to `speed_mps` in 5 s, held until `duration_s`.
+pub fn cruise_scenario(dir: &std::path::Path, speed_mps: f64, duration_s: f64) -> PathBuf {
+    let path = dir.join("cruise.toml");
+    std::fs::write(
+        &path,
+        format!(
+            "description = \"cruise\"\nplanner_rate_hz = 10.0\nlookahead_s = 1.0\nmin_horizon_s = 0.5\nsegments = [\n  {{ until_s = 5.0, target_mps = {speed_mps}, shape = \"ramp\" }},\n  {{ until_s = {duration_s}, target_mps = {speed_mps}, shape = \"ramp\" }},\n]\n"
+        ),
+    )
+    .unwrap();
+    path
+}
