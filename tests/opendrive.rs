@@ -66,6 +66,7 @@ fn select(road_id: &str, route: RouteSpec) -> Selection {
     Selection {
         road_id: Some(road_id.to_owned()),
         route,
+        road_width_m: None,
     }
 }
 
@@ -112,7 +113,8 @@ fn a_route_follows_links_and_drives_a_road_backward() {
 
 /// Routes that cannot be driven are refused naming what is in the file: a road that
 /// does not exist (with the file's road ids), a road that does not follow (with what
-/// does), a road named twice.
+/// does), a road named twice; a geometry's length or curvature out of range is refused
+/// by its line before anything is built from it.
 #[test]
 fn bad_routes_are_refused_naming_the_roads() {
     let dir = tempfile::tempdir().unwrap();
@@ -133,6 +135,27 @@ fn bad_routes_are_refused_naming_the_roads() {
     );
     let e = err(select("1", RouteSpec::Roads(vec!["1".into(), "10".into(), "1".into()])));
     assert!(e.contains("names road \"1\" twice"), "{e}");
+    // Numbers that would take the reader forever are refused at once, by line.
+    for (from, to, needle) in [
+        (
+            r#"length="20"><line/>"#,
+            r#"length="1e13"><poly3 a="0" b="0" c="0.01" d="0"/>"#,
+            "`length` = 10000000000000 must be in (0, 100000] m",
+        ),
+        (
+            r#"<arc curvature="0.05"/>"#,
+            r#"<spiral curvStart="1e9" curvEnd="0"/>"#,
+            "`curvStart` = 1000000000 must be in [-1, 1] 1/m",
+        ),
+    ] {
+        let bad = dir.path().join("bad.xodr");
+        assert!(MAP.contains(from));
+        std::fs::write(&bad, MAP.replacen(from, to, 1)).unwrap();
+        let e = load_selection(&bad, &select("1", RouteSpec::Length(200.0)))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("line ") && e.contains(needle), "{e}");
+    }
 }
 
 /// A road file picks the route, and its errors name its keys.
@@ -149,6 +172,27 @@ fn a_road_file_picks_a_route() {
     let road = gradbed::terrain::load_road(&file).unwrap();
     assert_eq!(road.start_station_m(), 30.0);
     assert_eq!(road.domain_m(), Some((0.0, 220.0)));
+    assert_eq!(road.road_width_m(), 7.0);
+    // road_width_m overrides the lanes' width, before the bends are checked against it:
+    // road 11's R = 20 m arc takes a strip up to 20 m wide.
+    std::fs::write(
+        &file,
+        "kind = \"opendrive\"\nopendrive = \"junction.xodr\"\nroute = [\"1\", \"11\"]\nroad_width_m = 12.0\n",
+    )
+    .unwrap();
+    let road = gradbed::terrain::load_road(&file).unwrap();
+    assert_eq!(road.road_width_m(), 12.0);
+    assert_eq!(road.start_station_m(), 20.0);
+    std::fs::write(
+        &file,
+        "kind = \"opendrive\"\nopendrive = \"junction.xodr\"\nroute = [\"1\", \"11\"]\nroad_width_m = 24.0\n",
+    )
+    .unwrap();
+    let e = gradbed::terrain::load_road(&file).err().unwrap().to_string();
+    assert!(
+        e.contains("road id=\"11\"") && e.contains("a radius of 20.00 m is tighter than the road's width (24.0 m"),
+        "{e}"
+    );
     std::fs::write(
         &file,
         "kind = \"opendrive\"\nopendrive = \"junction.xodr\"\nroute = [\"1\"]\nroute_length_m = 5.0\n",

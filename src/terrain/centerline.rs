@@ -323,7 +323,7 @@ impl Segment {
             } else {
                 f64::INFINITY
             });
-            let n = (geometry.length_m / spacing).ceil().max(1.0) as usize;
+            let n = ((geometry.length_m / spacing).ceil().max(1.0) as usize).min(1_000_000);
             let h = geometry.length_m / n as f64;
             segment.knot_spacing_m = h;
             let (mut x, mut y) = (geometry.x_m, geometry.y_m);

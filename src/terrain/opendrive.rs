@@ -35,7 +35,7 @@ use std::path::{Path, PathBuf};
 use roxmltree::{Document, Node, ParsingOptions};
 use serde::Deserialize;
 
-use super::centerline::{Centerline, CenterlineError, Curve, Geometry};
+use super::centerline::{Centerline, CenterlineError, Curve, Geometry, MAX_ABS_CURVATURE_1PM};
 use super::curved::{CubicSection, CurvedRoad};
 use super::curved_file::{
     check_curve, check_profiles, cubic_profile, max_curvature_1pm, rekey, stem, Keys, MAX_ABS_SUPERELEVATION_RAD,
@@ -70,6 +70,9 @@ pub const MAP_CONTINUITY_TOLERANCE_M: f64 = 0.005;
 /// Largest gap in heading there, rad.
 pub const MAP_CONTINUITY_TOLERANCE_RAD: f64 = 0.005;
 
+/// Longest geometry, m (as the curved-road file's).
+pub const MAX_GEOMETRY_LENGTH_M: f64 = 1e5;
+
 /// Longest route, m.
 pub const MAX_ROUTE_LENGTH_M: f64 = 100_000.0;
 
@@ -80,6 +83,9 @@ pub struct Selection {
     pub road_id: Option<String>,
     /// What follows it.
     pub route: RouteSpec,
+    /// The strip's width, m, instead of the driving lanes' (a road file's
+    /// `road_width_m`).
+    pub road_width_m: Option<f64>,
 }
 
 /// How a route goes on from its first road.
@@ -206,37 +212,30 @@ pub fn load_road_file(path: &Path) -> Result<CurvedRoad, ConfigError> {
         .road_id
         .clone()
         .or_else(|| file.route.as_ref().and_then(|r| r.first().cloned()));
-    let map = path.parent().unwrap_or(Path::new(".")).join(&file.opendrive);
-    let mut road = load_selection(&map, &Selection { road_id, route })?;
     let (cell_size_m, road_width_m, friction_scale) = super::file::check_surface_keys(
         &c,
         file.cell_size_m,
-        Some(file.road_width_m.unwrap_or(road.road_width_m)),
+        file.road_width_m,
         file.surface.as_ref().map_or(1.0, |s| s.friction_scale),
     )?;
+    let map = path.parent().unwrap_or(Path::new(".")).join(&file.opendrive);
+    let selection = Selection {
+        road_id,
+        route,
+        road_width_m: file.road_width_m.map(|_| road_width_m),
+    };
+    let mut road = load_selection(&map, &selection)?;
     if let Some(s) = &file.surface {
         road.surface = Surface {
             name: s.name.clone(),
             friction_scale,
         };
     }
-    if file.road_width_m.is_some() {
-        let k_max = max_curvature_1pm(road_width_m);
-        let k = road.centerline.max_abs_curvature_1pm();
-        if k > k_max {
-            return Err(c.error(
-                "road_width_m",
-                road_width_m,
-                format!("must be at most the route's tightest radius ({:.2} m)", 1.0 / k),
-            ));
-        }
-    }
     road.cell_size_m = cell_size_m;
-    road.road_width_m = road_width_m;
     let (s0, s1) = road.centerline.station_range_m();
     road.start_station_m = c.range(
         "start_station_m",
-        file.start_station_m.unwrap_or(s0 + RUN_UP_M),
+        file.start_station_m.unwrap_or(road.start_station_m),
         s0,
         s1,
         "m (the route's stations)",
@@ -263,7 +262,7 @@ pub fn load_selection(path: &Path, selection: &Selection) -> Result<CurvedRoad, 
     })?;
     let map = Map::new(path, &doc)?;
     let route = map.route(selection)?;
-    map.curved_road(&route)
+    map.curved_road(&route, selection.road_width_m)
 }
 
 /// Which end of a road.
@@ -386,6 +385,19 @@ impl<'a, 'input> Map<'a, 'input> {
             Some(text) => self.parse_num(node, name, text, road),
             None => Ok(default),
         }
+    }
+
+    /// A curvature attribute, within [`MAX_ABS_CURVATURE_1PM`].
+    fn curvature(&self, node: Node<'a, 'input>, name: &str, road: Option<&str>) -> Result<f64, ConfigError> {
+        let k = self.num(node, name, road)?;
+        if k.abs() > MAX_ABS_CURVATURE_1PM {
+            return Err(self.error(
+                node,
+                road,
+                format!("`{name}` = {k} must be in [-{MAX_ABS_CURVATURE_1PM}, {MAX_ABS_CURVATURE_1PM}] 1/m (a radius of at least 1 m)"),
+            ));
+        }
+        Ok(k)
     }
 
     fn parse_num(&self, node: Node, name: &str, text: &str, road: Option<&str>) -> Result<f64, ConfigError> {
@@ -695,6 +707,13 @@ impl<'a, 'input> Map<'a, 'input> {
         let mut lines = Vec::new();
         for g in Self::children(plan_view, "geometry") {
             let length_m = self.num(g, "length", rid)?;
+            if !(length_m > 0.0 && length_m <= MAX_GEOMETRY_LENGTH_M) {
+                return Err(self.error(
+                    g,
+                    rid,
+                    format!("`length` = {length_m} must be in (0, {MAX_GEOMETRY_LENGTH_M}] m"),
+                ));
+            }
             let shape = g
                 .children()
                 .find(|n| n.is_element())
@@ -702,11 +721,11 @@ impl<'a, 'input> Map<'a, 'input> {
             let curve = match shape.tag_name().name() {
                 "line" => Curve::Line,
                 "arc" => Curve::Arc {
-                    curvature_1pm: self.num(shape, "curvature", rid)?,
+                    curvature_1pm: self.curvature(shape, "curvature", rid)?,
                 },
                 "spiral" => Curve::Spiral {
-                    start_curvature_1pm: self.num(shape, "curvStart", rid)?,
-                    end_curvature_1pm: self.num(shape, "curvEnd", rid)?,
+                    start_curvature_1pm: self.curvature(shape, "curvStart", rid)?,
+                    end_curvature_1pm: self.curvature(shape, "curvEnd", rid)?,
                 },
                 "poly3" => {
                     let [a, b, c, d] = self.coefficients(shape, ["a", "b", "c", "d"], rid)?;
@@ -845,7 +864,7 @@ impl<'a, 'input> Map<'a, 'input> {
     }
 
     /// The curved road over `route`.
-    fn curved_road(&self, route: &[Leg]) -> Result<CurvedRoad, ConfigError> {
+    fn curved_road(&self, route: &[Leg], road_width_m: Option<f64>) -> Result<CurvedRoad, ConfigError> {
         let c = Checker::new(self.path);
         let mut geometries: Vec<Geometry> = Vec::new();
         let mut owners: Vec<(usize, u32)> = Vec::new();
@@ -979,7 +998,9 @@ impl<'a, 'input> Map<'a, 'input> {
         road.elevation = elevation;
         road.superelevation = superelevation;
         road.start_station_m = s0 + RUN_UP_M.min(0.5 * (s1 - s0));
-        if let Some(width_m) = width_m {
+        if let Some(width_m) = road_width_m {
+            road.road_width_m = width_m;
+        } else if let Some(width_m) = width_m {
             let key = format!("road[id={first}].lanes.laneSection[0]");
             road.road_width_m = c.range(
                 &key,
