@@ -93,3 +93,92 @@ fn the_cli_exits_1_and_keeps_the_trace() {
     let rows = fs::read_to_string(&csv).unwrap().lines().count();
     assert!(rows > 100, "{rows} rows kept");
 }
+
+/// The usable energy of `battery` from state of charge `soc` down to 0: the capacity
+/// times the open-circuit voltage's integral over the charge (the trapezoid rule on a
+/// fine grid of the piecewise-linear OCV curve), Wh.
+fn usable_wh(battery: &gradbed::vehicle::electric::BatteryParams, soc: f64) -> f64 {
+    let n = 10_000;
+    let h = soc / n as f64;
+    let volts: f64 = (0..n)
+        .map(|k| 0.5 * (battery.ocv_v(k as f64 * h) + battery.ocv_v((k + 1) as f64 * h)) * h)
+        .sum();
+    battery.capacity_ah * volts
+}
+
+/// A range test (SAE J1634's multi-cycle test): the 2016 Leaf from 20 % charge drives
+/// the UDDS back to back until its battery is empty. The run ends there without a
+/// failure (exit 0), and the range it reports is within 15 % of the hand calculation
+/// usable energy / consumption: the capacity times the OCV's integral from 0 to 20 %,
+/// over the summary's battery Wh/km. The JSON summary carries the range, and the
+/// recording the "battery empty" event.
+#[test]
+fn a_range_test_drives_the_cycle_until_the_battery_is_empty() {
+    let dir = TempDir::new().unwrap();
+    let vehicle = leaf_at(&dir, 0.2);
+    let json = dir.path().join("range.json");
+    let csv = dir.path().join("range.csv");
+    let out = common::gradbed(&[
+        "run",
+        "--vehicle",
+        vehicle.to_str().unwrap(),
+        "--scenario",
+        "range-udds",
+        "--controller",
+        "ga-sdc",
+        "--no-record",
+        "--json",
+        json.to_str().unwrap(),
+        "--csv",
+        csv.to_str().unwrap(),
+    ]);
+    assert_eq!(out.status.code(), Some(0), "{}", common::describe(&out));
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(stdout.contains("range (battery empty)"), "{stdout}");
+    let summary: serde_json::Value = serde_json::from_str(&fs::read_to_string(&json).unwrap()).unwrap();
+    let range = &summary["range"];
+    assert_eq!(range["battery_empty"], true, "{range}");
+    assert!(summary["error"].is_null(), "{}", summary["error"]);
+    let range_km = range["range_km"].as_f64().unwrap();
+    let wh_per_km = summary["energy"]["battery_wh_per_km"].as_f64().unwrap();
+    let battery = gradbed::platform::Platform::load(&vehicle)
+        .unwrap()
+        .vehicle
+        .battery
+        .unwrap();
+    let usable = usable_wh(&battery, 0.2);
+    let hand_km = usable / wh_per_km;
+    eprintln!(
+        "Leaf from 20 % on UDDS: range {range_km:.2} km in {:.2} cycles ({:.0} s); hand: {usable:.0} Wh / {wh_per_km:.1} Wh/km = {hand_km:.2} km",
+        range["cycles"].as_f64().unwrap(),
+        range["time_s"].as_f64().unwrap()
+    );
+    assert!(range["cycles"].as_f64().unwrap() > 1.0, "{range}");
+    assert!(
+        (range_km - hand_km).abs() <= 0.15 * hand_km,
+        "{range_km} km vs {hand_km} km"
+    );
+    // The trace is kept to the end.
+    let rows = fs::read_to_string(&csv).unwrap().lines().count();
+    assert!(
+        rows as f64 > 100.0 * range["time_s"].as_f64().unwrap() * 0.9,
+        "{rows} rows"
+    );
+}
+
+/// A range test needs a battery: the e2o file without one is refused before the run.
+#[test]
+fn a_range_test_without_a_battery_is_refused() {
+    let text = fs::read_to_string(common::vehicle_path("e2o")).unwrap();
+    assert!(
+        !text.contains("[battery]"),
+        "the shipped e2o has a battery now: pick a vehicle without one"
+    );
+    let out = common::gradbed(&["run", "--vehicle", "e2o", "--scenario", "range-udds", "--no-record"]);
+    assert_eq!(out.status.code(), Some(2), "{}", common::describe(&out));
+    assert!(
+        String::from_utf8_lossy(&out.stderr).contains("a range test needs a vehicle with a [battery]"),
+        "{}",
+        common::describe(&out)
+    );
+}

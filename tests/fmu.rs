@@ -641,3 +641,59 @@ fn a_sweep_of_exec_and_fmu_controllers_over_two_axes_writes_its_heatmaps() {
         assert!(std::fs::metadata(dir.path().join(name)).unwrap().len() > 1000, "{name}");
     }
 }
+
+/// Set by `.ci/run`: a missing pythonfmu fails the pythonfmu test instead of skipping it.
+const REQUIRE_PYTHONFMU: &str = "GRADBED_REQUIRE_PYTHONFMU";
+
+/// An FMU built by pythonfmu (tests/fmu-src/python/speed_pi.py, packed by `python3 -m
+/// pythonfmu build`), whose binary expects its host to carry Python, loads out of the
+/// box (gradbed loads python3's libpython with global symbols first) and drives the
+/// default run exactly as its Rust twin (the PI of pi_controller.c): every trace line
+/// equal.
+#[test]
+fn a_pythonfmu_fmu_loads_and_drives_as_its_rust_twin() {
+    let have = Command::new("python3")
+        .args(["-c", "import pythonfmu"])
+        .status()
+        .is_ok_and(|s| s.success());
+    if !have {
+        assert!(
+            std::env::var_os(REQUIRE_PYTHONFMU).is_none(),
+            "{REQUIRE_PYTHONFMU} is set and python3 has no pythonfmu (pip install pythonfmu)"
+        );
+        eprintln!("skipped: python3 has no pythonfmu (pip install pythonfmu==0.7.0 to run this test)");
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let built = Command::new("python3")
+        .args(["-m", "pythonfmu", "build", "-f"])
+        .arg(root().join("tests/fmu-src/python/speed_pi.py"))
+        .arg("-d")
+        .arg(dir.path())
+        .output()
+        .unwrap();
+    assert!(built.status.success(), "{}", describe(&built));
+    let mut registry = ControllerRegistry::builtin();
+    registry.register_fn("rust-pi", "the test PI", |_| Box::new(RustPi::new()));
+    let rust_csv = dir.path().join("rust.csv");
+    let rust = run_to_csv(&registry, "rust-pi", &rust_csv);
+    let csv = dir.path().join("python.csv");
+    let fmu = dir.path().join("SpeedPI.fmu");
+    let python = run_to_csv(&registry, &fmu_name(&fmu), &csv);
+    assert!(python.failure.is_none(), "{:?}", python.failure);
+    let (a, b) = (
+        std::fs::read_to_string(&csv).unwrap(),
+        std::fs::read_to_string(&rust_csv).unwrap(),
+    );
+    assert_eq!(a.lines().count(), 2002);
+    for (k, (x, y)) in a.lines().zip(b.lines()).enumerate() {
+        assert_eq!(x, y, "trace line {k} differs");
+    }
+    eprintln!(
+        "pythonfmu SpeedPI: RMS error {:?} km/h, the Rust twin's {:?}",
+        python.summary.metrics.rms_error_kmh, rust.summary.metrics.rms_error_kmh
+    );
+    // The CLI runs it too.
+    let out = run_cli(&fmu, &[]);
+    assert_eq!(out.status.code(), Some(0), "{}", describe(&out));
+}

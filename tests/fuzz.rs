@@ -230,6 +230,14 @@ fn seeds() -> Vec<Seed> {
                 Some(n) if n == "synthetic-survey.csv" => Kind::SurveyCsv,
                 _ => kind,
             };
+            // A cycle scenario (a `cycle` key: scenarios/range-udds.toml) names its CSV
+            // relative to itself, which a copy in the work folder loses; the cycles'
+            // CSVs are seeds of their own.
+            if kind == Kind::Scenario
+                && fs::read_to_string(&path).is_ok_and(|t| t.lines().any(|l| l.starts_with("cycle =")))
+            {
+                continue;
+            }
             add(kind, &path);
         }
     }

@@ -72,12 +72,17 @@ class Result:
         trace: the 10 ms trace, a numpy array per column, with the CLI's CSV column
             names (``trace["v_mps"]``); text columns (``mode``) are arrays of str.
         error: the physics failure that ended the run early, or None.
+        range: a range test's result (a cycle scenario with ``until =
+            "battery-empty"``): ``range_km``, ``battery_net_wh``,
+            ``battery_wh_per_km``, ``cycles``, ``time_s``, ``battery_empty``; None
+            for any other run.
     """
 
     def __init__(self, summary: Dict[str, Any], trace: Dict[str, np.ndarray], error: Optional[str]):
         self.summary = summary
         self.trace = trace
         self.error = error
+        self.range: Optional[Dict[str, Any]] = summary.get("range")
 
     def to_pandas(self):
         """The trace as a pandas DataFrame (needs pandas)."""

@@ -14,6 +14,7 @@ class Result:
     summary: Dict[str, Any]
     trace: Dict[str, np.ndarray]
     error: Optional[str]
+    range: Optional[Dict[str, Any]]
     def __init__(self, summary: Dict[str, Any], trace: Dict[str, np.ndarray], error: Optional[str]) -> None: ...
     def to_pandas(self) -> Any: ...
 

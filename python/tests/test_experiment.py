@@ -262,3 +262,20 @@ def test_drive_cycle_with_air_density():
     assert b["energy"]["aero_mj"] > 1.15 * a["energy"]["aero_mj"]
     assert a["drive_quality"]["rmsse_kmh"] is not None
     assert a["energy"]["battery_wh_per_km"] > 0
+
+
+def test_a_range_test_reports_its_range(tmp_path):
+    """A range test (scenario range-udds: UDDS until the battery is empty) from Python:
+    the Leaf from 1 % charge runs out within the first cycle, the run is no failure, and
+    Result.range has the distance, the cycles and the battery's energy per km."""
+    text = (REPO / "vehicles" / "leaf-2016.toml").read_text()
+    assert "initial_soc = 0.9" in text
+    low = tmp_path / "leaf-low.toml"
+    low.write_text(text.replace("initial_soc = 0.9", "initial_soc = 0.01"))
+    r = gradbed.Experiment(vehicle=str(low), scenario="range-udds", data_dir=REPO).run("ga-sdc")
+    assert r.error is None, r.error
+    assert r.range is not None and r.range["battery_empty"], r.range
+    assert 0.5 < r.range["range_km"] < 5.0 and 0.0 < r.range["cycles"] < 1.0, r.range
+    assert r.range == r.summary["range"]
+    assert abs(r.range["range_km"] * r.range["battery_wh_per_km"] - r.range["battery_net_wh"]) < 1e-6 * r.range["battery_net_wh"]
+    assert gradbed.Experiment(vehicle="leaf-2016", scenario="hwfet", data_dir=REPO, duration_s=5.0).run("pid-ff").range is None

@@ -252,6 +252,17 @@ pub fn print_summary(s: &RunSummary) {
         fmt_opt(e.battery_wh_per_km, 1),
         fmt_opt(e.regen_share.map(|r| r * 100.0), 1)
     );
+    if let Some(r) = &s.range {
+        outln!(
+            "  range ({})    {:>10.2} km in {:.2} cycles, {:.0} s ({:.0} Wh from the battery, {:.1} Wh/km)",
+            if r.battery_empty { "battery empty" } else { "at least  " },
+            r.range_km,
+            r.cycles,
+            r.time_s,
+            r.battery_net_wh,
+            r.battery_wh_per_km
+        );
+    }
     outln!(
         "  control step median/p99  {:>10} / {} ns",
         fmt_opt(m.control_step_ns_median, 0),

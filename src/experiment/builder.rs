@@ -425,8 +425,30 @@ impl ExperimentBuilder {
             localization: self.localization,
         };
         check_steered(&exp)?;
+        check_range_test(&exp)?;
         Ok(exp)
     }
+}
+
+/// Refuses a range test (`until = "battery-empty"`) for a vehicle without a battery:
+/// it would drive the cycle for 24 h.
+fn check_range_test(exp: &Experiment) -> Result<(), ExperimentError> {
+    let range_test = exp
+        .reference
+        .as_deref()
+        .and_then(|r| r.drive_cycle())
+        .is_some_and(|c| c.range_test_cycle_s().is_some());
+    if range_test && exp.platform.vehicle.battery.is_none() {
+        return Err(ExperimentError::Setting {
+            key: "until",
+            value: "\"battery-empty\"".into(),
+            allowed: format!(
+                "a range test needs a vehicle with a [battery]; {} has none",
+                exp.vehicle_name
+            ),
+        });
+    }
+    Ok(())
 }
 
 /// The farthest an unsteered run is checked for a bend, m.

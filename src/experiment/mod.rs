@@ -152,7 +152,11 @@ pub struct RunSummary {
     pub energy: EnergySummary,
     /// Air density the drag was computed with, kg/m^3.
     pub air_density_kgpm3: f64,
-    /// The physics failure that ended the run early, if any.
+    /// A range test's result (a cycle scenario with `until = "battery-empty"`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub range: Option<RangeReport>,
+    /// The physics failure that ended the run early, if any (a range test's empty
+    /// battery is its end, not a failure).
     pub error: Option<String>,
     /// What the run's user should know that did not stop it ([`RunWarning`]): the
     /// printed summary's `warning:` lines.
@@ -163,6 +167,43 @@ pub struct RunSummary {
     /// Where the result came from (set by whoever writes it: `run --json`).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub provenance: Option<crate::provenance::Provenance>,
+}
+
+/// A range test's result, as SAE J1634's multi-cycle test reports it: how far the car
+/// went on the cycle, repeated back to back, until its battery was empty.
+#[derive(Debug, Clone, Serialize)]
+pub struct RangeReport {
+    /// Whether the battery ran empty (false: the run reached the longest cycle run,
+    /// [`crate::plan::cycle::MAX_CYCLE_S`], first, and the range is at least this).
+    pub battery_empty: bool,
+    /// The distance driven, km.
+    pub range_km: f64,
+    /// When the battery was empty (or the run ended), s.
+    pub time_s: f64,
+    /// Cycles driven, fractional.
+    pub cycles: f64,
+    /// The energy the battery gave (discharge minus regeneration), Wh.
+    pub battery_net_wh: f64,
+    /// That per km, Wh/km.
+    pub battery_wh_per_km: f64,
+}
+
+impl RangeReport {
+    /// The report of a range test that ended at `time_s` having driven `energy`'s
+    /// distance, on a cycle `cycle_s` long.
+    fn new(energy: &EnergySummary, time_s: f64, cycle_s: f64, battery_empty: bool) -> Self {
+        let net_mj = energy.battery_discharge_mj.unwrap_or(0.0) - energy.battery_regen_mj.unwrap_or(0.0);
+        let battery_net_wh = net_mj * 1e6 / 3600.0;
+        let range_km = energy.distance_m / 1000.0;
+        Self {
+            battery_empty,
+            range_km,
+            time_s,
+            cycles: time_s / cycle_s,
+            battery_net_wh,
+            battery_wh_per_km: if range_km > 0.0 { battery_net_wh / range_km } else { 0.0 },
+        }
+    }
 }
 
 /// Something about a finished run that its user should know, which did not stop it:
@@ -497,6 +538,16 @@ impl Experiment {
             end.battery.map(|b| b.soc),
         );
         let warnings = run_warnings(&metrics, reference, vehicle, self.air_density_kgpm3);
+        // A range test ends when the battery is empty: that is its result.
+        let battery_empty = result
+            .error
+            .as_ref()
+            .is_some_and(|e| matches!(e.kind, SimErrorKind::BatteryEmpty { .. }));
+        let range = reference
+            .and_then(|r| r.drive_cycle())
+            .and_then(|c| c.range_test_cycle_s())
+            .map(|cycle_s| RangeReport::new(&energy, result.sim_time_s, cycle_s, battery_empty));
+        let failure = result.error.filter(|_| !(range.is_some() && battery_empty));
         let summary = RunSummary {
             vehicle: self.vehicle_name.clone(),
             terrain: self.terrain.name().to_owned(),
@@ -513,17 +564,25 @@ impl Experiment {
             air_density_kgpm3: self.air_density_kgpm3,
             peak_accel_mps2: sim.peak_window_accel_mps2(),
             impacts: sim.impacts(),
-            interrupted: result
-                .error
-                .as_ref()
-                .is_some_and(|e| e.kind == SimErrorKind::Interrupted),
+            interrupted: failure.as_ref().is_some_and(|e| e.kind == SimErrorKind::Interrupted),
             provenance: None,
-            error: result.error.as_ref().map(|e| e.to_string()),
+            range,
+            error: failure.as_ref().map(|e| e.to_string()),
             warnings,
         };
         if let Some(w) = rows {
-            if let Some(e) = &result.error {
+            if let Some(e) = &failure {
                 w.sink.event(e.t_s, EventKind::Failure, &e.to_string());
+            }
+            if let Some(r) = summary.range.as_ref().filter(|r| r.battery_empty) {
+                w.sink.event(
+                    r.time_s,
+                    EventKind::Warning,
+                    &format!(
+                        "battery empty at t = {:.1} s, after {:.3} km: the range test's end ({:.2} cycles, {:.1} Wh/km)",
+                        r.time_s, r.range_km, r.cycles, r.battery_wh_per_km
+                    ),
+                );
             }
             for warning in &summary.warnings {
                 w.sink
@@ -541,7 +600,7 @@ impl Experiment {
         }
         Ok(Outcome {
             summary,
-            failure: result.error,
+            failure,
             samples: result.samples,
         })
     }

@@ -12,7 +12,9 @@
 //! the grade is moved onto the distance the cycle drives ([`DriveCycle::road`]).
 //!
 //! A cycle scenario file (`scenarios/*.toml` with a `cycle` key) names the CSV and sets
-//! the planner, the unit of a bare `speed` column and a repeat count.
+//! the planner, the unit of a bare `speed` column and a repeat count, or `until =
+//! "battery-empty"`: a range test, the cycle driven back to back until the battery is
+//! empty (at most [`MAX_CYCLE_S`]), the run's summary then reporting the range.
 
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -109,8 +111,11 @@ struct CycleScenarioFile {
     /// The unit of a bare `speed` column.
     speed_unit: Option<SpeedUnit>,
     /// How many times the cycle is driven back to back.
-    #[serde(default = "one")]
-    repeat: u32,
+    #[serde(default)]
+    repeat: Option<u32>,
+    /// `"battery-empty"`: a range test, the cycle repeated until the battery is empty.
+    #[serde(default)]
+    until: Option<Until>,
     #[serde(default = "default_rate")]
     planner_rate_hz: f64,
     #[serde(default = "default_lookahead")]
@@ -119,8 +124,13 @@ struct CycleScenarioFile {
     min_horizon_s: f64,
 }
 
-fn one() -> u32 {
-    1
+/// When a cycle scenario ends, other than after its repeats.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+enum Until {
+    /// The cycle repeats until the battery is empty (SAE J1634's multi-cycle range
+    /// test), at most [`MAX_CYCLE_S`] in all.
+    BatteryEmpty,
 }
 fn default_rate() -> f64 {
     CyclePlanner::default().planner_rate_hz
@@ -144,9 +154,18 @@ pub struct DriveCycle {
     /// Grade by time, rise over run.
     grade: Option<Vec<f64>>,
     planner: CyclePlanner,
+    /// A range test: one cycle's length, s (the cycle repeats until the battery is
+    /// empty); `None` for any other cycle.
+    range_test_cycle_s: Option<f64>,
 }
 
 impl DriveCycle {
+    /// For a range test (a cycle scenario's `until = "battery-empty"`), the length of
+    /// one cycle, s: the run drives it back to back until the battery is empty.
+    pub fn range_test_cycle_s(&self) -> Option<f64> {
+        self.range_test_cycle_s
+    }
+
     /// A cycle from samples: times strictly increasing from 0 (s), speeds (m/s), and
     /// optionally grades (rise over run) at the same times. Errors name the sample.
     pub fn new(
@@ -227,6 +246,7 @@ impl DriveCycle {
             speed_mps,
             grade,
             planner,
+            range_test_cycle_s: None,
         })
     }
 
@@ -245,8 +265,16 @@ impl DriveCycle {
         check!(c, range_open_low, f.planner_rate_hz, 0.0, 1000.0, "Hz")?;
         check!(c, range_open_low, f.lookahead_s, 0.0, 60.0, "s")?;
         check!(c, range_open_low, f.min_horizon_s, 0.0, f.lookahead_s, "s")?;
-        if f.repeat == 0 || f.repeat > 1000 {
-            return Err(c.error(key!(f.repeat), f.repeat, "must be in [1, 1000]"));
+        let repeat = f.repeat.unwrap_or(1);
+        if repeat == 0 || repeat > 1000 {
+            return Err(c.error(key!(f.repeat), repeat, "must be in [1, 1000]"));
+        }
+        if f.until.is_some() && f.repeat.is_some() {
+            return Err(c.error(
+                key!(f.repeat),
+                repeat,
+                "must be left out with `until = \"battery-empty\"` (the cycle repeats until the battery is empty)",
+            ));
         }
         let csv = path.parent().unwrap_or(Path::new(".")).join(&f.cycle);
         let planner = CyclePlanner {
@@ -254,15 +282,25 @@ impl DriveCycle {
             lookahead_s: f.lookahead_s,
             min_horizon_s: f.min_horizon_s,
         };
-        let mut cycle = Self::load_csv(&csv, f.speed_unit, f.repeat, planner).map_err(|e| match e {
-            // A CSV that is not there: name the key that pointed at it.
-            ConfigError::Read { error, .. } if error.kind() == std::io::ErrorKind::NotFound => c.error(
-                key!(f.cycle),
-                csv.display(),
-                "names no readable file (paths are relative to this file)",
-            ),
-            other => other,
-        })?;
+        let read = |repeat: u32| {
+            Self::load_csv(&csv, f.speed_unit, repeat, planner).map_err(|e| match e {
+                // A CSV that is not there: name the key that pointed at it.
+                ConfigError::Read { error, .. } if error.kind() == std::io::ErrorKind::NotFound => c.error(
+                    key!(f.cycle),
+                    csv.display(),
+                    "names no readable file (paths are relative to this file)",
+                ),
+                other => other,
+            })
+        };
+        let mut cycle = read(repeat)?;
+        if f.until == Some(Until::BatteryEmpty) {
+            // As many cycles as fit in the longest run.
+            let cycle_s = cycle.duration_s();
+            let repeats = ((MAX_CYCLE_S / cycle_s).floor() as u32).max(1);
+            cycle = read(repeats)?;
+            cycle.range_test_cycle_s = Some(cycle_s);
+        }
         cycle.name = stem(path);
         cycle.description = f.description;
         Ok(cycle)

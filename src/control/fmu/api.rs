@@ -207,13 +207,104 @@ unsafe fn symbol<T: Copy>(library: &Library, name: &str) -> Result<T, String> {
         .map_err(|_| format!("it does not export {name}, which every FMI co-simulation binary must"))
 }
 
+/// Whether a library failed to open for want of Python's C API (`undefined symbol:
+/// _Py_NoneStruct`, `Py_Initialize`, ...): an FMU built by pythonfmu expects its host
+/// process to carry Python, as a Python importer does.
+fn needs_python(message: &str) -> bool {
+    message.contains("undefined symbol: Py") || message.contains("undefined symbol: _Py")
+}
+
+/// Opens the FMU's shared library; when it needs Python's C API (a pythonfmu FMU:
+/// [`needs_python`]), first loads the shared libpython of `python3` (or of
+/// `$GRADBED_PYTHON`) with its symbols global, once per process, and opens it again.
+fn open_library(path: &Path) -> Result<Library, String> {
+    // SAFETY: opening a library runs its initializers: an FMU binary is code the user
+    // asked gradbed to run, as an `exec:` controller is.
+    let first = match unsafe { Library::new(path) } {
+        Ok(library) => return Ok(library),
+        Err(e) => e.to_string(),
+    };
+    if !needs_python(&first) {
+        return Err(first);
+    }
+    python_runtime().map_err(|why| {
+        format!("{first}: the FMU expects its host to provide Python (as FMUs built by pythonfmu do), and {why}")
+    })?;
+    // SAFETY: as above.
+    unsafe { Library::new(path) }.map_err(|e| e.to_string())
+}
+
+/// The interpreter whose libpython a Python FMU gets: `$GRADBED_PYTHON`, else `python3`.
+pub const PYTHON_VARIABLE: &str = "GRADBED_PYTHON";
+
+/// Loads the shared libpython of [`PYTHON_VARIABLE`]'s interpreter with global symbols
+/// (kept for the process's life), and sets its home to that interpreter's base prefix
+/// (`Py_SetPythonHome`, where the library still has it) so the FMU's `Py_Initialize`
+/// finds the same standard library; the first call does it, later ones return its
+/// outcome.
+fn python_runtime() -> Result<(), String> {
+    static RUNTIME: std::sync::OnceLock<Result<(), String>> = std::sync::OnceLock::new();
+    RUNTIME
+        .get_or_init(|| {
+            let python = std::env::var_os(PYTHON_VARIABLE).unwrap_or_else(|| "python3".into());
+            let shown = python.to_string_lossy().into_owned();
+            let out = std::process::Command::new(&python)
+                .args([
+                    "-c",
+                    "import os, sys, sysconfig\n\
+                     v = sysconfig.get_config_var\n\
+                     print(v('Py_ENABLE_SHARED') or 0)\n\
+                     print(os.path.join(v('LIBDIR') or '', v('INSTSONAME') or ''))\n\
+                     print(sys.base_prefix)",
+                ])
+                .output()
+                .map_err(|e| format!("`{shown}` (set {PYTHON_VARIABLE} to pick an interpreter) cannot be run: {e}"))?;
+            let text = String::from_utf8_lossy(&out.stdout).into_owned();
+            let lines: Vec<&str> = text.lines().collect();
+            let [shared, library, home] = lines[..] else {
+                return Err(format!(
+                    "`{shown}` did not say where its libpython is: {}",
+                    String::from_utf8_lossy(&out.stderr).trim()
+                ));
+            };
+            if shared.trim() != "1" {
+                return Err(format!(
+                    "`{shown}` ({home}) is built without a shared libpython (Py_ENABLE_SHARED = {shared}): set {PYTHON_VARIABLE} to an interpreter that has one"
+                ));
+            }
+            // SAFETY: loading libpython runs its initializers, which only set up its
+            // own state; its symbols are made global so the FMU's binary and the
+            // extension modules Python loads resolve against it.
+            let library = unsafe {
+                libloading::os::unix::Library::open(
+                    Some(library),
+                    libloading::os::unix::RTLD_NOW | libloading::os::unix::RTLD_GLOBAL,
+                )
+            }
+            .map_err(|e| format!("its libpython {library} (from `{shown}`) does not load: {e}"))?;
+            // SAFETY: Py_SetPythonHome(const wchar_t *) is called before the FMU calls
+            // Py_Initialize, with a string that lives for the process's life.
+            unsafe {
+                if let Ok(set_home) = library.get::<unsafe extern "C" fn(*const libc::wchar_t)>(b"Py_SetPythonHome") {
+                    let wide: Vec<libc::wchar_t> =
+                        home.chars().map(|c| c as libc::wchar_t).chain(std::iter::once(0)).collect();
+                    set_home(Box::leak(wide.into_boxed_slice()).as_ptr());
+                }
+            }
+            // Kept loaded: Python's state lives in it until the process ends.
+            std::mem::forget(library);
+            Ok(())
+        })
+        .clone()
+}
+
 impl Binary {
     /// Opens the shared library at `path` (FMI `version` 2 or 3) and looks up the
     /// functions gradbed calls.
     pub(super) fn open(path: &Path, version: u8) -> Result<Self, String> {
         // SAFETY: opening a library runs its initializers: an FMU binary is code the
         // user asked gradbed to run, as an `exec:` controller is.
-        let library = unsafe { Library::new(path) }.map_err(|e| e.to_string())?;
+        let library = open_library(path)?;
         let lib = &library;
         // SAFETY (each lookup): the types are the standard's signatures of the names.
         let functions = unsafe {
