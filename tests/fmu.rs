@@ -642,8 +642,9 @@ fn a_sweep_of_exec_and_fmu_controllers_over_two_axes_writes_its_heatmaps() {
     }
 }
 
-/// Set by `.ci/run`: a missing pythonfmu fails the pythonfmu test instead of skipping it.
-const REQUIRE_PYTHONFMU: &str = "GRADBED_REQUIRE_PYTHONFMU";
+/// Set by `.ci/run`: a missing pythonfmu (or registry FMU folder) fails the tests of
+/// FMUs other exporters built instead of skipping them.
+pub const REQUIRE_FMU_TOOLS: &str = "GRADBED_REQUIRE_FMU_TOOLS";
 
 /// An FMU built by pythonfmu (tests/fmu-src/python/speed_pi.py, packed by `python3 -m
 /// pythonfmu build`), whose binary expects its host to carry Python, loads out of the
@@ -658,8 +659,8 @@ fn a_pythonfmu_fmu_loads_and_drives_as_its_rust_twin() {
         .is_ok_and(|s| s.success());
     if !have {
         assert!(
-            std::env::var_os(REQUIRE_PYTHONFMU).is_none(),
-            "{REQUIRE_PYTHONFMU} is set and python3 has no pythonfmu (pip install pythonfmu)"
+            std::env::var_os(REQUIRE_FMU_TOOLS).is_none(),
+            "{REQUIRE_FMU_TOOLS} is set and python3 has no pythonfmu (pip install pythonfmu)"
         );
         eprintln!("skipped: python3 has no pythonfmu (pip install pythonfmu==0.7.0 to run this test)");
         return;

@@ -283,3 +283,120 @@ fn every_corpus_file_drives_or_is_refused_as_the_manifest_says() {
     }
     assert!(failures.is_empty(), "{}", failures.join("\n"));
 }
+
+/// Set by `.ci/run`: the FMUs of a registry package, unpacked (see FMUS.toml).
+const REGISTRY_FMU_DIR: &str = "GRADBED_REGISTRY_FMU_DIR";
+
+/// FMUS.toml: the registry package and its FMUs.
+#[derive(Debug, Deserialize)]
+struct FmuManifest {
+    package: FmuPackage,
+    fmu: Vec<FmuEntry>,
+}
+
+#[derive(Debug, Deserialize)]
+struct FmuPackage {
+    name: String,
+    version: String,
+    registry: String,
+    licence: String,
+    source: String,
+    folder: String,
+}
+
+#[derive(Debug, Deserialize)]
+#[allow(dead_code)]
+struct FmuEntry {
+    file: String,
+    sha256: String,
+    notes: String,
+    expect: String,
+    #[serde(default)]
+    mapping: Option<String>,
+    #[serde(default)]
+    reason: Option<String>,
+    #[serde(default)]
+    refusal: Option<String>,
+}
+
+/// Every FMU of the registry package (FMUS.toml; .ci/run downloads it): its sha256 is
+/// the manifest's, and it drives the default run to its end with the manifest's
+/// mapping (an OpenModelica summing block as a proportional speed controller), or is
+/// refused (exit 2) with the manifest's text.
+#[test]
+fn registry_fmus_drive_with_their_mapping_or_are_refused() {
+    let Some(dir) = std::env::var_os(REGISTRY_FMU_DIR).map(PathBuf::from) else {
+        assert!(
+            std::env::var_os(crate::fmu::REQUIRE_FMU_TOOLS).is_none(),
+            "{} is set and {REGISTRY_FMU_DIR} is not (.ci/run sets it)",
+            crate::fmu::REQUIRE_FMU_TOOLS
+        );
+        eprintln!("skipped: {REGISTRY_FMU_DIR} is not set (see tests/data/third-party/FMUS.toml)");
+        return;
+    };
+    let text = std::fs::read_to_string(corpus().join("FMUS.toml")).unwrap();
+    let manifest: FmuManifest = toml::from_str(&text).unwrap_or_else(|e| panic!("FMUS.toml: {e}"));
+    let p = &manifest.package;
+    assert!(
+        dir.ends_with(&p.folder),
+        "{} is not the package's {}",
+        dir.display(),
+        p.folder
+    );
+    eprintln!(
+        "FMUs of {} {} ({}, licence {}, {})",
+        p.name, p.version, p.registry, p.licence, p.source
+    );
+    let work = tempfile::tempdir().unwrap();
+    let mut failures = Vec::new();
+    for e in &manifest.fmu {
+        let bytes = std::fs::read(dir.join(&e.file)).unwrap_or_else(|err| panic!("{}: {err}", e.file));
+        assert_eq!(format!("{:x}", Sha256::digest(&bytes)), e.sha256, "{}", e.file);
+        let fmu = work.path().join(&e.file);
+        std::fs::write(&fmu, &bytes).unwrap();
+        if let Some(mapping) = &e.mapping {
+            std::fs::write(fmu.with_extension("mapping.toml"), mapping).unwrap();
+        }
+        let json = work.path().join("run.json");
+        let controller = format!("fmu:{}", fmu.display());
+        let out = common::gradbed(&[
+            "run",
+            "--controller",
+            &controller,
+            "--no-record",
+            "--json",
+            json.to_str().unwrap(),
+        ]);
+        let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
+        match e.expect.as_str() {
+            "drive" => {
+                if out.status.code() != Some(0) {
+                    failures.push(format!("{}: should drive: {}", e.file, common::describe(&out)));
+                    continue;
+                }
+                let s: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+                eprintln!("{}: drove, RMS error {} km/h", e.file, s["metrics"]["rms_error_kmh"]);
+                assert!(s["error"].is_null());
+            }
+            "refuse" => {
+                let wanted = e.refusal.as_deref().unwrap_or_default();
+                assert!(
+                    e.reason.as_deref().is_some_and(|r| !r.is_empty()),
+                    "{}: a reason",
+                    e.file
+                );
+                if out.status.code() != Some(2) || !stderr.contains(wanted) {
+                    failures.push(format!(
+                        "{}: should be refused with {wanted:?}: {}",
+                        e.file,
+                        common::describe(&out)
+                    ));
+                } else {
+                    eprintln!("{}: refused: {}", e.file, stderr.trim());
+                }
+            }
+            other => panic!("{}: expect = {other:?}", e.file),
+        }
+    }
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
+}
