@@ -299,8 +299,9 @@ struct Map<'a, 'input> {
 /// A road's plan view, profiles and width as read.
 struct RoadData {
     geometries: Vec<Geometry>,
-    /// The lines of the geometries' elements.
-    lines: Vec<u32>,
+    /// Where the geometries' elements start in the text (bytes; the line is worked out
+    /// only for an error: it costs a scan of the text before it).
+    offsets: Vec<usize>,
     elevation: Vec<CubicSection>,
     superelevation: Vec<CubicSection>,
     /// Twice the wider side's driving lanes, m (`None`: no driving lane).
@@ -345,7 +346,12 @@ impl<'a, 'input> Map<'a, 'input> {
 
     /// The line of `node`'s start.
     fn line(&self, node: Node) -> u32 {
-        self.doc.text_pos_at(node.range().start).row
+        self.line_at(node.range().start)
+    }
+
+    /// The line of byte `offset` of the text (a scan from the start: for errors only).
+    fn line_at(&self, offset: usize) -> u32 {
+        self.doc.text_pos_at(offset).row
     }
 
     /// An error at `node` (of road `road`, if any).
@@ -704,7 +710,7 @@ impl<'a, 'input> Map<'a, 'input> {
             return Err(self.error(road, rid, "has no <planView> (OpenDRIVE requires one)"));
         };
         let mut geometries = Vec::new();
-        let mut lines = Vec::new();
+        let mut offsets = Vec::new();
         for g in Self::children(plan_view, "geometry") {
             let length_m = self.num(g, "length", rid)?;
             if !(length_m > 0.0 && length_m <= MAX_GEOMETRY_LENGTH_M) {
@@ -766,7 +772,7 @@ impl<'a, 'input> Map<'a, 'input> {
                 length_m,
                 curve,
             });
-            lines.push(self.line(g));
+            offsets.push(g.range().start);
         }
         if geometries.is_empty() {
             return Err(self.error(plan_view, rid, "holds no <geometry>: a road needs at least one"));
@@ -801,7 +807,7 @@ impl<'a, 'input> Map<'a, 'input> {
         let length_m = last.start_station_m + last.length_m - geometries[0].start_station_m;
         Ok(RoadData {
             geometries,
-            lines,
+            offsets,
             elevation,
             superelevation,
             driving_width_m,
@@ -867,7 +873,7 @@ impl<'a, 'input> Map<'a, 'input> {
     fn curved_road(&self, route: &[Leg], road_width_m: Option<f64>) -> Result<CurvedRoad, ConfigError> {
         let c = Checker::new(self.path);
         let mut geometries: Vec<Geometry> = Vec::new();
-        let mut owners: Vec<(usize, u32)> = Vec::new();
+        let mut owners: Vec<(usize, usize)> = Vec::new();
         let mut elevation = Vec::new();
         let mut superelevation = Vec::new();
         let mut station_m = 0.0;
@@ -882,7 +888,7 @@ impl<'a, 'input> Map<'a, 'input> {
             };
             for (i, g) in data.geometries.iter().enumerate() {
                 check_curve(&c, &keys, i, g.length_m, g.curve, 1.0)
-                    .map_err(|e| rekey(e, &format!("line {}: {road_key}", data.lines[i])))?;
+                    .map_err(|e| rekey(e, &format!("line {}: {road_key}", self.line_at(data.offsets[i]))))?;
             }
             let length_m = data.length_m;
             if leg.forward {
@@ -891,13 +897,13 @@ impl<'a, 'input> Map<'a, 'input> {
                         start_station_m: station_m + g.start_station_m - s_first,
                         ..*g
                     });
-                    owners.push((k, data.lines[i]));
+                    owners.push((k, data.offsets[i]));
                 }
             } else {
                 for (i, g) in data.geometries.iter().enumerate().rev() {
                     let end = g.start_station_m - s_first + g.length_m;
                     geometries.push(g.reversed(station_m + length_m - end));
-                    owners.push((k, data.lines[i]));
+                    owners.push((k, data.offsets[i]));
                 }
             }
             let place = |sections: &[CubicSection], negate: bool| -> Vec<CubicSection> {
@@ -914,7 +920,8 @@ impl<'a, 'input> Map<'a, 'input> {
             Centerline::with_tolerance(geometries, MAP_CONTINUITY_TOLERANCE_M, MAP_CONTINUITY_TOLERANCE_RAD).map_err(
                 |e| match &e {
                     CenterlineError::Invalid { index, .. } | CenterlineError::Discontinuous { index, .. } => {
-                        let (k, line) = owners[*index];
+                        let (k, offset) = owners[*index];
+                        let line = self.line_at(offset);
                         let joint = matches!(e, CenterlineError::Discontinuous { .. }) && owners[*index - 1].0 != k;
                         ConfigError::Parse {
                             path: self.path.to_owned(),
@@ -1023,7 +1030,8 @@ impl<'a, 'input> Map<'a, 'input> {
                 })
                 .max_by(|a, b| a.1.total_cmp(&b.1))
                 .expect("a centre line has geometries");
-            let (leg, line) = owners[index];
+            let (leg, offset) = owners[index];
+            let line = self.line_at(offset);
             return Err(ConfigError::Parse {
                 path: self.path.to_owned(),
                 key_hint: format!("line {line}: <geometry> of road id=\"{}\": ", route[leg].id),
