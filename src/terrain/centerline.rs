@@ -38,6 +38,10 @@ pub const SPIRAL_KNOT_SPACING_M: f64 = 2.0;
 const SPIRAL_KNOT_HEADING_RAD: f64 = 0.05;
 /// Largest arc length between a parametric cubic's knots, m.
 pub const PARAM_KNOT_SPACING_M: f64 = 1.0;
+/// Most quadrature knots of one geometry (a spiral's or a parametric cubic's): a
+/// geometry at most 1e5 m long needs 1e5 at 1 m spacing; the cap keeps a bad number
+/// from taking the memory.
+const MAX_KNOTS: usize = 1_000_000;
 /// Convergence of the parametric cubic's arc-length inversion, m.
 const PARAM_TOLERANCE_M: f64 = 1e-12;
 /// Largest heading change of a projection piece, rad.
@@ -300,7 +304,7 @@ impl Segment {
             arc_per_station: 1.0,
         };
         if let Curve::ParamPoly3 { u, v, p_end } = geometry.curve {
-            let n = ((geometry.length_m / PARAM_KNOT_SPACING_M).ceil().max(4.0) as usize).min(1_000_000);
+            let n = ((geometry.length_m / PARAM_KNOT_SPACING_M).ceil().max(4.0) as usize).min(MAX_KNOTS);
             let h = p_end / n as f64;
             let mut arc = 0.0;
             segment.arc_knots.push((0.0, 0.0));
@@ -323,7 +327,7 @@ impl Segment {
             } else {
                 f64::INFINITY
             });
-            let n = ((geometry.length_m / spacing).ceil().max(1.0) as usize).min(1_000_000);
+            let n = ((geometry.length_m / spacing).ceil().max(1.0) as usize).min(MAX_KNOTS);
             let h = geometry.length_m / n as f64;
             segment.knot_spacing_m = h;
             let (mut x, mut y) = (geometry.x_m, geometry.y_m);

@@ -41,6 +41,9 @@ use super::curved::{CubicProfile, CubicSection, CurvedRoad};
 use super::{Surface, MAX_ABS_SLOPE, RUN_UP_M};
 use crate::config::{read_input_text, read_toml, Checker, ConfigError};
 
+/// Largest |elevation| of a road, m (an elevation section's constant term).
+pub(super) const MAX_ABS_ELEVATION_M: f64 = 1e4;
+
 /// Largest |superelevation|, rad (about 17 degrees, a 30 % cross slope).
 pub const MAX_ABS_SUPERELEVATION_RAD: f64 = 0.3;
 
@@ -344,7 +347,7 @@ impl CurvedRoad {
                     d: e.d_1pm2,
                 })
                 .collect(),
-            1e4,
+            MAX_ABS_ELEVATION_M,
         )?;
         let superelevation = cubic_profile(
             &c,

@@ -38,8 +38,8 @@ use serde::Deserialize;
 use super::centerline::{Centerline, CenterlineError, Curve, Geometry, MAX_ABS_CURVATURE_1PM};
 use super::curved::{CubicSection, CurvedRoad};
 use super::curved_file::{
-    check_curve, check_profiles, cubic_profile, max_curvature_1pm, rekey, stem, Keys, MAX_ABS_SUPERELEVATION_RAD,
-    XODR_KEYS,
+    check_curve, check_profiles, cubic_profile, max_curvature_1pm, rekey, stem, Keys, MAX_ABS_ELEVATION_M,
+    MAX_ABS_SUPERELEVATION_RAD, XODR_KEYS,
 };
 use super::file::ROAD_WIDTH_RANGE_M;
 use super::{Surface, RUN_UP_M};
@@ -72,6 +72,11 @@ pub const MAP_CONTINUITY_TOLERANCE_RAD: f64 = 0.005;
 
 /// Longest geometry, m (as the curved-road file's).
 pub const MAX_GEOMETRY_LENGTH_M: f64 = 1e5;
+
+/// The width each geometry's curvature is first checked against, m: 1 m, so the check
+/// is the centre line's own limit (a 1 m radius); the road's real width is checked
+/// once the route is built, against its tightest bend.
+const CURVE_CHECK_WIDTH_M: f64 = 1.0;
 
 /// Longest route, m.
 pub const MAX_ROUTE_LENGTH_M: f64 = 100_000.0;
@@ -887,7 +892,7 @@ impl<'a, 'input> Map<'a, 'input> {
                 ..XODR_KEYS
             };
             for (i, g) in data.geometries.iter().enumerate() {
-                check_curve(&c, &keys, i, g.length_m, g.curve, 1.0)
+                check_curve(&c, &keys, i, g.length_m, g.curve, CURVE_CHECK_WIDTH_M)
                     .map_err(|e| rekey(e, &format!("line {}: {road_key}", self.line_at(data.offsets[i]))))?;
             }
             let length_m = data.length_m;
@@ -940,7 +945,7 @@ impl<'a, 'input> Map<'a, 'input> {
                     CenterlineError::Empty => c.error("planView", "[]", "must list at least one geometry"),
                 },
             )?;
-        let elevation = cubic_profile(&c, "elevationProfile.elevation", "s", elevation, 1e4)?;
+        let elevation = cubic_profile(&c, "elevationProfile.elevation", "s", elevation, MAX_ABS_ELEVATION_M)?;
         let superelevation = cubic_profile(
             &c,
             "lateralProfile.superelevation",
