@@ -68,11 +68,7 @@ fn process_exists(pid: &str) -> bool {
 
 /// The CSV trace's `t_s` column.
 fn trace_times(csv: &Path) -> Vec<f64> {
-    let text = std::fs::read_to_string(csv).unwrap();
-    text.lines()
-        .skip(1)
-        .map(|l| l.split(',').next().unwrap().parse().unwrap())
-        .collect()
+    common::trace_column(csv, "t_s")
 }
 
 /// Each failure: the mode, and what the message must say about what was received.

@@ -354,12 +354,7 @@ const STEP_FAILURES: [(i32, &str, &str); 4] = [
 
 /// The CSV trace's `t_s` column.
 fn trace_times(csv: &Path) -> Vec<f64> {
-    std::fs::read_to_string(csv)
-        .unwrap()
-        .lines()
-        .skip(1)
-        .map(|l| l.split(',').next().unwrap().parse().unwrap())
-        .collect()
+    common::trace_column(csv, "t_s")
 }
 
 #[test]

@@ -249,3 +249,86 @@ fn a_kilometre_through_a_carla_town_at_10_mps() {
     assert!(last.station_m - road.start_station_m() >= 1000.0, "{}", last.station_m);
     assert!(offset <= 0.2, "{offset}");
 }
+
+/// The CLI's `--road-id`, `--route-length` and `--road-width` pick a route of a map
+/// given as `--terrain map.xodr`: a kilometre and more through CARLA's Town07 (its
+/// longest road, then the roads that follow it, turning least at junctions: 1,519 m
+/// through bends of 6 m radius, on a strip narrowed to 5 m) at 10 m/s, slower in
+/// bends (2 m/s^2 of lateral acceleration at most), steered by Stanley: the run
+/// finishes (exit 0) with the car within 0.2 m of the road's reference line (measured:
+/// 1,109 m driven in 150 s, 0.172 m at most).
+#[test]
+fn the_cli_drives_a_kilometre_of_a_town_by_road_id_and_route_length() {
+    let dir = tempfile::tempdir().unwrap();
+    let scenario = common::cruise_scenario(dir.path(), 10.0, 150.0);
+    let (json, csv) = (dir.path().join("s.json"), dir.path().join("t.csv"));
+    let out = common::gradbed(&[
+        "run",
+        "--terrain",
+        "tests/data/third-party/opendrive/carla/Town07.xodr",
+        "--road-id",
+        "20",
+        "--route-length",
+        "5000",
+        "--road-width",
+        "5",
+        "--scenario",
+        scenario.to_str().unwrap(),
+        "--path-follower",
+        "stanley",
+        "--max-lateral-accel",
+        "2",
+        "--controller",
+        "pid",
+        "--no-record",
+        "--json",
+        json.to_str().unwrap(),
+        "--csv",
+        csv.to_str().unwrap(),
+    ]);
+    assert_eq!(out.status.code(), Some(0), "{}", common::describe(&out));
+    let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let offset_m = summary["metrics"]["lateral_offset_max_m"].as_f64().unwrap();
+    let stations = common::trace_column(&csv, "x_m");
+    let driven_m = stations.last().unwrap() - stations[0];
+    eprintln!("Town07 by the CLI's flags: {driven_m:.0} m, lateral offset max {offset_m:.3} m");
+    assert!(driven_m >= 1000.0, "{driven_m}");
+    assert!(offset_m <= 0.2, "{offset_m}");
+}
+
+/// The road flags are refused (exit 2, naming the key and the file) on a terrain that
+/// is not an OpenDRIVE map, and a start road that is not the route's first.
+#[test]
+fn the_cli_refuses_road_flags_it_cannot_apply() {
+    let out = common::gradbed(&["run", "--terrain", "slope-5pct", "--road-id", "3", "--no-record"]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{}", common::describe(&out));
+    assert!(
+        err.contains("slope-5pct.toml") && err.contains("`road_id`") && err.contains(".xodr"),
+        "{err}"
+    );
+    let town = "tests/data/third-party/opendrive/carla/Town04.xodr";
+    let out = common::gradbed(&[
+        "run",
+        "--terrain",
+        town,
+        "--road-id",
+        "44",
+        "--route",
+        "45,46",
+        "--no-record",
+    ]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{}", common::describe(&out));
+    assert!(
+        err.contains("Town04.xodr") && err.contains("\"44\" is not the route's first road (\"45\")"),
+        "{err}"
+    );
+    let out = common::gradbed(&["run", "--terrain", town, "--road-width", "80", "--no-record"]);
+    assert_eq!(out.status.code(), Some(2), "{}", common::describe(&out));
+    assert!(
+        String::from_utf8_lossy(&out.stderr).contains("[3, 50]"),
+        "{}",
+        common::describe(&out)
+    );
+}

@@ -497,8 +497,9 @@ fn a_survey_without_a_start_station_starts_after_its_run_up() {
 
 /// Every point field GPX allows is accepted (issue 31): GPX 1.1's `<magvar>` and GPX
 /// 1.0's `<course>`, `<url>`, `<urlname>` (which the gpx crate refuses) are skipped, and
-/// such a track gives the same profile as the same track without them; a field the
-/// standard does not have is still refused, naming it.
+/// such a track gives the same profile as the same track without them, as do text
+/// fields holding only a comment or white space and GPX 1.0's empty `<email/>`; a
+/// field the standard does not have is still refused, naming it.
 #[test]
 fn gpx_points_may_carry_every_standard_field() {
     use gradbed::terrain::survey::{read_gpx, read_profile_gpx};
@@ -541,8 +542,26 @@ fn gpx_points_may_carry_every_standard_field() {
         "1.0",
         "<course>12.5</course><speed>3.0</speed><magvar>2.5</magvar><url>http://example.org</url><urlname>x</urlname>",
     ));
+    // Text fields that hold nothing but a comment or white space, and GPX 1.0's empty
+    // author `<email/>`, are as good as empty ones.
+    let quiet = profile(&write(
+        "quiet.gpx",
+        "1.1",
+        "<desc><!-- exported by a phone --></desc><name>  </name><cmt/>",
+    ));
+    let head = dir.path().join("head.gpx");
+    fs::write(
+        &head,
+        format!(
+            r#"<?xml version="1.0"?><gpx version="1.0" creator="t"><name><!-- none --></name><email/><author/><trk><trkseg>{}</trkseg></trk></gpx>"#,
+            points("")
+        ),
+    )
+    .unwrap();
     assert_eq!(plain, v11);
     assert_eq!(plain, v10);
+    assert_eq!(plain, quiet);
+    assert_eq!(plain, profile(&head));
     let bad = write("bad.gpx", "1.1", "<colour>red</colour>");
     let message = read_gpx(&bad).unwrap_err().to_string();
     assert!(message.contains("colour"), "{message}");

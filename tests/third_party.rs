@@ -163,15 +163,9 @@ struct Drive {
     tightest_curvature_1pm: f64,
 }
 
-/// Bends at least this wide (radius, m) are held within [`HELD_OFFSET_M`] by Stanley;
-/// in tighter ones its front-axle reference holds the centre of mass further inside
-/// (measured on the corpus: 0.25 m at R = 35 m, 0.33 m at R = 21 m, 0.72 m at R =
-/// 8.2 m), and the run must keep the car within [`LANE_HALF_WIDTH_M`].
-const WIDE_BEND_RADIUS_M: f64 = 45.0;
-/// The lateral offset a run on wide bends keeps within, m.
+/// The lateral offset every map's run keeps within, m (the bound; measured
+/// on the corpus: at most 0.149 m, at R = 8.2 m in Town02).
 const HELD_OFFSET_M: f64 = 0.2;
-/// Half a narrow lane (3 m), m: the car stays in its lane.
-const LANE_HALF_WIDTH_M: f64 = 1.5;
 
 /// The id of `map`'s longest road (by its `length`; the first of equals).
 fn longest_road(map: &Path) -> String {
@@ -223,8 +217,7 @@ fn gpx_terrain(dir: &Path, track: &Path) -> PathBuf {
 /// Every file of the corpus: a map's longest road (and the route that follows it, up
 /// to 300 m driven) loads, and a run at 10 m/s (slower in bends: 1 m/s^2 of lateral
 /// acceleration at most) steered by Stanley finishes with the car within 0.2 m of the
-/// road's reference line where its bends are at least 45 m in radius, within its lane
-/// (1.5 m) in tighter ones; a track's profile loads (smoothed over 200 m, or as
+/// road's reference line; a track's profile loads (smoothed over 200 m, or as
 /// surveyed when it is shorter) and a run over it finishes; or the file is refused, or
 /// its run fails, with the error its manifest entry names.
 #[test]
@@ -249,11 +242,7 @@ fn every_corpus_file_drives_or_is_refused_as_the_manifest_says() {
         let line = match (&result, e.expect.as_str()) {
             (Ok(d @ Drive { error: None, .. }), "drive") => {
                 let radius_m = 1.0 / d.tightest_curvature_1pm;
-                let bound_m = if radius_m >= WIDE_BEND_RADIUS_M {
-                    HELD_OFFSET_M
-                } else {
-                    LANE_HALF_WIDTH_M
-                };
+                let bound_m = HELD_OFFSET_M;
                 let offset_m = d.lateral_offset_max_m.unwrap_or(0.0);
                 let line = format!(
                     "{}: drove {:.1} s, lateral offset max {offset_m:.3} m (tightest radius {radius_m:.1} m, bound {bound_m} m)",

@@ -15,7 +15,7 @@ from __future__ import annotations
 import json
 import numbers
 import os
-from typing import Any, Dict, List, Optional, Union
+from typing import Any, Dict, List, Optional, Sequence, Union
 
 import numpy as np
 
@@ -129,6 +129,12 @@ class Experiment:
             --path-follower``: ``"none"`` (the default: straight ahead, refused on a
             road that bends within the run's reach), ``"pure-pursuit"``,
             ``"stanley"``, or ``"controller"`` (the controller's own steering).
+        road_id: with an OpenDRIVE ``terrain`` (a ``.xodr`` path), the road to start
+            on (default: the map's first), as ``run --road-id``.
+        route: road ids to drive in order (each linked to the one before; a
+            junction's connecting road may be left out), as ``run --route``.
+        route_length_m: follow the map's links from the start road (turning least at
+            junctions) for at least this length, as ``run --route-length``.
 
     Raises:
         GradbedError: bad input, with the CLI's message (file, key, allowed range).
@@ -148,7 +154,12 @@ class Experiment:
         open_loop: bool = False,
         air_density_kgpm3: Optional[float] = None,
         path_follower: Optional[str] = None,
+        road_id: Optional[str] = None,
+        route: Optional[Sequence[str]] = None,
+        route_length_m: Optional[float] = None,
     ):
+        if isinstance(route, str):
+            raise GradbedError(f"route = {route!r}: a list of road ids, e.g. [\"45\", \"46\"]")
         self._native = NativeExperiment(
             str(vehicle),
             None if terrain is None else str(terrain),
@@ -162,6 +173,9 @@ class Experiment:
             bool(open_loop),
             air_density_kgpm3,
             None if path_follower is None else str(path_follower),
+            None if road_id is None else str(road_id),
+            None if route is None else [str(r) for r in route],
+            route_length_m,
         )
 
     @property

@@ -54,6 +54,7 @@ pub(crate) struct Settings {
     data_dir: PathBuf,
     open_loop: bool,
     path_follower: Option<String>,
+    road_selection: Option<gradbed::terrain::opendrive::Selection>,
 }
 
 impl Settings {
@@ -81,7 +82,38 @@ impl Settings {
             data_dir: data_dir.unwrap_or_else(gradbed::config::data_dir),
             open_loop,
             path_follower: None,
+            road_selection: None,
         }
+    }
+
+    /// The road or route of an OpenDRIVE terrain (`road_id`, `route`,
+    /// `route_length_m`, as the CLI's `--road-id`, `--route`, `--route-length`).
+    pub(crate) fn with_road_selection(
+        mut self,
+        road_id: Option<String>,
+        route: Option<Vec<String>>,
+        route_length_m: Option<f64>,
+    ) -> Result<Self, String> {
+        use gradbed::terrain::opendrive::{RouteSpec, Selection};
+        let route = match (route, route_length_m) {
+            (Some(_), Some(_)) => return Err("route and route_length_m: give one of them, not both".into()),
+            (Some(ids), None) => RouteSpec::Roads(ids),
+            (None, Some(m)) if !(m.is_finite() && m > 0.0 && m <= gradbed::terrain::opendrive::MAX_ROUTE_LENGTH_M) => {
+                return Err(format!(
+                    "route_length_m = {m}: must be in (0, {}] m",
+                    gradbed::terrain::opendrive::MAX_ROUTE_LENGTH_M
+                ))
+            }
+            (None, Some(m)) => RouteSpec::Length(m),
+            (None, None) if road_id.is_none() => return Ok(self),
+            (None, None) => RouteSpec::Single,
+        };
+        self.road_selection = Some(Selection {
+            road_id,
+            route,
+            road_width_m: None,
+        });
+        Ok(self)
     }
 
     /// The path follower by name (`none`, `pure-pursuit`, `stanley`, `controller`;
@@ -106,6 +138,9 @@ impl Settings {
             .seed(seed);
         if let Some(t) = &self.terrain {
             b = b.terrain(t);
+        }
+        if let Some(selection) = &self.road_selection {
+            b = b.road_selection(selection.clone());
         }
         if let Some(rho) = self.air_density_kgpm3 {
             b = b.air_density_kgpm3(rho);
@@ -150,7 +185,7 @@ struct NativeExperiment {
 #[pymethods]
 impl NativeExperiment {
     #[new]
-    #[pyo3(signature = (vehicle, terrain, scenario, seed, control_rate_hz, physics_rate_hz, duration_s, initial_speed_mps, data_dir, open_loop, air_density_kgpm3=None, path_follower=None))]
+    #[pyo3(signature = (vehicle, terrain, scenario, seed, control_rate_hz, physics_rate_hz, duration_s, initial_speed_mps, data_dir, open_loop, air_density_kgpm3=None, path_follower=None, road_id=None, route=None, route_length_m=None))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         vehicle: &str,
@@ -165,6 +200,9 @@ impl NativeExperiment {
         open_loop: bool,
         air_density_kgpm3: Option<f64>,
         path_follower: Option<&str>,
+        road_id: Option<String>,
+        route: Option<Vec<String>>,
+        route_length_m: Option<f64>,
     ) -> PyResult<Self> {
         let settings = Settings::new(
             vehicle,
@@ -178,7 +216,9 @@ impl NativeExperiment {
             open_loop,
         )
         .with_air_density(air_density_kgpm3)
-        .with_path_follower(path_follower);
+        .with_path_follower(path_follower)
+        .with_road_selection(road_id, route, route_length_m)
+        .map_err(bad)?;
         let exp = settings.build(seed, None).map_err(bad)?;
         Ok(Self {
             exp,

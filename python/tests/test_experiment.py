@@ -1,6 +1,7 @@
 """The Python package against the CLI: the same run, the same bytes; Python controllers;
 errors with the CLI's messages."""
 
+import json
 import os
 import pathlib
 import re
@@ -249,6 +250,34 @@ def test_a_curved_road_needs_a_path_follower():
     assert result.summary["error"] is None
     assert 0 < metrics["lateral_offset_max_m"] < 0.5, metrics
     assert metrics["lateral_accel_peak_mps2"] > 0.5, metrics
+
+
+TOWN04 = REPO / "tests" / "data" / "third-party" / "opendrive" / "carla" / "Town04.xodr"
+
+
+def test_an_opendrive_route_by_road_id_and_length(tmp_path):
+    """``road_id`` and ``route_length_m`` pick a route of an OpenDRIVE map (as the CLI's
+    --road-id and --route-length): Town04's road 45 and what follows it, driven with
+    Stanley as the CLI drives it, the same summary; bad selections raise
+    GradbedError with the key."""
+    kwargs = dict(data_dir=REPO, terrain=str(TOWN04), scenario="cruise-60s", path_follower="stanley")
+    result = gradbed.Experiment(road_id="45", route_length_m=1500.0, **kwargs).run("pid")
+    assert result.summary["error"] is None, result.summary["error"]
+    assert result.summary["metrics"]["lateral_offset_max_m"] < 0.2, result.summary["metrics"]
+    out = cli("run", "--terrain", str(TOWN04), "--road-id", "45", "--route-length", "1500", "--scenario",
+              "cruise-60s", "--path-follower", "stanley", "--controller", "pid", "--no-record", "--json", str(tmp_path / "s.json"))
+    assert out.returncode == 0, out.stderr
+    cli_metrics = json.loads((tmp_path / "s.json").read_text())["metrics"]
+    assert cli_metrics["rms_error_kmh"] == result.summary["metrics"]["rms_error_kmh"]
+    assert cli_metrics["lateral_offset_max_m"] == result.summary["metrics"]["lateral_offset_max_m"]
+    with pytest.raises(gradbed.GradbedError, match="give one of them, not both"):
+        gradbed.Experiment(route=["45", "46"], route_length_m=100.0, **kwargs)
+    with pytest.raises(gradbed.GradbedError, match="a list of road ids"):
+        gradbed.Experiment(route="45", **kwargs)
+    with pytest.raises(gradbed.GradbedError, match=r"key `road_id` = \"3\".*\.xodr"):
+        gradbed.Experiment(data_dir=REPO, terrain="slope-5pct", road_id="3")
+    with pytest.raises(gradbed.GradbedError, match="route_length_m = -1"):
+        gradbed.Experiment(route_length_m=-1.0, **kwargs)
 
 
 def test_drive_cycle_with_air_density():

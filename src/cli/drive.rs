@@ -6,7 +6,7 @@ use std::time::Instant;
 use anyhow::Context as _;
 use clap::Args;
 
-use super::{f64_in, CliError, Context};
+use super::{f64_in, CliError, Context, RoadSelectionFrom};
 use crate::control::lateral::{PathFollowerKind, SteeringGeometry};
 use crate::estimation::localization::{LocalizationParams, Localizer};
 use crate::experiment::FixedPedals;
@@ -27,6 +27,9 @@ pub struct DriveArgs {
     /// Terrain: a NAME in terrains/ or a PATH to a .toml file.
     #[arg(long, default_value = "undulating")]
     pub terrain: String,
+    /// The road or route of an OpenDRIVE --terrain.
+    #[command(flatten)]
+    pub road: super::RoadArgs,
     /// Accelerator pedal, fraction of travel in [0, 1].
     #[arg(long, default_value_t = 0.7, value_parser = f64_in(0.0, 1.0))]
     pub pedal: f64,
@@ -67,6 +70,9 @@ pub struct BenchArgs {
     /// Terrain: a NAME in terrains/ or a PATH.
     #[arg(long, default_value = "undulating")]
     pub terrain: String,
+    /// The road or route of an OpenDRIVE --terrain.
+    #[command(flatten)]
+    pub road: super::RoadArgs,
     /// Simulated duration of each run, s.
     #[arg(long = "duration", default_value_t = 60.0, value_parser = f64_in(1.0, 3600.0))]
     pub duration_s: f64,
@@ -133,6 +139,7 @@ pub(super) fn drive(args: DriveArgs, ctx: &Context) -> Result<(), CliError> {
         .experiment()
         .vehicle(&args.vehicle)
         .terrain(&args.terrain)
+        .road_selection_from(&args.road)
         .open_loop()
         .duration_s(args.duration_s)
         .initial_speed_mps(args.initial_speed_mps)
@@ -214,6 +221,7 @@ pub(super) fn bench(args: BenchArgs, ctx: &Context) -> Result<(), CliError> {
         .experiment()
         .vehicle(&args.vehicle)
         .terrain(&args.terrain)
+        .road_selection_from(&args.road)
         .physics_rate_hz(args.physics_rate_hz)
         .path_follower(PathFollowerKind::Controller)
         .build()

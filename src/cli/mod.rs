@@ -67,7 +67,7 @@ pub struct Cli {
 #[derive(Debug, Subcommand)]
 pub enum Command {
     /// Closed loop: a controller drives a scenario on a terrain; prints the metrics.
-    Run(run::RunArgs),
+    Run(Box<run::RunArgs>),
     /// Open-loop drive at a fixed pedal and brake; prints a summary, optionally a trace CSV.
     Drive(DriveArgs),
     /// Every controller on the paper's scenarios and terrains, beside the paper's Tables.
@@ -190,7 +190,7 @@ pub fn run_with_interrupt(cli: Cli, registry: ControllerRegistry, interrupt: Arc
         interrupt,
         ..Context::new(registry)
     };
-    let command = cli.command.unwrap_or_else(|| Command::Run(run::RunArgs::default()));
+    let command = cli.command.unwrap_or_else(|| Command::Run(Box::default()));
     let timeout_s = match &command {
         Command::Run(a) => Some(a.controller_timeout_s),
         Command::Compare(a) => Some(a.controller_timeout_s),
@@ -203,7 +203,7 @@ pub fn run_with_interrupt(cli: Cli, registry: ControllerRegistry, interrupt: Arc
         ctx.registry.set_external_settings(settings);
     }
     match command {
-        Command::Run(args) => run::run(args, &ctx),
+        Command::Run(args) => run::run(*args, &ctx),
         Command::Tune(args) => run::tune(args, &ctx),
         Command::Compare(args) => compare::compare(args, &ctx),
         Command::Drive(args) => drive::drive(args, &ctx),
@@ -286,6 +286,63 @@ pub(crate) fn f64_in(lo: f64, hi: f64) -> impl Fn(&str) -> Result<f64, String> +
             Ok(v)
         } else {
             Err(format!("{v} is outside the allowed range [{lo}, {hi}]"))
+        }
+    }
+}
+
+/// Which road of an OpenDRIVE map to drive (`run`, `drive`, `bench`), when the
+/// terrain is a `.xodr` path: the flag form of a road file's `road_id`, `route` and
+/// `route_length_m`.
+#[derive(Debug, Clone, Default, clap::Args)]
+pub struct RoadArgs {
+    /// Start on the road with this id of an OpenDRIVE map (--terrain map.xodr)
+    /// [default: the map's first road].
+    #[arg(long = "road-id", value_name = "ID")]
+    pub road_id: Option<String>,
+    /// Drive these roads of the map in order, comma-separated (each linked to the one
+    /// before; a junction's connecting road may be left out); the first is the start
+    /// road (--road-id, if given, must name the same).
+    #[arg(long, value_name = "ID,ID,...", value_delimiter = ',', num_args = 1.., conflicts_with = "route_length_m")]
+    pub route: Option<Vec<String>>,
+    /// Follow the map's links from the start road (turning least at junctions) for at
+    /// least this length, m.
+    #[arg(long = "route-length", value_name = "M", value_parser = f64_in(1.0, crate::terrain::opendrive::MAX_ROUTE_LENGTH_M))]
+    pub route_length_m: Option<f64>,
+    /// The width of the modelled strip, m, instead of the map's driving lanes' (a
+    /// narrower strip lets the route take bends tighter than the lanes are wide).
+    #[arg(long = "road-width", value_name = "M", value_parser = f64_in(crate::terrain::ROAD_WIDTH_RANGE_M.0, crate::terrain::ROAD_WIDTH_RANGE_M.1))]
+    pub road_width_m: Option<f64>,
+}
+
+impl RoadArgs {
+    /// The selection these flags make, `None` when none is given.
+    pub fn selection(&self) -> Option<crate::terrain::opendrive::Selection> {
+        use crate::terrain::opendrive::{RouteSpec, Selection};
+        let route = match (&self.route, self.route_length_m) {
+            (Some(ids), _) => RouteSpec::Roads(ids.clone()),
+            (None, Some(m)) => RouteSpec::Length(m),
+            (None, None) if self.road_id.is_none() && self.road_width_m.is_none() => return None,
+            (None, None) => RouteSpec::Single,
+        };
+        Some(Selection {
+            road_id: self.road_id.clone(),
+            route,
+            road_width_m: self.road_width_m,
+        })
+    }
+}
+
+/// [`RoadArgs`] onto an [`ExperimentBuilder`].
+trait RoadSelectionFrom {
+    /// The builder with `road`'s selection, if it makes one.
+    fn road_selection_from(self, road: &RoadArgs) -> Self;
+}
+
+impl RoadSelectionFrom for ExperimentBuilder {
+    fn road_selection_from(self, road: &RoadArgs) -> Self {
+        match road.selection() {
+            Some(selection) => self.road_selection(selection),
+            None => self,
         }
     }
 }

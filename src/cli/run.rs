@@ -7,7 +7,7 @@ use std::path::PathBuf;
 use anyhow::Context as _;
 use clap::Args;
 
-use super::{CliError, Context};
+use super::{CliError, Context, RoadSelectionFrom};
 use crate::closed_loop::{CONTROL_RATE_RANGE_HZ, DEFAULT_CONTROL_RATE_HZ};
 use crate::control::external::DEFAULT_STEP_TIMEOUT_S;
 use crate::control::lateral::PathFollowerKind;
@@ -39,6 +39,9 @@ pub struct RunArgs {
     /// a grade column drives its own road].
     #[arg(long)]
     pub terrain: Option<String>,
+    /// The road or route of an OpenDRIVE --terrain.
+    #[command(flatten)]
+    pub road: super::RoadArgs,
     /// Scenario: a NAME in scenarios/ (or a shipped cycle in scenarios/cycles/, e.g.
     /// `udds`) or a PATH: a scenario or cycle-scenario .toml, or a drive-cycle .csv.
     #[arg(long, default_value = "set-point")]
@@ -86,7 +89,7 @@ pub struct RunArgs {
     pub curvature_preview_m: f64,
     /// Replay run `--case` of this sweep file (instead of the flags above; `--seed`,
     /// `--control-rate` and `--physics-rate` set the sweep's, as for `stress`).
-    #[arg(long, requires = "case", conflicts_with_all = ["vehicle", "terrain", "scenario", "controller", "controller_config", "air_density_kgpm3", "path_follower", "max_lateral_accel_mps2"])]
+    #[arg(long, requires = "case", conflicts_with_all = ["vehicle", "terrain", "road_id", "route", "route_length_m", "scenario", "controller", "controller_config", "air_density_kgpm3", "path_follower", "max_lateral_accel_mps2"])]
     pub sweep: Option<PathBuf>,
     /// The run index to replay (see `--sweep`).
     #[arg(long, requires = "sweep")]
@@ -114,6 +117,7 @@ impl Default for RunArgs {
         Self {
             vehicle: "e2o".into(),
             terrain: None,
+            road: Default::default(),
             air_density_kgpm3: None,
             scenario: "set-point".into(),
             controller: DEFAULT_CONTROLLER.into(),
@@ -325,6 +329,7 @@ pub(super) fn run(args: RunArgs, ctx: &Context) -> Result<(), CliError> {
             if let Some(terrain) = &args.terrain {
                 builder = builder.terrain(terrain);
             }
+            builder = builder.road_selection_from(&args.road);
             if let Some(rho) = args.air_density_kgpm3 {
                 builder = builder.air_density_kgpm3(rho);
             }

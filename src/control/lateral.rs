@@ -9,7 +9,7 @@
 //! | follower | law |
 //! |---|---|
 //! | [`PurePursuit`] | Coulter (1992): the arc from the rear axle through the centre-line point a look-ahead ahead, `delta = atan(2 L sin(alpha) / l_d)` |
-//! | [`Stanley`] | Thrun et al. (2006), sec. 9.2: heading error plus `atan(k e / (v_soft + v))` of the front axle's offset `e`, with the curvature's feed-forward `atan(L kappa)` |
+//! | [`Stanley`] | Thrun et al. (2006), sec. 9.2: heading error plus `atan(k e / (v_soft + v))` of the front axle's offset `e`; on an arc the heading term alone gives the steady steer angle |
 
 use std::fmt;
 use std::str::FromStr;
@@ -133,9 +133,13 @@ impl PathFollower for Stanley {
         let a = self.geometry.cg_to_front_axle_m;
         let (fx, fy) = (pose.x_m + a * cos_yaw, pose.y_m + a * sin_yaw);
         let (station_m, lateral_m) = road.road_coordinates_m(fx, fy);
+        // No curvature feed-forward: on an arc with the front axle on the path, the
+        // heading error is already minus the steady steer angle (the front wheel
+        // rolls along the tangent), so a feed-forward `atan(L kappa)` counts the
+        // turn twice and holds the axle inside the bend by about
+        // `(v_soft + v) L kappa / k` (0.72 m at R = 8.2 m and 3 m/s).
         let heading_error_rad = wrap_angle(pose.yaw_rad - road_yaw_rad(road, station_m));
-        let feed_forward_rad = (self.geometry.wheelbase_m * road.curvature_1pm(station_m)).atan();
-        feed_forward_rad - heading_error_rad - (self.gain_ps * lateral_m / (self.softening_mps + pose.speed_mps)).atan()
+        -heading_error_rad - (self.gain_ps * lateral_m / (self.softening_mps + pose.speed_mps)).atan()
     }
 }
 
@@ -209,6 +213,65 @@ mod tests {
         }
         let err = "lqr".parse::<PathFollowerKind>().unwrap_err();
         assert!(err.contains("one of none, pure-pursuit, stanley"), "{err}");
+    }
+
+    /// A kinematic bicycle (no tire slip) steered by Stanley around a circle of radius
+    /// R settles with its front axle on the circle and its centre of mass inside by
+    /// the off-tracking R - sqrt(R^2 - L^2 + b^2) (the rear axle turns on a circle of
+    /// radius sqrt(R^2 - L^2), the centre of mass b ahead of it).
+    #[test]
+    fn stanley_holds_the_front_axle_on_an_arc() {
+        use crate::terrain::centerline::{Centerline, Curve, Geometry};
+        let radius_m = 10.0;
+        let arc = Geometry {
+            start_station_m: 0.0,
+            x_m: 0.0,
+            y_m: 0.0,
+            heading_rad: 0.0,
+            length_m: 1.8 * std::f64::consts::PI * radius_m,
+            curve: Curve::Arc {
+                curvature_1pm: 1.0 / radius_m,
+            },
+        };
+        let road = crate::terrain::curved::CurvedRoad::new("circle", Centerline::new(vec![arc]).unwrap());
+        let geometry = SteeringGeometry {
+            wheelbase_m: 2.6,
+            cg_to_front_axle_m: 1.1,
+        };
+        let (l, a, b) = (
+            geometry.wheelbase_m,
+            geometry.cg_to_front_axle_m,
+            geometry.cg_to_rear_axle_m(),
+        );
+        let mut stanley = Stanley::new(geometry);
+        let (speed_mps, dt_s) = (4.0, 1e-3);
+        let (mut x, mut y, mut yaw) = (0.0_f64, 0.0_f64, 0.0_f64);
+        // Three quarters of the circle.
+        for i in 0..(1.5 * std::f64::consts::PI * radius_m / speed_mps / dt_s) as usize {
+            let pose = PoseMeasurement {
+                t_s: i as f64 * dt_s,
+                x_m: x,
+                y_m: y,
+                yaw_rad: yaw,
+                speed_mps,
+            };
+            let steer = stanley.steer_rad(&pose, &road).clamp(-0.6, 0.6);
+            let slip = (b * steer.tan() / l).atan();
+            x += speed_mps * (yaw + slip).cos() * dt_s;
+            y += speed_mps * (yaw + slip).sin() * dt_s;
+            yaw += speed_mps * slip.cos() * steer.tan() / l * dt_s;
+        }
+        let (_, front_lateral_m) = road.road_coordinates_m(x + a * yaw.cos(), y + a * yaw.sin());
+        let (_, cg_lateral_m) = road.road_coordinates_m(x, y);
+        let off_tracking_m = radius_m - (radius_m * radius_m - l * l + b * b).sqrt();
+        assert!(
+            front_lateral_m.abs() < 1e-3,
+            "front axle {front_lateral_m} m off the arc"
+        );
+        assert!(
+            (cg_lateral_m - off_tracking_m).abs() < 1e-3,
+            "centre of mass {cg_lateral_m} m inside, off-tracking {off_tracking_m} m"
+        );
     }
 
     #[test]

@@ -58,6 +58,8 @@ pub struct ExperimentBuilder {
     localization: crate::estimation::localization::LocalizationParams,
     /// `(max_lateral_accel_mps2, preview_m)` of a curvature speed cap.
     speed_cap: Option<(f64, f64)>,
+    /// The road or route of an OpenDRIVE terrain file.
+    road_selection: Option<crate::terrain::opendrive::Selection>,
 }
 
 impl Default for ExperimentBuilder {
@@ -79,6 +81,7 @@ impl Default for ExperimentBuilder {
             path_follower: Default::default(),
             localization: Default::default(),
             speed_cap: None,
+            road_selection: None,
         }
     }
 }
@@ -120,6 +123,14 @@ impl ExperimentBuilder {
     /// reference's own road, for a graded drive cycle; else [`DEFAULT_TERRAIN`]).
     pub fn terrain(mut self, name_or_path: &str) -> Self {
         self.terrain = Some(Input::Name(name_or_path.into()));
+        self
+    }
+
+    /// The road or route to drive when the terrain file is an OpenDRIVE map (`.xodr`),
+    /// instead of its first road (the CLI's `--road-id`, `--route`,
+    /// `--route-length`); refused for any other terrain.
+    pub fn road_selection(mut self, selection: crate::terrain::opendrive::Selection) -> Self {
+        self.road_selection = Some(selection);
         self
     }
 
@@ -291,7 +302,17 @@ impl ExperimentBuilder {
                     ),
                 })
             }
-            (Some(Input::Name(name)), None) => crate::terrain::load_road(&resolve("terrain", "terrains", &name)?)?,
+            (Some(Input::Name(name)), None) => crate::terrain::load_road_selected(
+                &resolve("terrain", "terrains", &name)?,
+                self.road_selection.as_ref(),
+            )?,
+            (_, _) if self.road_selection.is_some() => {
+                return Err(ExperimentError::Setting {
+                    key: "road_selection",
+                    value: format!("{:?}", self.road_selection),
+                    allowed: "picks a road of an OpenDRIVE terrain file: give the terrain as a .xodr path".into(),
+                })
+            }
             (Some(Input::Value(t)), None) => t,
             (None, Some(road)) => road,
             (None, None) => crate::terrain::load_road(&resolve("terrain", "terrains", DEFAULT_TERRAIN)?)?,

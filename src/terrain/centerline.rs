@@ -51,6 +51,11 @@ pub const PIECE_MAX_LENGTH_M: f64 = 50.0;
 /// Convergence of the spiral projection's Newton iteration on the station, m.
 const PROJECTION_TOLERANCE_M: f64 = 1e-12;
 
+/// How close to an end of the line a projection must fall for a point to lie on that
+/// end's straight extension, m (a projection clamped to an end lands on it to
+/// rounding).
+const END_MATCH_M: f64 = 1e-6;
+
 /// Nodes and weights of the 8-point Gauss-Legendre rule on [-1, 1].
 const GAUSS_LEGENDRE_8: [(f64, f64); 8] = [
     (-0.960_289_856_497_536_2, 0.101_228_536_290_376_26),
@@ -272,6 +277,11 @@ pub enum CenterlineError {
     },
 }
 
+/// How far a parametric cubic's arc length may differ from its geometry's `length`,
+/// as a fraction (OpenDRIVE gives both; a larger mismatch means the file's
+/// coefficients or length are wrong, and its stations would be stretched to fit).
+pub const PARAM_LENGTH_TOLERANCE: f64 = 1e-3;
+
 /// Largest gap in position allowed between a geometry's end and the next one's start
 /// ([`Centerline::new`]), m.
 pub const CONTINUITY_TOLERANCE_M: f64 = 1e-3;
@@ -412,7 +422,7 @@ impl Segment {
                 let n = 2 * (self.arc_knots.len() - 1);
                 (0..=n)
                     .map(|k| self.curvature_at(self.geometry.length_m * k as f64 / n as f64).abs())
-                    .fold(0.0, f64::max)
+                    .fold(0.0, max_or_nan)
             }
             _ => self
                 .curvature_at(0.0)
@@ -568,6 +578,14 @@ impl Centerline {
                             p_end * k as f64 / n as f64
                         )));
                     }
+                    let arc_m = seg.arc_per_station * g.length_m;
+                    if (seg.arc_per_station - 1.0).abs() > PARAM_LENGTH_TOLERANCE {
+                        return Err(invalid(format!(
+                            "the parametric cubic is {arc_m:.3} m long, but its length is {} m (they may differ by {} %)",
+                            g.length_m,
+                            100.0 * PARAM_LENGTH_TOLERANCE
+                        )));
+                    }
                     vec![seg.max_abs_curvature_1pm()]
                 }
             };
@@ -676,7 +694,7 @@ impl Centerline {
         self.segments
             .iter()
             .map(Segment::max_abs_curvature_1pm)
-            .fold(0.0, f64::max)
+            .fold(0.0, max_or_nan)
     }
 
     /// The segment holding `station_m` and the local station in it (past the ends:
@@ -739,9 +757,15 @@ impl Centerline {
                 }
             }
         }
-        // Past the ends: the straight extensions.
+        // Past the ends: the straight extensions, for a point whose nearest point of
+        // the line is that end (not for one beside another part of the line: a route
+        // that closes a loop ends where it began, and its extension must not take the
+        // car off its first road).
         let (s_first, s_last) = self.station_range_m();
         for (station_m, sign) in [(s_first, -1.0), (s_last, 1.0)] {
+            if (best.0 - station_m).abs() > END_MATCH_M {
+                continue;
+            }
             let p = self.pose(station_m);
             let (sin, cos) = p.heading_rad.sin_cos();
             let (dx, dy) = (x_m - p.x_m, y_m - p.y_m);
@@ -834,6 +858,16 @@ impl Centerline {
     }
 }
 
+/// The larger of `a` and `b`, NaN when either is (`f64::max` drops a NaN, which would
+/// hide a curvature that could not be computed).
+fn max_or_nan(a: f64, b: f64) -> f64 {
+    if a.is_nan() || b.is_nan() {
+        f64::NAN
+    } else {
+        a.max(b)
+    }
+}
+
 /// `angle` wrapped into (-pi, pi], rad.
 pub fn wrap_angle(angle: f64) -> f64 {
     let a = angle.rem_euclid(TAU);
@@ -876,6 +910,46 @@ mod tests {
             let (cx, cy) = (3.0 - 0.7f64.sin() * radius_m, -4.0 + 0.7f64.cos() * radius_m);
             assert!(((q.x_m - cx).hypot(q.y_m - cy) - radius_m.abs()).abs() < 1e-9);
         }
+    }
+
+    /// A loop that ends beside its own start (a racetrack whose last bend is 1 mm
+    /// tighter, so it ends 2 mm left of where it began): a point on its first straight
+    /// has the first straight's station, not a station on the straight extension past
+    /// the loop's end (which passes 1 mm from it); past an open line's ends, points
+    /// are on its extensions.
+    #[test]
+    fn a_loop_closing_beside_its_start_keeps_the_start_road() {
+        let half_turn = |r: f64| (PI * r, Curve::Arc { curvature_1pm: 1.0 / r });
+        let line = Centerline::chained(
+            0.0,
+            0.0,
+            -0.003,
+            0.0,
+            &[
+                (20.0, Curve::Line),
+                half_turn(10.0),
+                (20.0, Curve::Line),
+                half_turn(9.999),
+            ],
+        )
+        .unwrap();
+        let (_, s_last) = line.station_range_m();
+        let end = line.pose(s_last);
+        assert!((end.y_m + 0.001).abs() < 1e-9 && end.x_m.abs() < 1e-9, "{end:?}");
+        let (station_m, lateral_m) = line.road_coordinates_m(5.0, 0.0);
+        assert!(
+            (station_m - 5.0).abs() < 1e-9 && (lateral_m - 0.003).abs() < 1e-9,
+            "{station_m} {lateral_m}"
+        );
+        // An open line's end still extends straight: the first 20 m alone.
+        let open = Centerline::chained(0.0, 0.0, -0.003, 0.0, &[(20.0, Curve::Line)]).unwrap();
+        let (station_m, lateral_m) = open.road_coordinates_m(25.0, 0.0);
+        assert!(
+            (station_m - 25.0).abs() < 1e-9 && (lateral_m - 0.003).abs() < 1e-9,
+            "{station_m} {lateral_m}"
+        );
+        let (station_m, _) = open.road_coordinates_m(-2.0, 0.0);
+        assert!((station_m + 2.0).abs() < 1e-9, "{station_m}");
     }
 
     /// A clothoid from curvature 0 with rate pi / L^2 over L ends at
@@ -1061,6 +1135,19 @@ mod tests {
         assert!(Centerline::new(vec![tight]).is_err());
         let nan = Geometry { x_m: f64::NAN, ..g };
         assert!(Centerline::new(vec![nan]).is_err());
+        // A normalised parametric line of 10.02 m in a geometry of length 10 m is
+        // refused (0.2 %); one of 10.005 m (0.05 %) is taken.
+        let param = |arc_m: f64| Geometry {
+            curve: Curve::ParamPoly3 {
+                u: [0.0, arc_m, 0.0, 0.0],
+                v: [0.0; 4],
+                p_end: 1.0,
+            },
+            ..g
+        };
+        let e = Centerline::new(vec![param(10.02)]).unwrap_err().to_string();
+        assert!(e.contains("10.020 m long, but its length is 10 m"), "{e}");
+        assert!(Centerline::new(vec![param(10.005)]).is_ok());
     }
 
     fn at(geometry: Geometry, u: f64) -> Pose2 {

@@ -31,7 +31,7 @@ pub mod survey;
 pub use curved_file::{is_curved_road_file, MAX_ABS_SUPERELEVATION_RAD};
 pub use file::{
     fractal_components, CELL_SIZE_RANGE_M, DEFAULT_CELL_SIZE_M, DEFAULT_ROAD_WIDTH_M, MAX_ABS_SLOPE,
-    MIN_WAVELENGTH_CELLS,
+    MIN_WAVELENGTH_CELLS, ROAD_WIDTH_RANGE_M,
 };
 pub use heightfield::{build_heightfield, TerrainExtent};
 pub use relief_file::{DEFAULT_WAVES_PER_OCTAVE, MAX_LATERAL_PCT, MIN_RAMP_CELLS};
@@ -201,6 +201,36 @@ pub fn load_road(path: &std::path::Path) -> Result<SharedRoad, crate::config::Co
     Ok(match load_road_file(path)? {
         LoadedRoad::Terrain(terrain) => Arc::new(terrain),
         LoadedRoad::Other { road, .. } => road,
+    })
+}
+
+/// [`load_road`], with `selection` (when given) picking the road or route of an
+/// OpenDRIVE map (`.xodr`) instead of its first road: the CLI's `--road-id`, `--route`
+/// and `--route-length`. A selection is refused for any other kind of file (a road
+/// file of `kind = "opendrive"` picks its own with `road_id` and `route`).
+pub fn load_road_selected(
+    path: &std::path::Path,
+    selection: Option<&opendrive::Selection>,
+) -> Result<SharedRoad, crate::config::ConfigError> {
+    let Some(selection) = selection else {
+        return load_road(path);
+    };
+    if path.extension().is_some_and(|e| e.eq_ignore_ascii_case("xodr")) {
+        return Ok(Arc::new(opendrive::load_selection(path, selection)?));
+    }
+    let (key, value) = match (&selection.road_id, &selection.route) {
+        (_, opendrive::RouteSpec::Roads(ids)) => ("route", format!("{ids:?}")),
+        (_, opendrive::RouteSpec::Length(m)) => ("route_length_m", format!("{m}")),
+        (Some(id), _) => ("road_id", format!("{id:?}")),
+        (None, opendrive::RouteSpec::Single) => ("road_width_m", format!("{:?}", selection.road_width_m)),
+    };
+    Err(crate::config::ConfigError::Value {
+        path: path.to_owned(),
+        key: key.into(),
+        value,
+        allowed: "picks a road of an OpenDRIVE map: the terrain must be a .xodr file (a road file of \
+                  kind = \"opendrive\" sets road_id and route in the file)"
+            .into(),
     })
 }
 

@@ -598,7 +598,26 @@ impl<'a, 'input> Map<'a, 'input> {
 
     /// The route `selection` picks.
     fn route(&self, selection: &Selection) -> Result<Vec<Leg>, ConfigError> {
-        let first = match &selection.road_id {
+        let listed_first = match &selection.route {
+            RouteSpec::Roads(ids) => Some(ids.first().ok_or_else(|| ConfigError::Parse {
+                path: self.path.to_owned(),
+                key_hint: String::new(),
+                message: "the route lists no road: it must list at least one road id".into(),
+            })?),
+            _ => None,
+        };
+        if let (Some(id), Some(listed)) = (&selection.road_id, listed_first) {
+            if id != listed {
+                return Err(ConfigError::Parse {
+                    path: self.path.to_owned(),
+                    key_hint: String::new(),
+                    message: format!(
+                        "the start road \"{id}\" is not the route's first road (\"{listed}\"): name the same road or leave the start road out"
+                    ),
+                });
+            }
+        }
+        let first = match selection.road_id.as_ref().or(listed_first) {
             Some(id) => self.road(id)?,
             None => *self.roads.first().ok_or_else(|| ConfigError::Parse {
                 path: self.path.to_owned(),
@@ -1011,7 +1030,7 @@ impl<'a, 'input> Map<'a, 'input> {
         road.superelevation = superelevation;
         road.start_station_m = s0 + RUN_UP_M.min(0.5 * (s1 - s0));
         if let Some(width_m) = road_width_m {
-            road.road_width_m = width_m;
+            road.road_width_m = c.range("road_width_m", width_m, ROAD_WIDTH_RANGE_M.0, ROAD_WIDTH_RANGE_M.1, "m")?;
         } else if let Some(width_m) = width_m {
             let key = format!("road[id={first}].lanes.laneSection[0]");
             road.road_width_m = c.range(
@@ -1024,7 +1043,7 @@ impl<'a, 'input> Map<'a, 'input> {
         }
         let k_max = max_curvature_1pm(road.road_width_m);
         let k = road.centerline.max_abs_curvature_1pm();
-        if k > k_max {
+        if k.is_nan() || k > k_max {
             let (index, _) = road
                 .centerline
                 .geometries()
@@ -1041,9 +1060,14 @@ impl<'a, 'input> Map<'a, 'input> {
                 path: self.path.to_owned(),
                 key_hint: format!("line {line}: <geometry> of road id=\"{}\": ", route[leg].id),
                 message: format!(
-                    "a radius of {:.2} m is tighter than the road's width ({:.1} m, from road {first}'s driving lanes); the strip under the car would fold (give a narrower `road_width_m` in a road file, or pick another road)",
+                    "a radius of {:.2} m is tighter than the road's width ({:.1} m, {}); the strip under the car would fold (give a narrower `road_width_m` in a road file or `--road-width`, or pick another road)",
                     1.0 / k,
-                    road.road_width_m
+                    road.road_width_m,
+                    if road_width_m.is_some() {
+                        "as given".to_owned()
+                    } else {
+                        format!("from road {first}'s driving lanes")
+                    }
                 ),
             });
         }

@@ -354,13 +354,20 @@ fn unread_field(gpx_1_0: bool, name: &str) -> bool {
     gpx_1_0 && matches!(name, "url" | "urlname")
 }
 
-/// The text fields (xsd:string) of GPX 1.0 and 1.1 that may be empty (`<desc/>`), which
-/// the gpx crate refuses ("no string content"); gradbed reads none of them.
+/// The text fields (xsd:string) of GPX 1.0 and 1.1 that may be empty (`<desc/>`, or
+/// holding only a comment or white space), which the gpx crate refuses ("no string
+/// content"); gradbed reads none of them.
 const TEXT_FIELDS: [&str; 8] = ["name", "cmt", "desc", "src", "sym", "type", "keywords", "author"];
+
+/// Whether `name` is a text field that may be empty: a [`TEXT_FIELDS`] one, or GPX 1.0's
+/// `email` (a string there; GPX 1.1's is an element with attributes).
+fn is_text_field(gpx_1_0: bool, name: &str) -> bool {
+    TEXT_FIELDS.contains(&name) || (gpx_1_0 && name == "email")
+}
 
 /// `text` with the fields the gpx crate refuses and gradbed does not read cut out
 /// (each element whole, with its content): [`unread_point_field`]s, [`unread_field`]s
-/// and empty [`TEXT_FIELDS`], so the crate reads every field the standard allows; the
+/// and empty text fields ([`is_text_field`]), so the crate reads every field the standard allows; the
 /// text as it is when it has none, or is not well-formed (the crate then says why).
 fn without_unread_point_fields(text: &str) -> std::borrow::Cow<'_, str> {
     use xmlparser::{ElementEnd, Token};
@@ -395,7 +402,7 @@ fn without_unread_point_fields(text: &str) -> std::borrow::Cow<'_, str> {
                 gpx_1_0 = value.as_str() == "1.0";
             }
             Token::ElementEnd { end, span } => {
-                let is_text_field = stack.last().is_some_and(|n| TEXT_FIELDS.contains(n));
+                let is_text_field = stack.last().is_some_and(|n| is_text_field(gpx_1_0, n));
                 match end {
                     ElementEnd::Open => {
                         empty_so_far = is_text_field.then_some((started_at, stack.len()));
@@ -420,6 +427,9 @@ fn without_unread_point_fields(text: &str) -> std::borrow::Cow<'_, str> {
                     cutting = None;
                 }
             }
+            // A comment or white space leaves a text field as empty as it was.
+            Token::Comment { .. } | Token::ProcessingInstruction { .. } => {}
+            Token::Text { text } if text.as_str().trim().is_empty() => {}
             _ => empty_so_far = None,
         }
     }

@@ -243,3 +243,15 @@ pub fn cruise_scenario(dir: &std::path::Path, speed_mps: f64, duration_s: f64) -
     .unwrap();
     path
 }
+
+/// The column `name` of a CSV trace, as numbers.
+pub fn trace_column(csv: &std::path::Path, name: &str) -> Vec<f64> {
+    let text = std::fs::read_to_string(csv).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().expect("a trace has a header").split(',').collect();
+    let i = header
+        .iter()
+        .position(|c| *c == name)
+        .unwrap_or_else(|| panic!("{}: no column {name}", csv.display()));
+    lines.map(|l| l.split(',').nth(i).unwrap().parse().unwrap()).collect()
+}
