@@ -65,6 +65,57 @@ fn an_empty_battery_ends_the_run() {
     );
 }
 
+/// A battery with a reserve (`min_soc = 0.05`) is empty at 5 %: the Leaf starting at
+/// 5.2 % on the 5 % grade runs out within the run, at a final state of charge of 5 %
+/// (to within one step's charge), having drawn at most the open-circuit energy of the
+/// 0.2 % above the reserve; a vehicle file whose start is at or below its reserve is
+/// refused naming the key.
+#[test]
+fn a_reserve_is_where_the_battery_is_empty() {
+    let dir = TempDir::new().unwrap();
+    let vehicle = leaf_at(&dir, 0.052);
+    let text = fs::read_to_string(&vehicle).unwrap();
+    let with_reserve = |soc_line: &str| text.replace("initial_soc = 0.052", &format!("{soc_line}\nmin_soc = 0.05"));
+    let path = dir.path().join("leaf-reserve.toml");
+    fs::write(&path, with_reserve("initial_soc = 0.052")).unwrap();
+    let exp = Experiment::builder()
+        .data_dir(common::root())
+        .vehicle(path.to_str().unwrap())
+        .terrain("slope-5pct")
+        .scenario("cruise-60s")
+        .build()
+        .unwrap();
+    let mut c = exp.controller(&common::registry(), "ga-sdc").unwrap();
+    let outcome = exp.run(&mut *c).unwrap();
+    let failure = outcome
+        .failure
+        .expect("the battery should reach its reserve within the run");
+    assert!(
+        matches!(failure.kind, SimErrorKind::BatteryEmpty { min_soc, .. } if min_soc == 0.05),
+        "{failure}"
+    );
+    assert!(
+        failure.to_string().contains("state of charge 5.0 %, its minimum"),
+        "{failure}"
+    );
+    let s = &outcome.summary;
+    let final_soc = s.energy.final_soc.unwrap();
+    assert!((0.0499..=0.05).contains(&final_soc), "{final_soc}");
+    let battery = exp.platform().vehicle.battery.as_ref().unwrap();
+    let ocv_bound_j = battery.ocv_v(0.052) * 0.002 * battery.capacity_ah * 3600.0;
+    let drawn_j = (s.energy.battery_discharge_mj.unwrap() - s.energy.battery_regen_mj.unwrap()) * 1e6;
+    assert!(
+        drawn_j <= ocv_bound_j && drawn_j > 0.9 * ocv_bound_j,
+        "drew {drawn_j} J, bound {ocv_bound_j} J"
+    );
+    fs::write(&path, with_reserve("initial_soc = 0.05")).unwrap();
+    let e = gradbed::platform::Platform::load(&path).err().unwrap().to_string();
+    assert!(
+        e.contains("battery.initial_soc") && e.contains("must be above battery.min_soc (0.05)"),
+        "{e}"
+    );
+}
+
 /// `gradbed run` on an empty battery exits 1 (a failed run) and keeps the trace up to
 /// the moment the battery ran out.
 #[test]

@@ -114,7 +114,7 @@ fn a_route_follows_links_and_drives_a_road_backward() {
 /// Routes that cannot be driven are refused naming what is in the file: a road that
 /// does not exist (with the file's road ids), a road that does not follow (with what
 /// does), a road named twice; a geometry's length or curvature out of range is refused
-/// by its line before anything is built from it.
+/// by its line before anything is built from it (a route by length passes over it).
 #[test]
 fn bad_routes_are_refused_naming_the_roads() {
     let dir = tempfile::tempdir().unwrap();
@@ -135,27 +135,54 @@ fn bad_routes_are_refused_naming_the_roads() {
     );
     let e = err(select("1", RouteSpec::Roads(vec!["1".into(), "10".into(), "1".into()])));
     assert!(e.contains("names road \"1\" twice"), "{e}");
-    // Numbers that would take the reader forever are refused at once, by line.
-    for (from, to, needle) in [
+    // Numbers that would take the reader forever are refused at once, by line, in a
+    // route that names the road; a route by length passes over such a road as one
+    // that does not join (it turns left onto road 11 instead of going on along 10, or
+    // stops at road 1 when 11 is the bad one and 10 leads on to road 2).
+    for (from, to, needle, road, by_length) in [
         (
             r#"length="20"><line/>"#,
             r#"length="1e13"><poly3 a="0" b="0" c="0.01" d="0"/>"#,
             "`length` = 10000000000000 must be in (0, 100000] m",
+            "10",
+            "1, 11",
         ),
         (
             r#"<arc curvature="0.05"/>"#,
             r#"<spiral curvStart="1e9" curvEnd="0"/>"#,
             "`curvStart` = 1000000000 must be in [-1, 1] 1/m",
+            "11",
+            "1, 10, 2 (backward)",
         ),
     ] {
         let bad = dir.path().join("bad.xodr");
         assert!(MAP.contains(from));
         std::fs::write(&bad, MAP.replacen(from, to, 1)).unwrap();
-        let e = load_selection(&bad, &select("1", RouteSpec::Length(200.0)))
+        let e = load_selection(&bad, &select("1", RouteSpec::Roads(vec!["1".into(), road.into()])))
             .unwrap_err()
             .to_string();
         assert!(e.contains("line ") && e.contains(needle), "{e}");
+        let taken = load_selection(&bad, &select("1", RouteSpec::Length(200.0))).unwrap();
+        assert!(taken.description.contains(by_length), "{}", taken.description);
     }
+    // A profile out of range is named by its road and the road's own station: road
+    // 2's slope 0.05 + 0.02 s passes 100 % at its s = 47.5 m (the route's 192.5 m,
+    // road 2 being driven backward from the route's 120 m), first seen at 48 m.
+    let steep = dir.path().join("steep.xodr");
+    let from = r#"<elevation s="0" a="0" b="0.05" c="0" d="0"/>"#;
+    assert!(MAP.contains(from));
+    std::fs::write(
+        &steep,
+        MAP.replace(from, r#"<elevation s="0" a="0" b="0.05" c="0.01" d="0"/>"#),
+    )
+    .unwrap();
+    let e = load_selection(&steep, &select("1", RouteSpec::Length(200.0)))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("key `road[id=2].elevationProfile.elevation` = slope 1.010 at station 48.00 m"),
+        "{e}"
+    );
 }
 
 /// A road file picks the route, and its errors name its keys.
@@ -331,4 +358,93 @@ fn the_cli_refuses_road_flags_it_cannot_apply() {
         "{}",
         common::describe(&out)
     );
+}
+
+/// Roads a, b, c, e in a row along +x (50 m each): a enters the direct junction D
+/// (OpenDRIVE 1.7: `linkedRoad`, no connecting road) that links it to b; b, c and e are
+/// linked road to road. Road r (50 m at y = 100) has both ends in junction R, whose
+/// connecting road r1 goes on from r's end and r0 from r's start.
+const LINKS_MAP: &str = r#"<?xml version="1.0"?>
+<OpenDRIVE>
+  <header revMajor="1" revMinor="7"/>
+  <road id="a" length="50" junction="-1">
+    <link><successor elementType="junction" elementId="D"/></link>
+    <planView><geometry s="0" x="0" y="0" hdg="0" length="50"><line/></geometry></planView>
+    LANES
+  </road>
+  <road id="b" length="50" junction="-1">
+    <link><predecessor elementType="junction" elementId="D"/><successor elementType="road" elementId="c" contactPoint="start"/></link>
+    <planView><geometry s="0" x="50" y="0" hdg="0" length="50"><line/></geometry></planView>
+    LANES
+  </road>
+  <road id="c" length="50" junction="-1">
+    <link><predecessor elementType="road" elementId="b" contactPoint="end"/><successor elementType="road" elementId="e" contactPoint="start"/></link>
+    <planView><geometry s="0" x="100" y="0" hdg="0" length="50"><line/></geometry></planView>
+    LANES
+  </road>
+  <road id="e" length="50" junction="-1">
+    <link><predecessor elementType="road" elementId="c" contactPoint="end"/></link>
+    <planView><geometry s="0" x="150" y="0" hdg="0" length="50"><line/></geometry></planView>
+    LANES
+  </road>
+  <junction id="D" type="direct">
+    <connection id="0" incomingRoad="a" linkedRoad="b" contactPoint="start"/>
+  </junction>
+  <road id="r" length="50" junction="-1">
+    <link><predecessor elementType="junction" elementId="R"/><successor elementType="junction" elementId="R"/></link>
+    <planView><geometry s="0" x="0" y="100" hdg="0" length="50"><line/></geometry></planView>
+    LANES
+  </road>
+  <road id="r1" length="10" junction="R">
+    <link><predecessor elementType="road" elementId="r" contactPoint="end"/></link>
+    <planView><geometry s="0" x="50" y="100" hdg="0" length="10"><line/></geometry></planView>
+    LANES
+  </road>
+  <road id="r0" length="10" junction="R">
+    <link><predecessor elementType="road" elementId="r" contactPoint="start"/></link>
+    <planView><geometry s="0" x="0" y="100" hdg="3.141592653589793" length="10"><line/></geometry></planView>
+    LANES
+  </road>
+  <junction id="R">
+    <connection id="0" incomingRoad="r" connectingRoad="r0" contactPoint="start"/>
+    <connection id="1" incomingRoad="r" connectingRoad="r1" contactPoint="start"/>
+  </junction>
+</OpenDRIVE>
+"#;
+
+/// Routes over direct junctions and through junctions both of whose ends a road
+/// enters: a route list and a route by length go from a through the direct junction D
+/// to b and on to c and e; a list that skips the ordinary road c between b and e is
+/// refused (only a junction's connecting road may be left out); a connection is tied
+/// to the end of the incoming road it leaves from (r then r0 drives r backward, r0
+/// being attached at r's start).
+#[test]
+fn routes_take_direct_junctions_and_the_connection_at_their_exit() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("links.xodr");
+    let lanes = r#"<lanes><laneSection s="0"><center><lane id="0" type="none"/></center><right><lane id="-1" type="driving"><width sOffset="0" a="3.5"/></lane></right></laneSection></lanes>"#;
+    std::fs::write(&path, LINKS_MAP.replace("LANES", lanes)).unwrap();
+    let ids = |ids: &[&str]| RouteSpec::Roads(ids.iter().map(|s| s.to_string()).collect());
+    let listed = load_selection(&path, &select("a", ids(&["a", "b"]))).unwrap();
+    assert_eq!(listed.centerline.station_range_m(), (0.0, 100.0));
+    let by_length = load_selection(&path, &select("a", RouteSpec::Length(160.0))).unwrap();
+    assert!(
+        by_length.description.contains("a, b, c, e"),
+        "{}",
+        by_length.description
+    );
+    assert_eq!(by_length.centerline.station_range_m(), (0.0, 200.0));
+    let e = load_selection(&path, &select("b", ids(&["b", "e"])))
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("\"e\", is linked to neither end of this road"), "{e}");
+    let back = load_selection(&path, &select("r", ids(&["r", "r0"]))).unwrap();
+    assert!(back.description.contains("r (backward), r0"), "{}", back.description);
+    let end = back.centerline.pose(60.0);
+    assert!(
+        (end.x_m + 10.0).abs() < 1e-9 && (end.y_m - 100.0).abs() < 1e-9,
+        "{end:?}"
+    );
+    let on = load_selection(&path, &select("r", RouteSpec::Length(55.0))).unwrap();
+    assert!(on.description.contains("r, r1"), "{}", on.description);
 }

@@ -566,3 +566,41 @@ fn gpx_points_may_carry_every_standard_field() {
     let message = read_gpx(&bad).unwrap_err().to_string();
     assert!(message.contains("colour"), "{message}");
 }
+
+/// The default track is the first with points in the segment the file names: with
+/// `segment = 1` and no `track`, a file whose first track has one segment takes the
+/// second track (the same profile as `track = 1`); with neither, the first track.
+#[test]
+fn the_default_track_is_the_first_with_the_segment_named() {
+    let dir = TempDir::new().unwrap();
+    let d = dir.path();
+    let points = |lat0: f64, climb: f64| -> String {
+        (0..30)
+            .map(|i| {
+                format!(
+                    r#"<trkpt lat="{}" lon="9.8"><ele>{}</ele></trkpt>"#,
+                    lat0 + 1e-4 * i as f64,
+                    400.0 + climb * i as f64
+                )
+            })
+            .collect()
+    };
+    fs::write(
+        d.join("two.gpx"),
+        format!(
+            r#"<?xml version="1.0"?><gpx version="1.1" creator="t"><trk><trkseg>{}</trkseg></trk><trk><trkseg>{}</trkseg><trkseg>{}</trkseg></trk></gpx>"#,
+            points(46.8, 0.1),
+            points(46.9, 0.0),
+            points(47.0, 0.4)
+        ),
+    )
+    .unwrap();
+    let load = |name: &str, keys: &str| {
+        let path = terrain_file(d, name, 50.0, &format!("kind = \"gpx\"\npath = \"two.gpx\"\n{keys}"));
+        Terrain::load(&path).unwrap_or_else(|e| panic!("{e}")).profile
+    };
+    let by_segment = load("by-segment", "segment = 1");
+    assert_eq!(by_segment, load("explicit", "track = 1\nsegment = 1"));
+    assert_ne!(by_segment, load("first", ""));
+    assert_eq!(load("first", ""), load("track-0", "track = 0"));
+}

@@ -195,10 +195,13 @@ pub enum SimErrorKind {
         /// What the controller reported: the step, and what went wrong.
         message: String,
     },
-    /// The battery's state of charge reached 0: the motor has nothing left to drive
-    /// with, and the run ends (a range test's end, a failure of any other run).
-    #[error("the battery is empty (state of charge 0) after {:.3} km, at station {station_m:.1} m", distance_m / 1000.0)]
+    /// The battery's state of charge reached its minimum (`battery.min_soc`, default
+    /// 0): the motor has nothing left to drive with, and the run ends (a range test's
+    /// end, a failure of any other run).
+    #[error("the battery is empty (state of charge {:.1} %, its minimum) after {:.3} km, at station {station_m:.1} m", 100.0 * min_soc, distance_m / 1000.0)]
     BatteryEmpty {
+        /// The battery's minimum state of charge, fraction.
+        min_soc: f64,
         /// Distance along the road from the start, m.
         distance_m: f64,
         /// Station of the centre of mass, m.
@@ -1246,8 +1249,10 @@ impl Simulation {
         }
         let half = 0.5 * self.vehicle.chassis.body_length_m + TERRAIN_END_MARGIN_M;
         let (station_m, _) = self.terrain.road_coordinates_m(p.x, p.y);
-        if self.battery.is_some_and(|b| b.soc <= 0.0) {
+        let min_soc = self.vehicle.battery.as_ref().map_or(0.0, |p| p.min_soc);
+        if self.battery.is_some_and(|b| b.soc <= min_soc) {
             return fail(SimErrorKind::BatteryEmpty {
+                min_soc,
                 distance_m: station_m - self.terrain.start_station_m(),
                 station_m,
             });

@@ -260,10 +260,36 @@ pub(super) fn cubic_profile(
 /// road's stations.
 pub(super) fn check_profiles(c: &Checker, keys: &Keys, road: &CurvedRoad) -> Result<(), ConfigError> {
     let (s0, s1) = road.centerline.station_range_m();
+    check_profile_values(
+        c,
+        keys,
+        (&road.elevation, &road.superelevation),
+        (s0, s1),
+        road.cell_size_m,
+    )?;
     let n = ((s1 - s0) / road.cell_size_m).ceil() as usize;
     for k in 0..=n {
         let s = (s0 + k as f64 * road.cell_size_m).min(s1);
-        let slope = road.elevation.slope(s);
+        if !road.height_at_m(s, 0.0).is_finite() {
+            return Err(c.error(keys.elevation, format!("station {s:.2} m"), "must give a finite height"));
+        }
+    }
+    Ok(())
+}
+
+/// Checks an elevation's slope and a superelevation's angle every `cell_m` over the
+/// stations `(s0, s1)`.
+pub(super) fn check_profile_values(
+    c: &Checker,
+    keys: &Keys,
+    (elevation, superelevation): (&CubicProfile, &CubicProfile),
+    (s0, s1): (f64, f64),
+    cell_m: f64,
+) -> Result<(), ConfigError> {
+    let n = ((s1 - s0) / cell_m).ceil() as usize;
+    for k in 0..=n {
+        let s = (s0 + k as f64 * cell_m).min(s1);
+        let slope = elevation.slope(s);
         if slope.is_nan() || slope.abs() > MAX_ABS_SLOPE {
             return Err(c.error(
                 keys.elevation,
@@ -271,7 +297,7 @@ pub(super) fn check_profiles(c: &Checker, keys: &Keys, road: &CurvedRoad) -> Res
                 format!("the elevation's slope must be at most {MAX_ABS_SLOPE} (100 %) in magnitude"),
             ));
         }
-        let bank = road.superelevation.value(s);
+        let bank = superelevation.value(s);
         if bank.is_nan() || bank.abs() > MAX_ABS_SUPERELEVATION_RAD {
             return Err(c.error(
                 keys.superelevation,
@@ -280,9 +306,6 @@ pub(super) fn check_profiles(c: &Checker, keys: &Keys, road: &CurvedRoad) -> Res
                     "the superelevation must be in [-{MAX_ABS_SUPERELEVATION_RAD}, {MAX_ABS_SUPERELEVATION_RAD}] rad"
                 ),
             ));
-        }
-        if !road.height_at_m(s, 0.0).is_finite() {
-            return Err(c.error(keys.elevation, format!("station {s:.2} m"), "must give a finite height"));
         }
     }
     Ok(())

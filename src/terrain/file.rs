@@ -265,13 +265,13 @@ impl Terrain {
                 let smoothing = smoothing_settings(&c, smoothing)?;
                 let parsed = read_gpx(&gpx_path).map_err(|e| unusable(&c, &gpx_path, e))?;
                 // Default: the first track with points (exporters often write an
-                // empty track first).
+                // empty track first), in the segment given if one is.
                 let track = track.unwrap_or_else(|| {
-                    parsed
-                        .tracks
-                        .iter()
-                        .position(|t| t.segments.iter().map(|s| s.points.len()).sum::<usize>() >= 2)
-                        .unwrap_or(0)
+                    let points = |t: &gpx::Track| match segment {
+                        Some(s) => t.segments.get(s).map_or(0, |s| s.points.len()),
+                        None => t.segments.iter().map(|s| s.points.len()).sum::<usize>(),
+                    };
+                    parsed.tracks.iter().position(|t| points(t) >= 2).unwrap_or(0)
                 });
                 let tracks = parsed.tracks.len();
                 if track >= tracks && tracks > 0 {

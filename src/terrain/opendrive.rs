@@ -36,10 +36,10 @@ use roxmltree::{Document, Node, ParsingOptions};
 use serde::Deserialize;
 
 use super::centerline::{Centerline, CenterlineError, Curve, Geometry, MAX_ABS_CURVATURE_1PM};
-use super::curved::{CubicSection, CurvedRoad};
+use super::curved::{CubicProfile, CubicSection, CurvedRoad};
 use super::curved_file::{
-    check_curve, check_profiles, cubic_profile, max_curvature_1pm, rekey, stem, Keys, MAX_ABS_ELEVATION_M,
-    MAX_ABS_SUPERELEVATION_RAD, XODR_KEYS,
+    check_curve, check_profile_values, check_profiles, cubic_profile, max_curvature_1pm, rekey, stem, Keys,
+    MAX_ABS_ELEVATION_M, MAX_ABS_SUPERELEVATION_RAD, XODR_KEYS,
 };
 use super::file::ROAD_WIDTH_RANGE_M;
 use super::{Surface, RUN_UP_M};
@@ -517,7 +517,21 @@ impl<'a, 'input> Map<'a, 'input> {
                     if connection.attribute("incomingRoad") != Some(leg.id.as_str()) {
                         continue;
                     }
-                    let connecting = self.attr(connection, "connectingRoad", None)?.to_owned();
+                    // A direct junction (OpenDRIVE 1.7) links the incoming road to the
+                    // next one itself: `linkedRoad` instead of `connectingRoad`.
+                    let connecting = match (
+                        connection.attribute("connectingRoad"),
+                        connection.attribute("linkedRoad"),
+                    ) {
+                        (Some(id), _) | (None, Some(id)) => id.to_owned(),
+                        (None, None) => {
+                            return Err(self.error(
+                                connection,
+                                Some(&leg.id),
+                                "has neither `connectingRoad` nor `linkedRoad` (a direct junction's)",
+                            ))
+                        }
+                    };
                     let forward = match connection.attribute("contactPoint") {
                         Some("end") => false,
                         Some("start") | None => true,
@@ -533,7 +547,12 @@ impl<'a, 'input> Map<'a, 'input> {
                         id: connecting,
                         forward,
                     };
-                    let turn = self.turn_rad(&next, heading_out)?;
+                    if !self.enters_from(&next, &leg.id, exit)? {
+                        continue;
+                    }
+                    // A road the reader refuses comes last (a route list that names
+                    // it gets the refusal when the road is read).
+                    let turn = self.turn_rad(&next, heading_out).unwrap_or(f64::INFINITY);
                     legs.push((turn, next));
                 }
                 legs.sort_by(|a, b| a.0.total_cmp(&b.0));
@@ -546,6 +565,18 @@ impl<'a, 'input> Map<'a, 'input> {
                 Ok(out)
             }
         }
+    }
+
+    /// Whether `next` may be entered from road `from` at its end `exit`: its entry
+    /// end's link, when it names a road, names `from` (and that end, when it gives a
+    /// contact point). A junction's connection from a road whose two ends are in the
+    /// same junction is tied this way to the end it leaves from.
+    fn enters_from(&self, next: &Leg, from: &str, exit: End) -> Result<bool, ConfigError> {
+        let entry = if next.forward { End::Start } else { End::End };
+        Ok(match self.link(self.road(&next.id)?, entry)? {
+            Some(Link::Road { id, contact }) => id == from && contact.is_none_or(|c| c == exit),
+            _ => true,
+        })
     }
 
     /// Which end of `road` links to the road `other`, if one does.
@@ -692,9 +723,14 @@ impl<'a, 'input> Map<'a, 'input> {
                     // The first road that goes on where this one ends and is not on
                     // the route yet (a route that came back would be two roads in one
                     // place).
+                    // A candidate the reader cannot take (a road it refuses) is passed
+                    // over, as one that does not join; links it cannot follow end the
+                    // route there.
                     let mut next = None;
-                    for candidate in self.next_legs(last)? {
-                        if !legs.iter().any(|l| l.id == candidate.id) && self.joins(last, &candidate)? {
+                    for candidate in self.next_legs(last).unwrap_or_default() {
+                        if !legs.iter().any(|l| l.id == candidate.id)
+                            && matches!(self.joins(last, &candidate), Ok(true))
+                        {
                             next = Some(candidate);
                             break;
                         }
@@ -711,14 +747,22 @@ impl<'a, 'input> Map<'a, 'input> {
     }
 
     /// The legs from `leg` to road `next`: `[next]` when it follows directly, `[the
-    /// junction's connecting road, next]` when a connecting road leads to it; `None`
-    /// when neither.
+    /// junction's connecting road, next]` when a connecting road (a road of a
+    /// junction: `junction` other than -1) leads to it; `None` when neither (an
+    /// ordinary road between two listed ones is not put in: the list must name it).
     fn step_to(&self, leg: &Leg, next: &str) -> Result<Option<Vec<Leg>>, ConfigError> {
         let candidates = self.next_legs(leg)?;
         if let Some(l) = candidates.iter().find(|l| l.id == next) {
             return Ok(Some(vec![l.clone()]));
         }
         for c in candidates {
+            let in_junction = self
+                .road(&c.id)?
+                .attribute("junction")
+                .is_some_and(|j| !j.trim().is_empty() && j.trim() != "-1");
+            if !in_junction {
+                continue;
+            }
             if let Some(l) = self.next_legs(&c)?.into_iter().find(|l| l.id == next) {
                 return Ok(Some(vec![c, l]));
             }
@@ -915,6 +959,26 @@ impl<'a, 'input> Map<'a, 'input> {
                     .map_err(|e| rekey(e, &format!("line {}: {road_key}", self.line_at(data.offsets[i]))))?;
             }
             let length_m = data.length_m;
+            // Each road's profiles are checked on its own stations (an error names the
+            // road and its `s`, not the route's).
+            let road_elevation = cubic_profile(
+                &c,
+                XODR_KEYS.elevation,
+                "s",
+                data.elevation.clone(),
+                MAX_ABS_ELEVATION_M,
+            )
+            .map_err(|e| rekey(e, &road_key))?;
+            let road_superelevation =
+                superelevation_profile(&c, data.superelevation.clone()).map_err(|e| rekey(e, &road_key))?;
+            check_profile_values(
+                &c,
+                &XODR_KEYS,
+                (&road_elevation, &road_superelevation),
+                (s_first, s_first + length_m),
+                super::DEFAULT_CELL_SIZE_M,
+            )
+            .map_err(|e| rekey(e, &road_key))?;
             if leg.forward {
                 for (i, g) in data.geometries.iter().enumerate() {
                     geometries.push(Geometry {
@@ -965,27 +1029,7 @@ impl<'a, 'input> Map<'a, 'input> {
                 },
             )?;
         let elevation = cubic_profile(&c, "elevationProfile.elevation", "s", elevation, MAX_ABS_ELEVATION_M)?;
-        let superelevation = cubic_profile(
-            &c,
-            "lateralProfile.superelevation",
-            "s",
-            superelevation,
-            MAX_ABS_SUPERELEVATION_RAD,
-        )
-        .map_err(|e| match e {
-            ConfigError::Value {
-                path,
-                key,
-                value,
-                allowed,
-            } => ConfigError::Value {
-                path,
-                key,
-                value,
-                allowed: format!("{allowed} rad (OpenDRIVE's superelevation is an angle in radians)"),
-            },
-            other => other,
-        })?;
+        let superelevation = superelevation_profile(&c, superelevation)?;
         let mut road = CurvedRoad::new(&stem(self.path), centerline);
         let first = &route[0].id;
         let name = self
@@ -1088,6 +1132,25 @@ fn turned(pose: super::centerline::Pose2) -> super::centerline::Pose2 {
         curvature_1pm: -pose.curvature_1pm,
         ..pose
     }
+}
+
+/// The superelevation sections as a profile, checked (an error says the unit:
+/// OpenDRIVE's superelevation is an angle in radians).
+fn superelevation_profile(c: &Checker, sections: Vec<CubicSection>) -> Result<CubicProfile, ConfigError> {
+    cubic_profile(c, XODR_KEYS.superelevation, "s", sections, MAX_ABS_SUPERELEVATION_RAD).map_err(|e| match e {
+        ConfigError::Value {
+            path,
+            key,
+            value,
+            allowed,
+        } => ConfigError::Value {
+            path,
+            key,
+            value,
+            allowed: format!("{allowed} rad (OpenDRIVE's superelevation is an angle in radians)"),
+        },
+        other => other,
+    })
 }
 
 /// A road's profile sections placed on the route: stations from the road's first

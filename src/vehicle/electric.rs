@@ -58,6 +58,9 @@ impl RegenParams {
     }
 }
 
+/// The largest minimum state of charge a battery may have, fraction.
+pub const MAX_MIN_SOC: f64 = 0.5;
+
 /// The traction battery and the electric drive between it and the motor shaft.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -66,6 +69,11 @@ pub struct BatteryParams {
     pub capacity_ah: f64,
     /// State of charge at the start of a run, fraction.
     pub initial_soc: f64,
+    /// State of charge at which the battery is empty, fraction: below it nothing more
+    /// is discharged (default 0: the whole voltage table; a pack's management system
+    /// usually keeps a reserve of a few per cent).
+    #[serde(default)]
+    pub min_soc: f64,
     /// The open-circuit voltage table's states of charge, fractions, strictly
     /// increasing from 0 to 1.
     pub ocv_soc: Vec<f64>,
@@ -91,6 +99,17 @@ impl BatteryParams {
     pub fn check(&self, c: &Checker) -> Result<(), ConfigError> {
         check!(c, range_open_low, "battery.", self.capacity_ah, 0.0, 10_000.0, "A h")?;
         check!(c, range, "battery.", self.initial_soc, 0.0, 1.0, "")?;
+        check!(c, range, "battery.", self.min_soc, 0.0, MAX_MIN_SOC, "")?;
+        if self.initial_soc <= self.min_soc {
+            return Err(c.error(
+                key!("battery.", self.initial_soc),
+                self.initial_soc,
+                format!(
+                    "must be above battery.min_soc ({}): the battery would be empty at the start",
+                    self.min_soc
+                ),
+            ));
+        }
         check!(c, range, "battery.", self.internal_resistance_ohm, 0.0, 10.0, "ohm")?;
         check!(
             c,
@@ -147,7 +166,7 @@ impl BatteryParams {
 
     /// The terminal power range at `soc`, W: (most charge, negative; most discharge),
     /// from the current limits, `P = V_oc I - R I^2` (no charge when full, no discharge
-    /// when empty).
+    /// when empty: at or below [`Self::min_soc`]).
     pub fn terminal_power_range_w(&self, soc: f64) -> (f64, f64) {
         let (v, r) = (self.ocv_v(soc), self.internal_resistance_ohm);
         // Discharge power peaks at I = V / 2R: past it more current gives less power.
@@ -155,7 +174,11 @@ impl BatteryParams {
             .max_discharge_current_a
             .min(if r > 0.0 { v / (2.0 * r) } else { f64::INFINITY });
         let i_chg = self.max_charge_current_a;
-        let discharge = if soc > 0.0 { v * i_dis - r * i_dis * i_dis } else { 0.0 };
+        let discharge = if soc > self.min_soc {
+            v * i_dis - r * i_dis * i_dis
+        } else {
+            0.0
+        };
         let charge = if soc < 1.0 {
             -(v * i_chg + r * i_chg * i_chg)
         } else {
@@ -226,6 +249,7 @@ mod tests {
             motor_efficiency: 0.95,
             inverter_efficiency: 0.97,
             auxiliary_power_w: 0.0,
+            min_soc: 0.0,
         }
     }
 
