@@ -74,8 +74,8 @@ fn select(road_id: &str, route: RouteSpec) -> Selection {
 /// 10 turns least) and on along road 2 backward: the centre line is the x axis from 0
 /// to 220 m, the heading 0 throughout; road 2's elevation is its own 5 % climb run
 /// backward (0.05 (220 - x)) and its superelevation negated (the road falls to the
-/// other side when driven the other way); the width is twice road 1's driving lane
-/// (the sidewalk is not driven).
+/// other side when driven the other way); the surface is twice road 1's driving lane
+/// with its sidewalk as a shoulder on each side.
 #[test]
 fn a_route_follows_links_and_drives_a_road_backward() {
     let dir = tempfile::tempdir().unwrap();
@@ -98,7 +98,15 @@ fn a_route_follows_links_and_drives_a_road_backward() {
         assert!((road.superelevation.value(x) + 0.02).abs() < 1e-12);
     }
     assert_eq!(road.elevation.value(50.0), 0.0);
-    assert_eq!(road.road_width_m, 7.0);
+    // The surface: the driving lanes' 7 m and the sidewalk's 2 m as a shoulder on each
+    // side.
+    assert_eq!(road.road_width_m, 11.0);
+    assert!(
+        road.description
+            .contains("7.0 m of driving lanes and 2.0 m of shoulder each side"),
+        "{}",
+        road.description
+    );
     // The same route named by its roads, the connecting road left out.
     let listed = load_selection(&path, &select("1", RouteSpec::Roads(vec!["1".into(), "2".into()]))).unwrap();
     assert_eq!(listed.description, road.description);
@@ -199,7 +207,7 @@ fn a_road_file_picks_a_route() {
     let road = gradbed::terrain::load_road(&file).unwrap();
     assert_eq!(road.start_station_m(), 30.0);
     assert_eq!(road.domain_m(), Some((0.0, 220.0)));
-    assert_eq!(road.road_width_m(), 7.0);
+    assert_eq!(road.road_width_m(), 11.0);
     // road_width_m overrides the lanes' width, before the bends are checked against it:
     // road 11's R = 20 m arc takes a strip up to 20 m wide.
     std::fs::write(

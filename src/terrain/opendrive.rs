@@ -17,9 +17,11 @@
 //! - the first `lanes/laneSection`'s lanes (`@id`, `@type`, the first `width`'s `a`):
 //!   the road's width is that of its driving lanes, [`DRIVING_LANE_TYPES`], the same
 //!   on both sides of the reference line (twice the wider side), so the strip under
-//!   the car covers every driving lane whichever side the route takes. Other lanes
-//!   (sidewalks, shoulders, borders, medians) are not driven and not built.
-//! - `junction/connection` (`incomingRoad`, `connectingRoad`, `contactPoint`).
+//!   the car covers every driving lane whichever side the route takes. The lanes
+//!   outside them (sidewalks, shoulders, borders, parking) are built as a shoulder on
+//!   each side, up to [`MAX_SHOULDER_M`] and as wide as the tightest bend allows.
+//! - `junction/connection` (`incomingRoad`, `connectingRoad` or a direct junction's
+//!   `linkedRoad`, `contactPoint`).
 //!
 //! Which road: the file's first road, or the one a road file names (`kind =
 //! "opendrive"`: [`OpenDriveRoadFile`]). A route is a list of road ids, each linked to
@@ -78,6 +80,20 @@ pub const MAX_GEOMETRY_LENGTH_M: f64 = 1e5;
 /// once the route is built, against its tightest bend.
 const CURVE_CHECK_WIDTH_M: f64 = 1.0;
 
+/// The widest shoulder (the lanes outside the driving lanes) the road's surface
+/// takes on each side, m.
+pub const MAX_SHOULDER_M: f64 = 3.0;
+
+/// A lane section's widths: the driving lanes' and the shoulder each side.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct LaneWidths {
+    /// Twice the wider side's driving lanes, m.
+    driving_m: f64,
+    /// The lanes outside the driving lanes on the wider side (shoulders, sidewalks,
+    /// borders, parking), at most [`MAX_SHOULDER_M`], m.
+    shoulder_m: f64,
+}
+
 /// Longest route, m.
 pub const MAX_ROUTE_LENGTH_M: f64 = 100_000.0;
 
@@ -88,8 +104,8 @@ pub struct Selection {
     pub road_id: Option<String>,
     /// What follows it.
     pub route: RouteSpec,
-    /// The strip's width, m, instead of the driving lanes' (a road file's
-    /// `road_width_m`).
+    /// The strip's width, m, instead of the driving lanes' and their shoulders' (a
+    /// road file's `road_width_m`, the CLI's `--road-width`).
     pub road_width_m: Option<f64>,
 }
 
@@ -119,7 +135,7 @@ pub enum RouteSpec {
 /// route_length_m = 1500.0          # follow the links for at least this length
 /// start_station_m = 20.0           # optional: default the first station + 20 m
 /// cell_size_m = 0.5                # optional, as a terrain file's
-/// road_width_m = 8.0               # optional: default from the driving lanes
+/// road_width_m = 8.0               # optional: default the driving lanes and shoulders
 /// [surface]                        # optional: default dry asphalt
 /// name = "dry asphalt"
 /// friction_scale = 1.0
@@ -310,7 +326,7 @@ struct RoadData {
     elevation: Vec<CubicSection>,
     superelevation: Vec<CubicSection>,
     /// Twice the wider side's driving lanes, m (`None`: no driving lane).
-    driving_width_m: Option<f64>,
+    driving_width_m: Option<LaneWidths>,
     length_m: f64,
 }
 
@@ -901,8 +917,13 @@ impl<'a, 'input> Map<'a, 'input> {
     /// the reference line out to the outermost driving lane (any lane between counts);
     /// `None` when the section has no driving lane or one gives its border, not its
     /// width.
-    fn driving_width_m(&self, section: Node<'a, 'input>, road: Option<&str>) -> Result<Option<f64>, ConfigError> {
+    fn driving_width_m(
+        &self,
+        section: Node<'a, 'input>,
+        road: Option<&str>,
+    ) -> Result<Option<LaneWidths>, ConfigError> {
         let mut widest_m: Option<f64> = None;
+        let mut outer_m: f64 = 0.0;
         for side in ["left", "right"] {
             let Some(side) = section.children().find(|n| n.has_tag_name(side)) else {
                 continue;
@@ -933,8 +954,14 @@ impl<'a, 'input> Map<'a, 'input> {
                 }
             }
             widest_m = Some(widest_m.unwrap_or(0.0).max(side_m));
+            // The lanes outside: shoulders, sidewalks, borders, parking.
+            let outside_m: f64 = lanes[outermost + 1..].iter().map(|l| l.2.unwrap_or(0.0).max(0.0)).sum();
+            outer_m = outer_m.max(side_m + outside_m);
         }
-        Ok(widest_m.map(|w| 2.0 * w))
+        Ok(widest_m.map(|w| LaneWidths {
+            driving_m: 2.0 * w,
+            shoulder_m: (outer_m - w).clamp(0.0, MAX_SHOULDER_M),
+        }))
     }
 
     /// The curved road over `route`.
@@ -1075,11 +1102,11 @@ impl<'a, 'input> Map<'a, 'input> {
         road.start_station_m = s0 + RUN_UP_M.min(0.5 * (s1 - s0));
         if let Some(width_m) = road_width_m {
             road.road_width_m = c.range("road_width_m", width_m, ROAD_WIDTH_RANGE_M.0, ROAD_WIDTH_RANGE_M.1, "m")?;
-        } else if let Some(width_m) = width_m {
+        } else if let Some(widths) = width_m {
             let key = format!("road[id={first}].lanes.laneSection[0]");
             road.road_width_m = c.range(
                 &key,
-                width_m,
+                widths.driving_m,
                 ROAD_WIDTH_RANGE_M.0,
                 ROAD_WIDTH_RANGE_M.1,
                 "m (twice the wider side's driving lanes at its start)",
@@ -1114,6 +1141,20 @@ impl<'a, 'input> Map<'a, 'input> {
                     }
                 ),
             });
+        }
+        // The lanes outside the driving ones as shoulders, as wide as the bends let the
+        // strip be (a given width is taken as it is).
+        if let (None, Some(widths)) = (road_width_m, width_m) {
+            let fold_limit_m = if k > 0.0 { 1.0 / k } else { f64::INFINITY };
+            let room_m = 0.5 * (fold_limit_m.min(ROAD_WIDTH_RANGE_M.1) - road.road_width_m);
+            let shoulder_m = widths.shoulder_m.min(room_m).max(0.0);
+            if shoulder_m > 0.0 {
+                road.description.push_str(&format!(
+                    "; {:.1} m of driving lanes and {shoulder_m:.1} m of shoulder each side",
+                    road.road_width_m
+                ));
+                road.road_width_m += 2.0 * shoulder_m;
+            }
         }
         let keys = Keys {
             elevation: "elevationProfile",
