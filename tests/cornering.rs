@@ -174,9 +174,10 @@ fn steady_cornering_accelerates_at_v_squared_over_r() {
 /// The steady steer angle on a circle grows with lateral acceleration as
 /// delta = L / R + K a_y / g, with the understeer gradient's sign that of the
 /// bicycle model's K = W_f / C_f - W_r / C_r (axle loads W, axle cornering
-/// stiffnesses C = 2 Ky(Fz) of the tire at the static corner loads).
+/// stiffnesses C = 2 Ky(Fz) of the tire at the static corner loads), and its size
+/// within a tenth of one axle's compliance W_f / C_f of that K.
 #[test]
-fn understeer_gradient_sign_matches_axle_loads_and_cornering_stiffness() {
+fn understeer_gradient_matches_axle_loads_and_cornering_stiffness() {
     let vehicle = common::vehicle("e2o");
     let radius_m = 40.0;
     let loads = vehicle.static_corner_loads_n();
@@ -213,6 +214,16 @@ fn understeer_gradient_sign_matches_axle_loads_and_cornering_stiffness() {
     assert!(
         measured_k_rad.signum() == predicted_k_rad.signum(),
         "measured K = {measured_k_rad}, predicted {predicted_k_rad}"
+    );
+    // Its size: K is the difference of two near-equal axle compliances (W/C = 0.085
+    // and 0.091 rad for the e2o), which the linear model gets to a few per cent (it
+    // leaves out lateral load transfer, under which Ky(Fz) falls, and roll); the
+    // measured K lies within 10 % of the front axle's W_f/C_f of the prediction
+    // (measured -0.0013 rad against -0.0066 rad: 6 % of W_f/C_f).
+    let axle_compliance_rad = wf / cf;
+    assert!(
+        (measured_k_rad - predicted_k_rad).abs() <= 0.1 * axle_compliance_rad,
+        "measured K = {measured_k_rad}, predicted {predicted_k_rad}, W_f/C_f = {axle_compliance_rad}"
     );
     // The kinematic angle is the fit's intercept (to 0.1 mrad): the steady angle at
     // vanishing a_y is L / R.

@@ -13,6 +13,10 @@ use gradbed::control::mpc::{HorizonProblem, HorizonSolver, HorizonWeights};
 /// iterative refinement).
 const REFERENCE_TOLERANCE: f64 = 1e-13;
 
+/// The most solves of the 100 long horizons without smoothing the active set may hand
+/// to Clarabel (measured: 3 at N = 50, 0 at N = 80).
+const LONG_HORIZON_FALLBACKS_MAX: u64 = 5;
+
 fn weights(terminal_weight: f64, smoothness: f64) -> HorizonWeights {
     weights_over(20, terminal_weight, smoothness)
 }
@@ -93,13 +97,15 @@ fn cost_and_violation(w: &HorizonWeights, p: &HorizonProblem<'_>, f: &[f64]) -> 
 
 /// Every problem, solved in sequence by one active-set solver (so each solve starts
 /// from the last one's active set, as in a run) and afresh by Clarabel: the forces
-/// agree to 1e-6 kN, with and without the terminal cost and the input-rate penalty.
+/// agree to 1e-6 kN, with and without the terminal cost and the input-rate penalty,
+/// the active set finishing every solve itself (its Clarabel fallback is off, so a
+/// broken active set cannot pass as Clarabel against Clarabel).
 #[test]
 fn active_set_finds_clarabels_optimum() {
     let problems = problems();
     for (terminal, smoothness) in [(0.0, 1.0), (200.0, 1.0), (200.0, 0.0), (0.0, 20.0)] {
         let w = weights(terminal, smoothness);
-        let mut active_set = CondensedQp::new(w).unwrap();
+        let mut active_set = CondensedQp::new(w).unwrap().without_fallback();
         let mut reference = SparseQp::new(w, REFERENCE_TOLERANCE).unwrap();
         let (mut a, mut b) = (Vec::new(), Vec::new());
         let (mut worst_force, mut worst_first, mut worst_cost) = (0.0_f64, 0.0_f64, 0.0_f64);
@@ -135,16 +141,16 @@ fn active_set_finds_clarabels_optimum() {
 }
 
 /// A solve warm started from another problem's active set finds the same optimum as a
-/// fresh solver's.
+/// fresh solver's (both by the active set alone).
 #[test]
 fn warm_start_does_not_change_the_optimum() {
     let problems = problems();
     let w = weights(200.0, 1.0);
-    let mut warm = CondensedQp::new(w).unwrap();
+    let mut warm = CondensedQp::new(w).unwrap().without_fallback();
     let (mut a, mut b) = (Vec::new(), Vec::new());
     for p in problems.iter().rev() {
         let p = problem(p);
-        let mut cold = CondensedQp::new(w).unwrap();
+        let mut cold = CondensedQp::new(w).unwrap().without_fallback();
         assert!(warm.solve(&p, &mut a) && cold.solve(&p, &mut b));
         for (x, y) in a.iter().zip(&b) {
             assert!((x - y).abs() <= 1e-9, "{x} against {y} on {p:?}");
@@ -153,7 +159,8 @@ fn warm_start_does_not_change_the_optimum() {
 }
 
 /// A last force further than the rate limit from the force range leaves the first
-/// force no value: both solvers report no optimum instead of returning one.
+/// force no value: both solvers (and the active set without its fallback) report no
+/// optimum instead of returning one.
 #[test]
 fn an_infeasible_horizon_is_reported() {
     let w = weights(0.0, 1.0);
@@ -169,6 +176,7 @@ fn an_infeasible_horizon_is_reported() {
     };
     let mut out = Vec::new();
     assert!(!CondensedQp::new(w).unwrap().solve(&p, &mut out));
+    assert!(!CondensedQp::new(w).unwrap().without_fallback().solve(&p, &mut out));
     assert!(!SparseQp::new(w, REFERENCE_TOLERANCE).unwrap().solve(&p, &mut out));
 }
 
@@ -193,7 +201,8 @@ fn a_nan_speed_is_no_optimum() {
 
 /// Long horizons without an input-rate penalty (N = 50 and 80, smoothness 0: the
 /// forces late in the horizon barely matter) still reach Clarabel's optimum: where the
-/// active set cannot, the solver hands the horizon to Clarabel.
+/// active set cannot, the solver hands the horizon to Clarabel, for at most 5 of the
+/// 100 horizons.
 #[test]
 fn long_horizons_without_smoothing_reach_the_optimum() {
     for n in [50, 80] {
@@ -220,6 +229,11 @@ fn long_horizons_without_smoothing_reach_the_optimum() {
         assert!(
             worst_first <= 1e-6,
             "N = {n}: the applied force differs by {worst_first} kN"
+        );
+        assert!(
+            active_set.fallbacks <= LONG_HORIZON_FALLBACKS_MAX,
+            "N = {n}: {} solves by the fallback",
+            active_set.fallbacks
         );
     }
 }

@@ -721,3 +721,44 @@ fn a_default_recording_never_replaces_an_earlier_one() {
     assert!(first_entities.contains("/signals/v_mps"), "{first_entities:?}");
     assert_eq!(first_entities, entities(&second));
 }
+
+/// Where `run` records by default: into `recordings/` of the data directory when no CI
+/// system runs it, nowhere when `CI` is set (to anything but empty, `false` or `0`),
+/// and into `GRADBED_RECORD_DIR` under CI too when that is set.
+#[test]
+fn the_default_recording_goes_to_recordings_unless_under_ci() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = dir.path().join("data");
+    std::fs::create_dir(&data).unwrap();
+    for sub in ["vehicles", "terrains", "scenarios", "controllers"] {
+        std::os::unix::fs::symlink(common::root().join(sub), data.join(sub)).unwrap();
+    }
+    let scenario = common::cruise_scenario(dir.path(), 5.0, 6.0);
+    let run = |ci: Option<&str>, record_dir: Option<&std::path::Path>| {
+        let mut cmd = Command::new(env!("CARGO_BIN_EXE_gradbed"));
+        cmd.args(["run", "--terrain", "flat", "--scenario", scenario.to_str().unwrap()])
+            .env("GRADBED_DATA_DIR", &data)
+            .env_remove("CI")
+            .env_remove("GRADBED_RECORD_DIR");
+        if let Some(v) = ci {
+            cmd.env("CI", v);
+        }
+        if let Some(d) = record_dir {
+            cmd.env("GRADBED_RECORD_DIR", d);
+        }
+        let out = cmd.output().unwrap();
+        assert_eq!(out.status.code(), Some(0), "{}", common::describe(&out));
+    };
+    let recordings = data.join("recordings");
+    let count = |d: &std::path::Path| std::fs::read_dir(d).map_or(0, |r| r.count());
+    run(Some("true"), None);
+    assert_eq!(count(&recordings), 0, "recorded under CI");
+    run(Some("false"), None);
+    assert_eq!(count(&recordings), 1, "CI=false is not a CI system");
+    run(None, None);
+    assert_eq!(count(&recordings), 2, "a second default recording beside the first");
+    let elsewhere = dir.path().join("elsewhere");
+    run(Some("1"), Some(&elsewhere));
+    assert_eq!(count(&elsewhere), 1, "GRADBED_RECORD_DIR records under CI");
+    assert_eq!(count(&recordings), 2);
+}

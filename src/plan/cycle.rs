@@ -485,8 +485,8 @@ impl DriveCycle {
     }
 
     /// The road a graded cycle drives: its grade (by time) moved onto the distance it
-    /// drives, integrated into an elevation profile (flat for [`ROAD_BEFORE_M`] before
-    /// and [`ROAD_AFTER_M`] past it); `None` for a cycle without a grade column.
+    /// drives, integrated into an elevation profile (flat for `ROAD_BEFORE_M` before
+    /// and `ROAD_AFTER_M` past it); `None` for a cycle without a grade column.
     pub fn road(&self) -> Option<Terrain> {
         let grade = self.grade.as_ref()?;
         let stations = self.station_at_samples();

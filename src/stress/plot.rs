@@ -363,7 +363,7 @@ const FILE_NAME_PART_MAX: usize = 64;
 
 /// Each of `names` as a part of a file name, distinct from the others: the name made
 /// safe by [`file_safe`] (letters, digits, `-`, `_` and `.` kept, any other character
-/// `_`), cut at [`FILE_NAME_PART_MAX`] bytes, dots trimmed from its ends; a part that an
+/// `_`), cut at `FILE_NAME_PART_MAX` bytes, dots trimmed from its ends; a part that an
 /// earlier name already gave takes `-2`, `-3`, ... (so `exec:a b` and `exec:a/b` are
 /// `exec_a_b` and `exec_a_b-2`). A name that is already safe is kept as it is.
 pub fn file_name_parts(names: &[String]) -> Vec<String> {

@@ -148,7 +148,7 @@ fn io(path: &Path) -> impl Fn(std::io::Error) -> ResultsError + '_ {
 }
 
 /// Largest result file read, bytes (4 GiB): the most runs a sweep may define
-/// ([`super::MAX_RUNS`]) at about 0.7 kB a line take under 1 GiB, so the cap is met
+/// ([`super::sweep::MAX_RUNS`]) at about 0.7 kB a line take under 1 GiB, so the cap is met
 /// only by a file that is not a result file (a special file such as `/dev/zero`).
 pub const MAX_RESULT_BYTES: u64 = 4 << 30;
 

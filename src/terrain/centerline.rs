@@ -87,7 +87,7 @@ pub enum Curve {
         end_curvature_1pm: f64,
     },
     /// A parametric cubic in the geometry's local frame (u along its start heading,
-    /// v to the left): u(p) = u[0] + u[1] p + u[2] p^2 + u[3] p^3, v(p) likewise, for
+    /// v to the left): u(p) = u\[0\] + u\[1\] p + u\[2\] p^2 + u\[3\] p^3, v(p) likewise, for
     /// p from 0 to `p_end` (OpenDRIVE's paramPoly3: `p_end` 1 for `pRange =
     /// "normalized"`, the geometry's length for `"arcLength"`).
     ParamPoly3 {

@@ -14,7 +14,7 @@
 //!
 //! The grade error it leaves, for white elevation noise of standard deviation
 //! `sigma_m` on survey points a mean `s_m` apart (irregular spacing: `s_m` is
-//! E[s] + var(s) / (2 E[s])) and a half window `h_m = window_m / 2`, has two parts:
+//! E\[s\] + var(s) / (2 E\[s\])) and a half window `h_m = window_m / 2`, has two parts:
 //!
 //! - noise. The road's grade is the slope of the smoothed heights, not the slope of
 //!   the local fit: the fit's own slope (Savitzky-Golay's derivative filter) would have

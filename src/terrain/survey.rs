@@ -4,7 +4,7 @@
 //!
 //! A GPX track (`<trk>`) is a list of segments (`<trkseg>`) of points (`<trkpt lat
 //! lon>` with an `<ele>` elevation in metres); [`read_gpx`] parses one with the `gpx`
-//! crate and [`gpx_survey`] unrolls a track into stations: the distance from its first
+//! crate and `gpx_survey` unrolls a track into stations: the distance from its first
 //! point along the great-circle chords between consecutive points, on a sphere of the
 //! IUGG mean Earth radius [`EARTH_MEAN_RADIUS_M`]. The sphere's distances differ from
 //! the ellipsoid's (WGS 84) by up to 0.5 %, nearly uniformly over a few km (a scale
@@ -452,7 +452,7 @@ fn without_unread_point_fields(text: &str) -> std::borrow::Cow<'_, str> {
 
 /// Parses a GPX file of at most [`crate::config::MAX_INPUT_BYTES`]: GPX 1.0 or 1.1, every
 /// field the standard allows (those gradbed does not read and the gpx crate does not
-/// know are cut first: [`unread_point_field`]).
+/// know are cut first: the point fields GPX 1.0 and 1.1 add, and empty text fields).
 pub fn read_gpx(path: &Path) -> Result<gpx::Gpx, ConfigError> {
     let bytes =
         crate::config::read_capped(path, crate::config::MAX_INPUT_BYTES).map_err(|error| ConfigError::Read {

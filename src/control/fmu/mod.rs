@@ -1,6 +1,6 @@
 //! A controller packaged as an FMU: `fmu:PATH.fmu`, an FMI 2.0 or 3.0 co-simulation
-//! FMU. Its model description is read by [`description`], its binary bound at run time
-//! through the standard's C API as [`api`] declares it (no bindings are generated at
+//! FMU. Its model description is read by `description`, its binary bound at run time
+//! through the standard's C API as `api` declares it (no bindings are generated at
 //! build time).
 //!
 //! *Prepare* (once per name, before any run; every problem here is bad input, exit 2):

@@ -66,6 +66,9 @@ pub struct CondensedQp {
     fallback: Option<SparseQp>,
     /// Solves handed to the fallback.
     pub fallbacks: u64,
+    /// Whether a solve the active set cannot finish goes to Clarabel (default); off,
+    /// it reports no optimum (for tests of the active set alone).
+    fallback_enabled: bool,
 }
 
 impl CondensedQp {
@@ -98,7 +101,15 @@ impl CondensedQp {
             last_iterations: 0,
             fallback: None,
             fallbacks: 0,
+            fallback_enabled: true,
         })
+    }
+
+    /// The same solver without the Clarabel fallback: a solve the active set cannot
+    /// finish reports no optimum.
+    pub fn without_fallback(mut self) -> Self {
+        self.fallback_enabled = false;
+        self
     }
 
     /// `c x` for constraint row `row`.
@@ -221,6 +232,9 @@ impl HorizonSolver for CondensedQp {
             return true;
         }
         self.working.clear();
+        if !self.fallback_enabled {
+            return false;
+        }
         if self.fallback.is_none() {
             self.fallback = SparseQp::new(self.weights, FALLBACK_TOLERANCE);
         }
