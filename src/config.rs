@@ -77,6 +77,27 @@ pub enum ConfigError {
     },
 }
 
+impl ConfigError {
+    /// A value error with its allowed range rewritten by `f` (a hint or a unit
+    /// added); any other error as it is.
+    pub fn map_allowed(self, f: impl FnOnce(String) -> String) -> Self {
+        match self {
+            ConfigError::Value {
+                path,
+                key,
+                value,
+                allowed,
+            } => ConfigError::Value {
+                path,
+                key,
+                value,
+                allowed: f(allowed),
+            },
+            other => other,
+        }
+    }
+}
+
 /// The largest input data file read, bytes (64 MiB): every TOML file (vehicle,
 /// terrain, scenario, controller settings, sweep) and CSV or GPX elevation profile. The
 /// largest real one is a few kB; the cap stops a special file (`/dev/zero`) or a

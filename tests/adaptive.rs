@@ -1,4 +1,4 @@
-//! `ga-sdc-adaptive` (issue 14, item 1) on the e2o whose true mass is 20 % off the
+//! `ga-sdc-adaptive` on the e2o whose true mass is 20 % off the
 //! vehicle file's: the estimate converges and tracking improves on GA-SDC's.
 
 use crate::common;

@@ -1,4 +1,4 @@
-//! `autoware-pid` (issue 14, item 3): its accel/brake map is the plant's own, measured
+//! `autoware-pid`: its accel/brake map is the plant's own, measured
 //! as Autoware's maps are, and the controller stops and starts through its states on
 //! the paper's stop-and-go.
 

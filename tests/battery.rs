@@ -1,4 +1,4 @@
-//! An empty battery (issue 31, battery): no power, no torque, at any speed; the run
+//! An empty battery: no power, no torque, at any speed; the run
 //! ends as a failure naming the distance, its trace kept.
 
 use std::fs;

@@ -1,4 +1,4 @@
-//! Flags shared across the commands (issue 15 item 8): `compare`'s `--scenario`/`--terrain`
+//! Flags shared across the commands: `compare`'s `--scenario`/`--terrain`
 //! filters, `--jobs`, `--control-rate`, `--physics-rate`; `bench --physics-rate`.
 
 use crate::common;

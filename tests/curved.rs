@@ -1,4 +1,4 @@
-//! Curved roads (issue 16, part 2): the curved-road file and OpenDRIVE reader, the
+//! Curved roads: the curved-road file and OpenDRIVE reader, the
 //! triangle-strip collider under the simulator, and a car on a curved road's start.
 
 use crate::common;
@@ -148,8 +148,8 @@ fn bad_curved_road_files_name_the_key() {
     expect_error("start.toml", &start, &["key `start_station_m`", "[0, 350]"]);
 }
 
-/// OpenDRIVE (issue 31 changed this on purpose: paramPoly3 is read now, and errors
-/// name the element, the road and the line): a gap between geometries names the road,
+/// OpenDRIVE (paramPoly3 is read, and errors name the element, the road and the
+/// line): a gap between geometries names the road,
 /// the line and the geometry; a planView without geometries, a road without lanes and
 /// a file that is not XML are refused naming the file; a file with two roads takes
 /// the first and says so; vendor elements (`userData` anywhere, a roadMark without

@@ -1,4 +1,4 @@
-//! Drive cycles (issue 13): the shipped cycles against their published figures, the
+//! Drive cycles: the shipped cycles against their published figures, the
 //! Leaf's road-load energies on UDDS against NREL FASTSim 3.1's, regenerative braking,
 //! ambient air, graded and long cycles, and the CLI on bad cycle files.
 
@@ -12,7 +12,7 @@ use gradbed::plan::cycle::DriveCycle;
 use gradbed::plan::SpeedReference;
 
 /// The controller the Leaf's FASTSim check drives with: the closest trace follower,
-/// the MPC with issue 13's weights (RMSSE 0.05 km/h on UDDS; FASTSim follows the
+/// the MPC with its first, cycle-tuned weights (RMSSE 0.05 km/h on UDDS; FASTSim follows the
 /// trace exactly). The shipped MPC, smoothed since, draws 1.1 % less positive tractive
 /// energy on the same cycle.
 const CYCLE_CONTROLLER: &str = "mpc-issue-13";
@@ -65,7 +65,7 @@ fn shipped_cycles_match_their_published_figures() {
 /// The Leaf on UDDS (flat road, FASTSim's air density) drives the cycle's distance and
 /// the road-load energies of NREL FASTSim 3.1's 2016 Leaf on its UDDS: the reference
 /// figures (11.990 km; positive tractive 5.441 MJ, net 2.875 MJ of which aero 1.337 MJ
-/// and rolling 1.538 MJ) are FASTSim 3.1's outputs as issue 13 gives them; and it stays
+/// and rolling 1.538 MJ) are FASTSim 3.1's outputs; and it stays
 /// inside the EPA speed band throughout.
 #[test]
 fn leaf_on_udds_matches_fastsim_road_load_energies() {

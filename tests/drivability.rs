@@ -1,4 +1,4 @@
-//! The run's warnings (issue 30, items 4 and 5): a controller that chatters between
+//! The run's warnings: a controller that chatters between
 //! accelerator and brake is flagged in the summary, its JSON, compare's table and a
 //! sweep's thresholds; a drive cycle the vehicle cannot follow by the EPA band rule is
 //! flagged with what limits the vehicle.

@@ -562,22 +562,37 @@ fn a_second_instance_of_a_once_per_process_fmu_waits_for_the_first() {
     let mut a = prepared.build(model.clone());
     a.reset();
     assert!(a.failure().is_none(), "{:?}", a.failure());
-    let b = std::thread::spawn(move || {
-        let mut b = prepared.build(model);
-        let start = std::time::Instant::now();
-        b.reset();
-        let failure = b.failure();
-        b.end_run();
-        (failure, start.elapsed())
+    // The marker: a flag set just before the first controller ends its run; the
+    // second's reset must not return before it is set.
+    let a_ended = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let (started_tx, started_rx) = std::sync::mpsc::channel();
+    let b = std::thread::spawn({
+        let a_ended = a_ended.clone();
+        move || {
+            let mut b = prepared.build(model);
+            started_tx.send(()).unwrap();
+            b.reset();
+            let ended_first = a_ended.load(std::sync::atomic::Ordering::SeqCst);
+            let failure = b.failure();
+            b.end_run();
+            (failure, ended_first)
+        }
     });
-    std::thread::sleep(std::time::Duration::from_millis(300));
+    started_rx.recv().unwrap();
+    // Give the second controller time to reach its reset (the assertion below holds
+    // whatever the timing; this only makes the wait likely to be exercised).
+    std::thread::sleep(std::time::Duration::from_millis(100));
+    a_ended.store(true, std::sync::atomic::Ordering::SeqCst);
     a.end_run();
-    let (failure, waited) = b.join().unwrap();
+    let (failure, ended_first) = b.join().unwrap();
     assert!(failure.is_none(), "{failure:?}");
-    assert!(waited >= std::time::Duration::from_millis(250), "waited {waited:?}");
+    assert!(
+        ended_first,
+        "the second instance's reset returned before the first ended its run"
+    );
 }
 
-/// Issue 30, item 1: a sweep whose controller axis holds an `exec:` and an `fmu:`
+/// A sweep whose controller axis holds an `exec:` and an `fmu:`
 /// controller (names with `:`, `/`, spaces) and that varies two other axes exits 0 and
 /// writes each controller's heatmap under a file name made safe from its name.
 #[test]

@@ -1,4 +1,4 @@
-//! Mutation fuzzing of the data-file loaders (issue 11, item 23): every mutated vehicle,
+//! Mutation fuzzing of the data-file loaders: every mutated vehicle,
 //! terrain, CSV profile, scenario, controller settings and sweep file either loads or
 //! fails with an error whose message names the mutated file and a key (`` key `x` ``)
 //! or a line (`line N`); never a panic, a hang past [`INPUT_TIME_LIMIT`] or an
@@ -38,7 +38,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 /// Inputs the in-process fuzz test runs by default (about 20 s in release on two
-/// cores; see README, Testing).
+/// cores; see docs/testing.md).
 const DEFAULT_INPUTS: u64 = 250_000;
 
 /// Inputs of the same stream also run through the binary (`GRADBED_FUZZ_CLI_INPUTS`).

@@ -1,4 +1,4 @@
-//! Bounded reads of every input (issue 11, item 9): a special file that never ends
+//! Bounded reads of every input: a special file that never ends
 //! (`/dev/zero`) given as a data file, a CSV profile, a sweep or a result file is
 //! refused with exit 2, naming the file and the cap, without reading it into memory.
 

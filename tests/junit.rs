@@ -1,4 +1,4 @@
-//! JUnit output (issue 15, item 1), read back with a JUnit parser (`junit-parser`, the
+//! JUnit output, read back with a JUnit parser (`junit-parser`, the
 //! form CI systems read): a passing and a failing sweep, and a run against a limit.
 
 use crate::common;

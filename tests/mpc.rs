@@ -1,4 +1,4 @@
-//! The MPC's QP (issue 14, item 4): the condensed active-set solver finds the same
+//! The MPC's QP: the condensed active-set solver finds the same
 //! optimum as Clarabel's interior-point solve of the sparse form, over horizons that
 //! saturate the motor, the brakes and the rate limit: the same cost to 1e-6 (relative,
 //! and never higher), the same applied force to 1e-6 kN. The forces late in the

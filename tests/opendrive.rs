@@ -1,4 +1,4 @@
-//! OpenDRIVE routes (issue 31): a road picked by id, routes over road links and
+//! OpenDRIVE routes: a road picked by id, routes over road links and
 //! junction connections (a road driven backward, a connecting road the route list
 //! leaves out), and a kilometre through a CARLA town at 10 m/s.
 

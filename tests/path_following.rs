@@ -168,7 +168,7 @@ fn the_path_follower_flag_selects_a_follower() {
     assert!(stderr.contains("one of none, pure-pursuit, stanley"), "{stderr}");
 }
 
-/// The lateral metrics of a steered run (issue 30, item 3): curve-cruise on
+/// The lateral metrics of a steered run: curve-cruise on
 /// the shipped curved hill with Stanley. The peak lateral acceleration is the turn's
 /// v^2 kappa (the road's curvature at the car's station, its 0.5 s moving mean over the
 /// run's rows) within 5 %; the largest offset is the one `by_station` reports; the RMS

@@ -1,7 +1,7 @@
 //! The pinned trace: the 60 s open-loop drive `gradbed bench` times (the e2o at pedal
 //! 0.7 on terrains/undulating.toml, 1 kHz physics, the run loop's default periods)
 //! against a reference committed under tests/data/, so that work on the step's speed
-//! (issue 18) cannot change the physics unnoticed.
+//! cannot change the physics unnoticed.
 //!
 //! Every 100 ms the test takes t, station, z, speed, pitch, the chassis' linear and
 //! angular velocity, each wheel's spin, normal load and longitudinal force, and the
@@ -12,7 +12,7 @@
 //! step's arithmetic may be regrouped (e.g. `cos(atan x)` as `1 / sqrt(1 + x^2)`), which
 //! moves the last bits. It also prints how many values are bit-identical.
 //!
-//! The reference was written with the code before issue 18's changes:
+//! The reference was written with the code before the world-reuse changes:
 //! `GRADBED_PIN_WRITE=1 cargo test --release --test pinned_trace` rewrites it (only do
 //! that for a deliberate change of the physics, and say so in the commit).
 

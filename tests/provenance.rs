@@ -1,4 +1,4 @@
-//! Provenance (issue 15, item 2 in part): `run --json`, `compare --json` and the sweep
+//! Provenance: `run --json`, `compare --json` and the sweep
 //! summary name the build (version, git commit, dirty flag), the schema version, every
 //! input file with its SHA-256 (checked against `sha256sum`), the command line and the
 //! outputs.

@@ -109,6 +109,10 @@ fn recording_holds_the_scene_and_the_trace() {
     }
 }
 
+/// The size of a recording whose run is under way, bytes: past rerun's header and the
+/// scene, a few seconds of signals.
+const RECORDING_UNDER_WAY_BYTES: u64 = 200_000;
+
 /// A run interrupted by `signal` (what Ctrl-C, `timeout`, Slurm preemption, container
 /// stops and a closed terminal send) stops cleanly (exit 1, "interrupted") and leaves
 /// a recording that rerun's decoder reads to its end.
@@ -123,7 +127,13 @@ fn signal_leaves_a_valid_recording(signal: &str) {
         .stderr(Stdio::piped())
         .spawn()
         .expect("starts");
-    std::thread::sleep(Duration::from_millis(1500));
+    // The marker: the recording has data in it (the run is under way), not a fixed
+    // time that a slow machine might not reach.
+    let started = std::time::Instant::now();
+    while std::fs::metadata(&rrd).map_or(0, |m| m.len()) < RECORDING_UNDER_WAY_BYTES {
+        assert!(started.elapsed() < Duration::from_secs(120), "the recording never grew");
+        std::thread::sleep(Duration::from_millis(20));
+    }
     let status = Command::new("kill")
         .args([&format!("-{signal}"), &child.id().to_string()])
         .status()
@@ -544,7 +554,7 @@ fn a_run_recording_has_markers_percent_grades_metrics_and_a_car_view() {
         ],
     );
     assert_eq!(got.blueprints.len(), 1);
-    // Where the run comes from, stored before it starts (issue 15 item 2): the summary's
+    // Where the run comes from, stored before it starts: the summary's
     // provenance, which names the recording among the outputs.
     assert_eq!(
         got.static_scalars
@@ -683,7 +693,7 @@ fn a_drive_recording_has_its_provenance() {
     );
 }
 
-/// Issue 30, item 8: a second run of the same scenario, terrain, controller and seed
+/// A second run of the same scenario, terrain, controller and seed
 /// into the same recordings folder does not replace the first run's recording: it
 /// writes `...-seed<N>-2.rrd` and says so; both files verify as recordings.
 #[test]

@@ -235,7 +235,7 @@ fn a_road_shorter_than_the_run_is_refused_up_front() {
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
 }
 
-/// A crash is a physics failure (issue 11, item 17): a 0.2 m kerb hit at 20 m/s slams
+/// A crash is a physics failure: a 0.2 m kerb hit at 20 m/s slams
 /// the car at 14.5 g over 10 ms, past the 8 g limit, and the run fails (exit 1, naming
 /// the crash, its size and station) instead of driving on with exit 0.
 #[test]
@@ -350,7 +350,7 @@ fn a_physics_rate_too_low_for_the_tire_is_refused() {
     assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
 }
 
-/// `gradbed --help` states the exit codes (issue 30, item 11), the same text as the
+/// `gradbed --help` states the exit codes, the same text as the
 /// library's `EXIT_CODES_HELP`, and the codes it names are the CLI's constants.
 #[test]
 fn help_states_the_exit_codes() {

@@ -1,4 +1,4 @@
-//! The committed JSON Schemas (docs/schemas/, issue 15 item 2) describe the real
+//! The committed JSON Schemas (docs/schemas/) describe the real
 //! outputs: a run's summary JSON, every line of a sweep's result file and the sweep
 //! summary validate against them, and outputs that break the contract (a metric missing,
 //! an unknown key, a bad hash) do not.

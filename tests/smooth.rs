@@ -1,4 +1,4 @@
-//! Smooth actuation (issue 14, item 2): `smooth:NAME` cuts every built-in controller's
+//! Smooth actuation: `smooth:NAME` cuts every built-in controller's
 //! pedal/brake reversals at least tenfold on cruise-60s (e2o, undulating road) for at
 //! most 10 % more RMS error (controllers/smooth.toml's settings).
 
@@ -21,7 +21,7 @@ fn run(controller: &str) -> (f64, f64) {
     (s.metrics.rms_error_kmh.unwrap(), q.reversals_per_min.unwrap())
 }
 
-/// Each of the controllers issue 14 measured, smoothed, reverses at most a tenth as
+/// Each of the built-in controllers, smoothed, reverses at most a tenth as
 /// often as it does alone, and its RMS error grows by at most 10 %. (The MPC has since
 /// smoothed itself: see the next test.)
 #[test]
@@ -39,7 +39,7 @@ fn smoothing_cuts_reversals_tenfold_for_little_error() {
 }
 
 /// The MPC with its own input-rate penalty and terminal cost reverses no more often
-/// than the adaptive GA-SDC (issue 14's goal) and less than with issue 13's weights,
+/// than the adaptive GA-SDC and less than with its first, cycle-tuned weights,
 /// for at most 1 % more RMS error; smoothing it further still reverses less, for at
 /// most 10 % more RMS error.
 #[test]

@@ -635,21 +635,28 @@ fn thresholds_decide_the_exit_code() {
     assert_eq!(summary["thresholds"][0]["pass"], Value::Bool(false), "{summary}");
     assert_eq!(summary["thresholds"][0]["cells"].as_array().map(Vec::len), Some(2));
 
-    // This run also writes its plots (or says why it cannot).
+    // This run also writes its plots: the tests need a TrueType font (the machine's
+    // image ships DejaVu; .ci/run installs it where it is missing; GRADBED_FONT names
+    // another).
     let generous_out = dir.path("generous.jsonl");
     let run = gradbed(&["stress", s(&generous), "--out", s(&generous_out), "--jobs", "2"]);
     assert_exit(&run, 0, "a generous threshold");
     assert!(!stdout(&run).contains("BREACHED"), "{}", describe(&run));
     assert!(stdout(&run).contains(": met"), "{}", describe(&run));
-    if !stderr(&run).contains("no plots") {
-        for plot in [
-            "generous-rms_error_kmh-vs-grade_amplitude_pct.png",
-            "generous-rms_error_kmh-vs-grade_amplitude_pct.svg",
-            "generous-heatmap-ga-sdc.png",
-            "generous-heatmap-pid.svg",
-        ] {
-            assert!(dir.path(plot).is_file(), "no plot {plot}: {}", describe(&run));
-        }
+    assert!(
+        !stderr(&run).contains("no plots"),
+        "the plots need a TrueType font: install one (e.g. fonts-dejavu-core) or set GRADBED_FONT: {}",
+        describe(&run)
+    );
+    for plot in [
+        "generous-rms_error_kmh-vs-grade_amplitude_pct.png",
+        "generous-rms_error_kmh-vs-grade_amplitude_pct.svg",
+        "generous-heatmap-ga-sdc.png",
+        "generous-heatmap-pid.svg",
+    ] {
+        let path = dir.path(plot);
+        let bytes = fs::metadata(&path).map_or(0, |m| m.len());
+        assert!(bytes > 1000, "plot {plot}: {bytes} bytes: {}", describe(&run));
     }
 
     let run = stress(&generous, &out, &["--jobs", "2", "--resume"]);

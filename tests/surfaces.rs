@@ -1,4 +1,4 @@
-//! Road surfaces that vary in both directions (issue 16): the terrain file's lateral
+//! Road surfaces that vary in both directions: the terrain file's lateral
 //! profile, local features and ISO 8608 roughness, on their own and under the car.
 
 use crate::common;

@@ -1,4 +1,4 @@
-//! Real-world road import (issue 15, item 4): terrains from GPX tracks and from CSV
+//! Real-world road import: terrains from GPX tracks and from CSV
 //! surveys with mapped columns and units, and the Savitzky-Golay smoothing of their
 //! noisy elevations, with the grade error it leaves.
 
@@ -495,7 +495,7 @@ fn a_survey_without_a_start_station_starts_after_its_run_up() {
     assert_eq!(out.status.code(), Some(0), "{}", common::describe(&out));
 }
 
-/// Every point field GPX allows is accepted (issue 31): GPX 1.1's `<magvar>` and GPX
+/// Every point field GPX allows is accepted: GPX 1.1's `<magvar>` and GPX
 /// 1.0's `<course>`, `<url>`, `<urlname>` (which the gpx crate refuses) are skipped, and
 /// such a track gives the same profile as the same track without them, as do text
 /// fields holding only a comment or white space and GPX 1.0's empty `<email/>`; a

@@ -1,4 +1,4 @@
-//! The third-party corpus (issue 31): every OpenDRIVE map and GPX track under
+//! The third-party corpus: every OpenDRIVE map and GPX track under
 //! `tests/data/third-party/`, written by others, loads and drives or is refused for
 //! the reason its manifest entry gives; the manifest's checksums match the files.
 

@@ -1,4 +1,4 @@
-//! The road is built in heightfield tiles around the car (issue 11, item 8): memory
+//! The road is built in heightfield tiles around the car: memory
 //! stays bounded whatever the run's duration, a tile boundary does not change the
 //! physics, and a car rolling backwards finds road behind it.
 
@@ -150,8 +150,8 @@ components = [{ amplitude_m = 0.8, wavelength_m = 110.0, phase_rad = 0.0 }]
     assert!(stdout.contains("sim time              600.00 s"), "{stdout}");
 }
 
-/// The trace's ground-truth grade is the grade of the surface the wheels touch (issue
-/// 11, item 13): on the shortest wave the terrain files allow (8 cells: a 2 m wave on
+/// The trace's ground-truth grade is the grade of the surface the wheels touch: on
+/// the shortest wave the terrain files allow (8 cells: a 2 m wave on
 /// 0.25 m cells, 8 % peak slope) the reported grade matches the slope of the
 /// heightfield under the car (a ray probe's normal) to 1e-9 rad at every 10 ms sample
 /// of a 10 s drive, where the analytic profile's grade differs from that surface by

@@ -1,4 +1,4 @@
-//! Users' own worlds (issue 15, item 3): sweeps over terrain files (by name, path and
+//! Users' own worlds: sweeps over terrain files (by name, path and
 //! folder glob) beside the generated roads, vehicles given by path with their own
 //! controller settings beside them, and a controller settings file given with
 //! `--controller-config` or a sweep's `[controller_config]`.

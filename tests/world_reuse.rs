@@ -1,4 +1,4 @@
-//! World reuse across runs (issue 18): a worker's `WorldCache` hands a run the first
+//! World reuse across runs: a worker's `WorldCache` hands a run the first
 //! terrain tile an earlier run on the same road built. A run on a reused world is the
 //! run on a fresh one, bit for bit, whatever ran on the cache before it: case A, then B
 //! (another road), then A again on one cache give A's fresh result exactly.

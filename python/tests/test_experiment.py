@@ -140,7 +140,7 @@ def test_bad_input_raises_the_clis_message(tmp_path):
 
 
 def test_a_bad_seed_raises_gradbed_error_naming_its_range():
-    """Issue 30, item 7: a negative, too large or non-integer seed raises GradbedError
+    """A negative, too large or non-integer seed raises GradbedError
     naming the value and the range (not OverflowError or TypeError); the largest seed
     runs."""
     for seed, said in [(-1, "seed = -1: out of range"), (2**64, f"seed = {2**64}: out of range"),

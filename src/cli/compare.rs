@@ -34,7 +34,7 @@ pub struct CompareArgs {
     pub record_dir: Option<PathBuf>,
     /// Record every run into this one .rrd, each under its own root
     /// `/runs/<scenario>/<terrain>/<controller>`, with a blueprint that overlays the
-    /// controllers of each scenario and terrain (README.md, "Recordings").
+    /// controllers of each scenario and terrain (docs/recordings.md, "Comparisons").
     #[arg(long, value_name = "PATH", conflicts_with = "cycles")]
     pub record: Option<PathBuf>,
     /// Compare these controllers only (repeatable): registered names,

@@ -44,7 +44,7 @@ pub const EXIT_RUN_FAILED: u8 = 1;
 /// Exit code for bad input.
 pub const EXIT_BAD_INPUT: u8 = 2;
 
-/// What `gradbed --help` says of the exit codes (README, "Exit codes").
+/// What `gradbed --help` says of the exit codes (docs/cli.md, "Exit codes").
 pub const EXIT_CODES_HELP: &str = "Exit codes:
   0  success
   1  a run failed: in the physics (NaN state, a wheel spinning past its bound, the car

@@ -1178,19 +1178,8 @@ fn turned(pose: super::centerline::Pose2) -> super::centerline::Pose2 {
 /// The superelevation sections as a profile, checked (an error says the unit:
 /// OpenDRIVE's superelevation is an angle in radians).
 fn superelevation_profile(c: &Checker, sections: Vec<CubicSection>) -> Result<CubicProfile, ConfigError> {
-    cubic_profile(c, XODR_KEYS.superelevation, "s", sections, MAX_ABS_SUPERELEVATION_RAD).map_err(|e| match e {
-        ConfigError::Value {
-            path,
-            key,
-            value,
-            allowed,
-        } => ConfigError::Value {
-            path,
-            key,
-            value,
-            allowed: format!("{allowed} rad (OpenDRIVE's superelevation is an angle in radians)"),
-        },
-        other => other,
+    cubic_profile(c, XODR_KEYS.superelevation, "s", sections, MAX_ABS_SUPERELEVATION_RAD).map_err(|e| {
+        e.map_allowed(|allowed| format!("{allowed} rad (OpenDRIVE's superelevation is an angle in radians)"))
     })
 }
 

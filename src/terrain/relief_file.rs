@@ -267,22 +267,11 @@ fn pct_table(c: &Checker, key: &str, table: Option<PctTable>) -> Result<StationT
 
 /// `e` with `hint` appended to its allowed range (and `extra`, if any).
 fn with_hint(e: ConfigError, hint: &str, extra: &str) -> ConfigError {
-    match e {
-        ConfigError::Value {
-            path,
-            key,
-            value,
-            allowed,
-        } => ConfigError::Value {
-            path,
-            key,
-            value,
-            allowed: if extra.is_empty() {
-                format!("{allowed}: {hint}")
-            } else {
-                format!("{allowed} ({extra}): {hint}")
-            },
-        },
-        other => other,
-    }
+    e.map_allowed(|allowed| {
+        if extra.is_empty() {
+            format!("{allowed}: {hint}")
+        } else {
+            format!("{allowed} ({extra}): {hint}")
+        }
+    })
 }
