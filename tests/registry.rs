@@ -197,3 +197,68 @@ fn published_signals_reach_the_trace() {
     }
     assert!(checked > 120, "{checked} rows checked");
 }
+
+/// A scheme added from outside the crate is one `register_scheme` call: `gain:K`
+/// (its constructor checks that K is a number and records it, then prepares GA-SDC)
+/// runs by any name of its scheme, a sweep's controller axis takes its
+/// names, an unknown name's error lists it beside the built-in schemes, and a wrapping
+/// scheme of the user's (`twice:NAME`) is known only for a rest the registry knows.
+#[test]
+fn a_scheme_is_one_register_scheme_call() {
+    let mut registry = ControllerRegistry::builtin();
+    let built = Arc::new(Mutex::new(Vec::<String>::new()));
+    let log = built.clone();
+    registry.register_scheme("gain:", "gain:K (GA-SDC, K recorded)", move |req| {
+        let k: f64 = req.rest.parse().map_err(|_| gradbed::control::ControllerError::Other {
+            name: req.name.to_owned(),
+            message: format!("`{}` is not a number", req.rest),
+        })?;
+        log.lock().unwrap().push(format!("{} x{k}", req.name));
+        req.registry.prepare("ga-sdc", req.ctx)
+    });
+    registry.register_wrapping_scheme("twice:", "twice:NAME (NAME, prepared twice)", |req| {
+        req.registry.prepare(req.rest, req.ctx)?;
+        req.registry.prepare(req.rest, req.ctx)
+    });
+    let known = registry.known();
+    assert!(known.knows("gain:0.5") && known.knows("twice:gain:2") && known.knows("twice:pid"));
+    assert!(!known.knows("twice:nope") && !known.knows("nope"));
+
+    let exp = gradbed::experiment::Experiment::builder()
+        .data_dir(root())
+        .build()
+        .unwrap();
+    let mut c = exp.controller(&registry, "gain:0.5").unwrap();
+    assert_eq!(c.name(), "gain:0.5");
+    let outcome = exp.run(&mut *c).unwrap();
+    assert!(outcome.summary.error.is_none(), "{:?}", outcome.summary.error);
+    assert!(exp.controller(&registry, "twice:gain:2").is_ok());
+    let e = exp.controller(&registry, "gain:x").err().unwrap().to_string();
+    assert!(e.contains("`x` is not a number"), "{e}");
+    let e = exp.controller(&registry, "nope").err().unwrap().to_string();
+    assert!(
+        e.contains("or gain:K (GA-SDC, K recorded)") && e.contains("or exec:CMD ARGS... (a process)"),
+        "{e}"
+    );
+
+    let dir = tempfile::tempdir().unwrap();
+    let sweep = dir.path().join("gain.toml");
+    std::fs::write(
+        &sweep,
+        "description = \"a user's scheme in a sweep\"\nseed = 1\nsamples = 1\nfailure_rms_error_kmh = 5.0\n\n[axes]\nscenario = [\"set-point\"]\ncontroller = [\"gain:0.5\", \"twice:gain:2\"]\ngrade_amplitude_pct = [2.0]\n",
+    )
+    .unwrap();
+    let prepared = PreparedSweep::load(&sweep, root(), &registry).expect("the sweep loads");
+    assert_eq!(prepared.sweep.runs(), 2);
+    std::fs::write(
+        &sweep,
+        "description = \"x\"\nseed = 1\nfailure_rms_error_kmh = 5.0\n\n[axes]\nscenario = [\"set-point\"]\ncontroller = [\"twice:nope\"]\n",
+    )
+    .unwrap();
+    let e = PreparedSweep::load(&sweep, root(), &registry)
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(e.contains("axes.controller[0]") && e.contains("twice:NAME"), "{e}");
+    assert!(built.lock().unwrap().iter().any(|b| b == "gain:0.5 x0.5"));
+}

@@ -27,7 +27,10 @@ pub mod registry;
 pub mod smooth;
 
 pub use external::{ExternalController, ExternalSettings, EXEC_PREFIX};
-pub use registry::{ControllerError, ControllerRegistry, PreparedController, SettingsContext, FMU_PREFIX};
+pub use registry::{
+    ControllerError, ControllerRegistry, KnownControllers, PreparedController, SchemeRequest, SettingsContext,
+    FMU_PREFIX,
+};
 
 use crate::estimation::Measurements;
 use crate::plan::Plan;

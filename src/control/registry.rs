@@ -13,11 +13,14 @@
 //! [`ControllerRegistry::register_fn`] (none) and hands the registry to the experiment,
 //! the sweeps or the whole CLI (`gradbed::cli::main_with`).
 //!
-//! Every registry also accepts names `exec:CMD ARGS...`, which are not registered: a
-//! controller in another process ([`super::external`]), started once per run; and
-//! `smooth:NAME`: controller NAME with smoothed actuation ([`super::smooth`]); and
-//! `fmu:PATH.fmu`: an FMI 2.0/3.0 co-simulation FMU, instantiated once per run
-//! (`control::fmu`, with the default feature `fmu`).
+//! Names that are not registered one by one come from *schemes*: a prefix and a
+//! constructor for every name that starts with it ([`ControllerRegistry::register_scheme`],
+//! and [`ControllerRegistry::register_wrapping_scheme`] for one whose rest names another
+//! controller). The built-in registry has three: `exec:CMD ARGS...`, a controller in
+//! another process ([`super::external`]), started once per run; `fmu:PATH.fmu`, an
+//! FMI 2.0/3.0 co-simulation FMU, instantiated once per run (`control::fmu`, with the
+//! default feature `fmu`); and `smooth:NAME`, controller NAME with smoothed actuation
+//! ([`super::smooth`]). A user's crate adds its own the same way.
 
 use std::fmt;
 use std::path::{Path, PathBuf};
@@ -234,15 +237,136 @@ struct Entry {
     prepare: Box<PrepareFn>,
 }
 
-/// Controller names -> constructors, in registration order (and `exec:` names).
+/// What a scheme's constructor is given for a name of its scheme.
+pub struct SchemeRequest<'r> {
+    /// The whole name, e.g. `exec:python3 pi.py`.
+    pub name: &'r str,
+    /// The name after the scheme's prefix, e.g. `python3 pi.py`.
+    pub rest: &'r str,
+    /// The data directory and the vehicle the controller is for.
+    pub ctx: &'r SettingsContext<'r>,
+    /// The registry (a wrapping scheme prepares the controller it wraps through it).
+    pub registry: &'r ControllerRegistry,
+}
+
+type SchemeFn = dyn Fn(&SchemeRequest<'_>) -> Result<PreparedController, ControllerError> + Send + Sync;
+
+struct Scheme {
+    info: SchemeInfo,
+    prepare: Box<SchemeFn>,
+}
+
+/// A scheme as the name checks see it: its prefix, how its names read, whether its
+/// rest names another controller.
+#[derive(Debug, Clone, PartialEq, Eq)]
+struct SchemeInfo {
+    prefix: String,
+    usage: String,
+    wraps: bool,
+}
+
+/// Controller names -> constructors, in registration order, and the schemes that make
+/// the names not registered one by one.
 pub struct ControllerRegistry {
     entries: Vec<Entry>,
+    schemes: Vec<Scheme>,
     external: ExternalSettings,
+}
+
+/// The names a registry can make, without the registry: its registered names and its
+/// schemes (what a sweep file is checked against).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct KnownControllers {
+    names: Vec<String>,
+    schemes: Vec<SchemeInfo>,
+}
+
+impl KnownControllers {
+    /// `names` with the built-in registry's schemes (`exec:`, `fmu:`, `smooth:`).
+    pub fn with_builtin_schemes<S: AsRef<str>>(names: &[S]) -> Self {
+        Self {
+            names: names.iter().map(|n| n.as_ref().to_owned()).collect(),
+            schemes: builtin_schemes().into_iter().map(|s| s.info).collect(),
+        }
+    }
+
+    /// The registered names, in registration order.
+    pub fn names(&self) -> &[String] {
+        &self.names
+    }
+
+    /// Whether `name` names a controller: a registered one, or a name of a scheme (of a
+    /// wrapping scheme: one whose rest names a controller).
+    pub fn knows(&self, name: &str) -> bool {
+        if self.names.iter().any(|n| n == name) {
+            return true;
+        }
+        match self.scheme_of(name) {
+            Some((scheme, rest)) => !scheme.wraps || self.knows(rest),
+            None => false,
+        }
+    }
+
+    /// The scheme whose prefix `name` starts with (the longest), and the rest.
+    fn scheme_of<'n>(&self, name: &'n str) -> Option<(&SchemeInfo, &'n str)> {
+        self.schemes
+            .iter()
+            .filter_map(|s| name.strip_prefix(s.prefix.as_str()).map(|rest| (s, rest)))
+            .max_by_key(|(s, _)| s.prefix.len())
+    }
+
+    /// The names for an error message: the registered ones, then each scheme's usage
+    /// (`ga-sdc, pid, or exec:CMD ARGS... (a process), or ...`).
+    pub fn describe(&self) -> String {
+        let mut text = self.names.join(", ");
+        for s in &self.schemes {
+            text.push_str(&format!(", or {}", s.usage));
+        }
+        text
+    }
+}
+
+/// The built-in schemes: `exec:`, `fmu:` and `smooth:`.
+fn builtin_schemes() -> Vec<Scheme> {
+    let scheme = |prefix: &str, usage: &str, wraps: bool, prepare: Box<SchemeFn>| Scheme {
+        info: SchemeInfo {
+            prefix: prefix.to_owned(),
+            usage: usage.to_owned(),
+            wraps,
+        },
+        prepare,
+    };
+    vec![
+        scheme(
+            EXEC_PREFIX,
+            "exec:CMD ARGS... (a process)",
+            false,
+            Box::new(|r: &SchemeRequest<'_>| super::external::prepare(r.name, r.registry.external_settings())),
+        ),
+        scheme(
+            FMU_PREFIX,
+            "fmu:PATH.fmu (an FMU)",
+            false,
+            Box::new(|r: &SchemeRequest<'_>| prepare_fmu(r.name, r.ctx)),
+        ),
+        scheme(
+            SMOOTH_PREFIX,
+            "smooth:NAME (smoothed actuation)",
+            true,
+            Box::new(|r: &SchemeRequest<'_>| {
+                let inner = r.registry.prepare(r.rest, r.ctx)?;
+                Ok(super::smooth::prepare(r.name, r.ctx.data_dir, inner)?)
+            }),
+        ),
+    ]
 }
 
 impl fmt::Debug for ControllerRegistry {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.debug_list().entries(self.entries.iter().map(|e| &e.name)).finish()
+        f.debug_list()
+            .entries(self.entries.iter().map(|e| &e.name))
+            .entries(self.schemes.iter().map(|s| &s.info.usage))
+            .finish()
     }
 }
 
@@ -253,10 +377,12 @@ impl Default for ControllerRegistry {
 }
 
 impl ControllerRegistry {
-    /// A registry with no controllers.
+    /// A registry with no controllers and the built-in schemes (`exec:`, `fmu:`,
+    /// `smooth:`).
     pub fn empty() -> Self {
         Self {
             entries: Vec::new(),
+            schemes: builtin_schemes(),
             external: ExternalSettings::default(),
         }
     }
@@ -309,20 +435,65 @@ impl ControllerRegistry {
         })
     }
 
+    /// Registers a scheme: every name that starts with `prefix` (and is not
+    /// registered by name) is made by `prepare`, given the whole name and its rest.
+    /// `usage` says how its names read in error messages (`"ros:TOPIC (a ROS node)"`).
+    /// A scheme registered again under the same prefix replaces the earlier one.
+    pub fn register_scheme(
+        &mut self,
+        prefix: &str,
+        usage: &str,
+        prepare: impl Fn(&SchemeRequest<'_>) -> Result<PreparedController, ControllerError> + Send + Sync + 'static,
+    ) -> &mut Self {
+        self.add_scheme(prefix, usage, false, Box::new(prepare))
+    }
+
+    /// Registers a scheme whose rest names another controller (as `smooth:NAME`): a
+    /// name of it is known only when its rest is.
+    pub fn register_wrapping_scheme(
+        &mut self,
+        prefix: &str,
+        usage: &str,
+        prepare: impl Fn(&SchemeRequest<'_>) -> Result<PreparedController, ControllerError> + Send + Sync + 'static,
+    ) -> &mut Self {
+        self.add_scheme(prefix, usage, true, Box::new(prepare))
+    }
+
+    fn add_scheme(&mut self, prefix: &str, usage: &str, wraps: bool, prepare: Box<SchemeFn>) -> &mut Self {
+        let scheme = Scheme {
+            info: SchemeInfo {
+                prefix: prefix.to_owned(),
+                usage: usage.to_owned(),
+                wraps,
+            },
+            prepare,
+        };
+        match self.schemes.iter_mut().find(|s| s.info.prefix == prefix) {
+            Some(s) => *s = scheme,
+            None => self.schemes.push(scheme),
+        }
+        self
+    }
+
     /// The registered names, in registration order.
     pub fn names(&self) -> Vec<&str> {
         self.entries.iter().map(|e| e.name.as_str()).collect()
     }
 
-    /// Whether `name` names a controller among `registered`: one of them, an
-    /// `exec:CMD ARGS...` process, an `fmu:PATH.fmu`, or `smooth:NAME` of any (without
-    /// reading any settings).
-    pub fn names_controller(registered: &[String], name: &str) -> bool {
-        if registered.iter().any(|r| r == name) || name.starts_with(EXEC_PREFIX) || name.starts_with(FMU_PREFIX) {
-            return true;
+    /// The registered names and the schemes, as a value (what a sweep file is checked
+    /// against).
+    pub fn known(&self) -> KnownControllers {
+        KnownControllers {
+            names: self.entries.iter().map(|e| e.name.clone()).collect(),
+            schemes: self.schemes.iter().map(|s| s.info.clone()).collect(),
         }
-        name.strip_prefix(SMOOTH_PREFIX)
-            .is_some_and(|inner| Self::names_controller(registered, inner))
+    }
+
+    /// Whether `name` names a controller among `registered`, with the built-in
+    /// schemes: one of them, an `exec:CMD ARGS...` process, an `fmu:PATH.fmu`, or
+    /// `smooth:NAME` of any (without reading any settings).
+    pub fn names_controller(registered: &[String], name: &str) -> bool {
+        KnownControllers::with_builtin_schemes(registered).knows(name)
     }
 
     /// Whether `name` is registered.
@@ -349,39 +520,35 @@ impl ControllerRegistry {
             .map(|e| e.description.as_str())
     }
 
-    /// Reads and checks `name`'s settings for the vehicle in `ctx`.
-    /// A name `exec:CMD ARGS...` that is not registered is an external process
-    /// ([`super::external::prepare`]: CMD must exist).
+    /// Reads and checks `name`'s settings for the vehicle in `ctx`: a registered name's
+    /// constructor, else the scheme whose prefix the name starts with (the longest;
+    /// e.g. `exec:CMD ARGS...`, an external process: [`super::external::prepare`], CMD
+    /// must exist).
     pub fn prepare(&self, name: &str, ctx: &SettingsContext) -> Result<PreparedController, ControllerError> {
-        if let (false, Some(inner)) = (self.contains(name), name.strip_prefix(SMOOTH_PREFIX)) {
-            let inner = self.prepare(inner, ctx)?;
-            let mut prepared = super::smooth::prepare(name, ctx.data_dir, inner)?;
-            prepared.name = name.to_owned();
+        if let Some(entry) = self.entries.iter().find(|e| e.name == name) {
+            let mut prepared = (entry.prepare)(ctx)?;
+            prepared.name = entry.name.clone();
             return Ok(prepared);
         }
-        if !self.contains(name) && name.starts_with(EXEC_PREFIX) {
-            let mut prepared = super::external::prepare(name, &self.external)?;
-            prepared.name = name.to_owned();
-            return Ok(prepared);
-        }
-        if !self.contains(name) && name.starts_with(FMU_PREFIX) {
-            let mut prepared = prepare_fmu(name, ctx)?;
-            prepared.name = name.to_owned();
-            return Ok(prepared);
-        }
-        let entry = self
-            .entries
+        let scheme = self
+            .schemes
             .iter()
-            .find(|e| e.name == name)
-            .ok_or_else(|| ControllerError::Unknown {
+            .filter_map(|s| name.strip_prefix(s.info.prefix.as_str()).map(|rest| (s, rest)))
+            .max_by_key(|(s, _)| s.info.prefix.len());
+        let Some((scheme, rest)) = scheme else {
+            return Err(ControllerError::Unknown {
                 name: name.to_owned(),
-                known: format!(
-                    "{}, or {EXEC_PREFIX}CMD ARGS... (a process), or {FMU_PREFIX}PATH.fmu (an FMU), or {SMOOTH_PREFIX}NAME (smoothed actuation)",
-                    self.names().join(", ")
-                ),
-            })?;
-        let mut prepared = (entry.prepare)(ctx)?;
-        prepared.name = entry.name.clone();
+                known: self.known().describe(),
+            });
+        };
+        let request = SchemeRequest {
+            name,
+            rest,
+            ctx,
+            registry: self,
+        };
+        let mut prepared = (scheme.prepare)(&request)?;
+        prepared.name = name.to_owned();
         Ok(prepared)
     }
 

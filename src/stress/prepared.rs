@@ -129,7 +129,7 @@ impl PreparedSweep {
     /// starts. The sweep may use any controller in `registry` (and uses all of them
     /// when it names none).
     pub fn load(path: &Path, data_dir: &Path, registry: &ControllerRegistry) -> Result<Self, PrepareError> {
-        let sweep = Sweep::load(path, &registry.names())?;
+        let sweep = Sweep::load_known(path, &registry.known())?;
         // Errors in a file the sweep names say which key of the sweep named it.
         let at = |axis: &str, i: usize, name: &str| {
             let key = format!("{}: key `axes.{axis}[{i}]` = \"{name}\"", path.display());

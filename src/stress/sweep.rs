@@ -19,7 +19,7 @@ use serde::{Deserialize, Deserializer};
 
 pub use super::axes::{AxisKind, AxisName, AxisSpec, Names, RoadKind, AXES};
 use crate::config::{read_toml, Checker, ConfigError};
-use crate::control::{EXEC_PREFIX, FMU_PREFIX};
+use crate::control::KnownControllers;
 use crate::metrics::MetricName;
 
 /// Most runs a sweep may define.
@@ -455,7 +455,13 @@ impl Sweep {
     /// absent `controller` axis runs all of them, in this order. Names of data files
     /// (vehicles, scenarios) are checked by the caller, which loads them.
     pub fn load<S: AsRef<str>>(path: &Path, controllers: &[S]) -> Result<Self, ConfigError> {
-        let controllers: Vec<String> = controllers.iter().map(|s| s.as_ref().to_owned()).collect();
+        Self::load_known(path, &KnownControllers::with_builtin_schemes(controllers))
+    }
+
+    /// [`Sweep::load`] against a registry's names and schemes
+    /// ([`crate::control::ControllerRegistry::known`]): the `controller` axis may name
+    /// any controller the registry can make.
+    pub fn load_known(path: &Path, controllers: &KnownControllers) -> Result<Self, ConfigError> {
         let file: SweepFile = read_toml(path)?;
         let c = Checker::new(path);
         let samples = file.samples.unwrap_or(1);
@@ -505,8 +511,8 @@ impl Sweep {
         let mut axes = Vec::with_capacity(AXES.len());
         for name in AxisName::all() {
             let values = match file.axes.get(name.key()) {
-                Some(v) => parse_axis(&c, name, v, &controllers)?,
-                None => default_values(&c, name, &controllers)?,
+                Some(v) => parse_axis(&c, name, v, controllers)?,
+                None => default_values(&c, name, controllers)?,
             };
             axes.push(Axis { name, values });
         }
@@ -526,7 +532,7 @@ impl Sweep {
             .thresholds
             .iter()
             .enumerate()
-            .map(|(i, t)| parse_threshold(&c, i, t, &controllers))
+            .map(|(i, t)| parse_threshold(&c, i, t, controllers))
             .collect::<Result<Vec<_>, _>>()?;
         for (i, t) in thresholds.iter().enumerate() {
             check_threshold_names(&c, i, t, &axes)?;
@@ -657,11 +663,11 @@ fn axis_keys() -> String {
 }
 
 /// The names a text axis accepts (`None`: any, checked by the caller).
-fn allowed_names(names: Names, controllers: &[String]) -> Option<Vec<String>> {
+fn allowed_names(names: Names, controllers: &KnownControllers) -> Option<Vec<String>> {
     match names {
         Names::Files | Names::Roads => None,
         Names::Fixed(n) => Some(n.iter().map(|s| s.to_string()).collect()),
-        Names::Controllers => Some(controllers.to_vec()),
+        Names::Controllers => Some(controllers.names().to_vec()),
     }
 }
 
@@ -678,7 +684,7 @@ pub(super) fn absent_values(name: AxisName) -> AxisValues {
     }
 }
 
-fn default_values(c: &Checker, name: AxisName, controllers: &[String]) -> Result<AxisValues, ConfigError> {
+fn default_values(c: &Checker, name: AxisName, controllers: &KnownControllers) -> Result<AxisValues, ConfigError> {
     Ok(match *name.kind() {
         AxisKind::Text {
             default: Some(names), ..
@@ -741,7 +747,12 @@ fn bad_table(c: &Checker, key: &str, t: &toml::Table) -> ConfigError {
     )
 }
 
-fn parse_axis(c: &Checker, name: AxisName, v: &AxisFile, controllers: &[String]) -> Result<AxisValues, ConfigError> {
+fn parse_axis(
+    c: &Checker,
+    name: AxisName,
+    v: &AxisFile,
+    controllers: &KnownControllers,
+) -> Result<AxisValues, ConfigError> {
     let key = format!("axes.{}", name.key());
     match *name.kind() {
         AxisKind::Text { names, .. } => {
@@ -766,13 +777,13 @@ fn parse_axis(c: &Checker, name: AxisName, v: &AxisFile, controllers: &[String])
                 }
                 other => return Err(c.error(&key, other, "must be a list of names")),
             };
-            let external = matches!(names, Names::Controllers);
+            let known = matches!(names, Names::Controllers).then_some(controllers);
             let list = if matches!(names, Names::Files | Names::Roads) {
                 expand_globs(c, &key, list)?
             } else {
                 list
             };
-            text_values(c, &key, &list, allowed_names(names, controllers), external)
+            text_values(c, &key, &list, allowed_names(names, controllers), known)
         }
         AxisKind::Number { lo, hi, unit, .. } => {
             let values = match v {
@@ -939,7 +950,7 @@ fn text_values(
     key: &str,
     names: &[String],
     allowed: Option<Vec<String>>,
-    external: bool,
+    controllers: Option<&KnownControllers>,
 ) -> Result<AxisValues, ConfigError> {
     if names.is_empty() {
         return Err(c.error(key, "[]", "must list at least one name"));
@@ -947,21 +958,19 @@ fn text_values(
     let mut seen = HashSet::with_capacity(names.len());
     for (i, n) in names.iter().enumerate() {
         if let Some(allowed) = &allowed {
-            let ok = if external {
-                crate::control::ControllerRegistry::names_controller(allowed, n)
-            } else {
-                allowed.contains(n)
+            let ok = match controllers {
+                Some(known) => known.knows(n),
+                None => allowed.contains(n),
             };
             if !ok {
-                let or_exec = if external {
-                    format!(", or {EXEC_PREFIX}CMD ARGS... (a process), or {FMU_PREFIX}PATH.fmu (an FMU)")
-                } else {
-                    String::new()
+                let one_of = match controllers {
+                    Some(known) => known.describe(),
+                    None => allowed.join(", "),
                 };
                 return Err(c.error(
                     &format!("{key}[{i}]"),
                     format!("\"{n}\""),
-                    format!("must be one of {}{or_exec}", allowed.join(", ")),
+                    format!("must be one of {one_of}"),
                 ));
             }
         }
@@ -1029,14 +1038,19 @@ fn parse_filter(c: &Checker, k: &str, name: AxisName, rule: &FilterFile) -> Resu
     })
 }
 
-fn parse_threshold(c: &Checker, i: usize, t: &ThresholdFile, controllers: &[String]) -> Result<Threshold, ConfigError> {
+fn parse_threshold(
+    c: &Checker,
+    i: usize,
+    t: &ThresholdFile,
+    controllers: &KnownControllers,
+) -> Result<Threshold, ConfigError> {
     let key = |k: &str| format!("thresholds[{i}].{k}");
     if let Some(ctrl) = &t.controller {
-        if !crate::control::ControllerRegistry::names_controller(controllers, ctrl) {
+        if !controllers.knows(ctrl) {
             return Err(c.error(
                 &key("controller"),
                 format!("\"{ctrl}\""),
-                format!("must be one of {}", controllers.join(", ")),
+                format!("must be one of {}", controllers.names().join(", ")),
             ));
         }
     }
