@@ -25,6 +25,34 @@ fn leaf_at(dir: &TempDir, soc: f64) -> std::path::PathBuf {
     path
 }
 
+/// The vehicle file at `vehicle` driven by GA-SDC up the 5 % grade at cruise
+/// (`slope-5pct`, `cruise-60s`): the experiment and its outcome.
+fn climb(vehicle: &std::path::Path) -> (Experiment, gradbed::experiment::Outcome) {
+    let exp = Experiment::builder()
+        .data_dir(common::root())
+        .vehicle(vehicle.to_str().unwrap())
+        .terrain("slope-5pct")
+        .scenario("cruise-60s")
+        .build()
+        .unwrap();
+    let mut c = exp.controller(&common::registry(), "ga-sdc").unwrap();
+    let outcome = exp.run(&mut *c).unwrap();
+    (exp, outcome)
+}
+
+/// The run drew (net of regen) at most the open-circuit energy of `charge` (a fraction
+/// of the capacity) at state of charge `soc`, and more than 90 % of it.
+fn assert_drew_the_charge(exp: &Experiment, outcome: &gradbed::experiment::Outcome, soc: f64, charge: f64) {
+    let battery = exp.platform().vehicle.battery.as_ref().unwrap();
+    let ocv_bound_j = battery.ocv_v(soc) * charge * battery.capacity_ah * 3600.0;
+    let e = &outcome.summary.energy;
+    let drawn_j = (e.battery_discharge_mj.unwrap() - e.battery_regen_mj.unwrap()) * 1e6;
+    assert!(
+        drawn_j <= ocv_bound_j && drawn_j > 0.9 * ocv_bound_j,
+        "drew {drawn_j} J, bound {ocv_bound_j} J"
+    );
+}
+
 /// A Leaf starting with 0.2 % charge (59 Wh of its 30 kWh) climbing a 5 % grade at
 /// cruise: the state of charge reaches 0 within the run and the run ends there as a
 /// battery-empty failure naming the distance driven; the charge drawn is the
@@ -33,16 +61,11 @@ fn leaf_at(dir: &TempDir, soc: f64) -> std::path::PathBuf {
 #[test]
 fn an_empty_battery_ends_the_run() {
     let dir = TempDir::new().unwrap();
-    let exp = Experiment::builder()
-        .data_dir(common::root())
-        .vehicle(leaf_at(&dir, 0.002).to_str().unwrap())
-        .terrain("slope-5pct")
-        .scenario("cruise-60s")
-        .build()
-        .unwrap();
-    let mut c = exp.controller(&common::registry(), "ga-sdc").unwrap();
-    let outcome = exp.run(&mut *c).unwrap();
-    let failure = outcome.failure.expect("the battery should run out within the run");
+    let (exp, outcome) = climb(&leaf_at(&dir, 0.002));
+    let failure = outcome
+        .failure
+        .clone()
+        .expect("the battery should run out within the run");
     let SimErrorKind::BatteryEmpty { distance_m, .. } = failure.kind else {
         panic!("expected an empty battery, got {failure}");
     };
@@ -55,14 +78,7 @@ fn an_empty_battery_ends_the_run() {
     );
     assert!(failure.t_s < 55.0 && distance_m > 10.0, "{failure}");
     assert_eq!(s.energy.final_soc, Some(0.0));
-    let battery = exp.platform().vehicle.battery.as_ref().unwrap();
-    let charge_c = 0.002 * battery.capacity_ah * 3600.0;
-    let ocv_bound_j = battery.ocv_v(0.002) * charge_c;
-    let drawn_j = (s.energy.battery_discharge_mj.unwrap() - s.energy.battery_regen_mj.unwrap()) * 1e6;
-    assert!(
-        drawn_j <= ocv_bound_j && drawn_j > 0.9 * ocv_bound_j,
-        "drew {drawn_j} J, bound {ocv_bound_j} J"
-    );
+    assert_drew_the_charge(&exp, &outcome, 0.002, 0.002);
 }
 
 /// A battery with a reserve (`min_soc = 0.05`) is empty at 5 %: the Leaf starting at
@@ -78,17 +94,10 @@ fn a_reserve_is_where_the_battery_is_empty() {
     let with_reserve = |soc_line: &str| text.replace("initial_soc = 0.052", &format!("{soc_line}\nmin_soc = 0.05"));
     let path = dir.path().join("leaf-reserve.toml");
     fs::write(&path, with_reserve("initial_soc = 0.052")).unwrap();
-    let exp = Experiment::builder()
-        .data_dir(common::root())
-        .vehicle(path.to_str().unwrap())
-        .terrain("slope-5pct")
-        .scenario("cruise-60s")
-        .build()
-        .unwrap();
-    let mut c = exp.controller(&common::registry(), "ga-sdc").unwrap();
-    let outcome = exp.run(&mut *c).unwrap();
+    let (exp, outcome) = climb(&path);
     let failure = outcome
         .failure
+        .clone()
         .expect("the battery should reach its reserve within the run");
     assert!(
         matches!(failure.kind, SimErrorKind::BatteryEmpty { min_soc, .. } if min_soc == 0.05),
@@ -101,13 +110,7 @@ fn a_reserve_is_where_the_battery_is_empty() {
     let s = &outcome.summary;
     let final_soc = s.energy.final_soc.unwrap();
     assert!((0.0499..=0.05).contains(&final_soc), "{final_soc}");
-    let battery = exp.platform().vehicle.battery.as_ref().unwrap();
-    let ocv_bound_j = battery.ocv_v(0.052) * 0.002 * battery.capacity_ah * 3600.0;
-    let drawn_j = (s.energy.battery_discharge_mj.unwrap() - s.energy.battery_regen_mj.unwrap()) * 1e6;
-    assert!(
-        drawn_j <= ocv_bound_j && drawn_j > 0.9 * ocv_bound_j,
-        "drew {drawn_j} J, bound {ocv_bound_j} J"
-    );
+    assert_drew_the_charge(&exp, &outcome, 0.052, 0.002);
     fs::write(&path, with_reserve("initial_soc = 0.05")).unwrap();
     let e = gradbed::platform::Platform::load(&path).err().unwrap().to_string();
     assert!(

@@ -94,25 +94,7 @@ impl Settings {
         route: Option<Vec<String>>,
         route_length_m: Option<f64>,
     ) -> Result<Self, String> {
-        use gradbed::terrain::opendrive::{RouteSpec, Selection};
-        let route = match (route, route_length_m) {
-            (Some(_), Some(_)) => return Err("route and route_length_m: give one of them, not both".into()),
-            (Some(ids), None) => RouteSpec::Roads(ids),
-            (None, Some(m)) if !(m.is_finite() && m > 0.0 && m <= gradbed::terrain::opendrive::MAX_ROUTE_LENGTH_M) => {
-                return Err(format!(
-                    "route_length_m = {m}: must be in (0, {}] m",
-                    gradbed::terrain::opendrive::MAX_ROUTE_LENGTH_M
-                ))
-            }
-            (None, Some(m)) => RouteSpec::Length(m),
-            (None, None) if road_id.is_none() => return Ok(self),
-            (None, None) => RouteSpec::Single,
-        };
-        self.road_selection = Some(Selection {
-            road_id,
-            route,
-            road_width_m: None,
-        });
+        self.road_selection = gradbed::terrain::opendrive::Selection::from_parts(road_id, route, route_length_m, None)?;
         Ok(self)
     }
 

@@ -6,7 +6,7 @@ use std::time::Instant;
 use anyhow::Context as _;
 use clap::Args;
 
-use super::{f64_in, CliError, Context, RoadSelectionFrom};
+use super::{f64_in, CliError, Context};
 use crate::control::lateral::{PathFollowerKind, SteeringGeometry};
 use crate::estimation::localization::{LocalizationParams, Localizer};
 use crate::experiment::FixedPedals;
@@ -139,7 +139,7 @@ pub(super) fn drive(args: DriveArgs, ctx: &Context) -> Result<(), CliError> {
         .experiment()
         .vehicle(&args.vehicle)
         .terrain(&args.terrain)
-        .road_selection_from(&args.road)
+        .road_selection(args.road.selection()?)
         .open_loop()
         .duration_s(args.duration_s)
         .initial_speed_mps(args.initial_speed_mps)
@@ -221,7 +221,7 @@ pub(super) fn bench(args: BenchArgs, ctx: &Context) -> Result<(), CliError> {
         .experiment()
         .vehicle(&args.vehicle)
         .terrain(&args.terrain)
-        .road_selection_from(&args.road)
+        .road_selection(args.road.selection()?)
         .physics_rate_hz(args.physics_rate_hz)
         .path_follower(PathFollowerKind::Controller)
         .build()

@@ -315,35 +315,16 @@ pub struct RoadArgs {
 }
 
 impl RoadArgs {
-    /// The selection these flags make, `None` when none is given.
-    pub fn selection(&self) -> Option<crate::terrain::opendrive::Selection> {
-        use crate::terrain::opendrive::{RouteSpec, Selection};
-        let route = match (&self.route, self.route_length_m) {
-            (Some(ids), _) => RouteSpec::Roads(ids.clone()),
-            (None, Some(m)) => RouteSpec::Length(m),
-            (None, None) if self.road_id.is_none() && self.road_width_m.is_none() => return None,
-            (None, None) => RouteSpec::Single,
-        };
-        Some(Selection {
-            road_id: self.road_id.clone(),
-            route,
-            road_width_m: self.road_width_m,
-        })
-    }
-}
-
-/// [`RoadArgs`] onto an [`ExperimentBuilder`].
-trait RoadSelectionFrom {
-    /// The builder with `road`'s selection, if it makes one.
-    fn road_selection_from(self, road: &RoadArgs) -> Self;
-}
-
-impl RoadSelectionFrom for ExperimentBuilder {
-    fn road_selection_from(self, road: &RoadArgs) -> Self {
-        match road.selection() {
-            Some(selection) => self.road_selection(selection),
-            None => self,
-        }
+    /// The selection these flags make, `None` when none is given (clap has already
+    /// kept `--route` and `--route-length` apart and the length in range).
+    pub fn selection(&self) -> Result<Option<crate::terrain::opendrive::Selection>, CliError> {
+        crate::terrain::opendrive::Selection::from_parts(
+            self.road_id.clone(),
+            self.route.clone(),
+            self.route_length_m,
+            self.road_width_m,
+        )
+        .map_err(|e| CliError::bad_input(anyhow::anyhow!(e)))
     }
 }
 

@@ -7,7 +7,7 @@ use std::path::PathBuf;
 use anyhow::Context as _;
 use clap::Args;
 
-use super::{CliError, Context, RoadSelectionFrom};
+use super::{CliError, Context};
 use crate::closed_loop::{CONTROL_RATE_RANGE_HZ, DEFAULT_CONTROL_RATE_HZ};
 use crate::control::external::DEFAULT_STEP_TIMEOUT_S;
 use crate::control::lateral::PathFollowerKind;
@@ -329,7 +329,7 @@ pub(super) fn run(args: RunArgs, ctx: &Context) -> Result<(), CliError> {
             if let Some(terrain) = &args.terrain {
                 builder = builder.terrain(terrain);
             }
-            builder = builder.road_selection_from(&args.road);
+            builder = builder.road_selection(args.road.selection()?);
             if let Some(rho) = args.air_density_kgpm3 {
                 builder = builder.air_density_kgpm3(rho);
             }

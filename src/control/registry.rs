@@ -286,7 +286,7 @@ impl KnownControllers {
     pub fn with_builtin_schemes<S: AsRef<str>>(names: &[S]) -> Self {
         Self {
             names: names.iter().map(|n| n.as_ref().to_owned()).collect(),
-            schemes: builtin_schemes().into_iter().map(|s| s.info).collect(),
+            ..ControllerRegistry::empty().known()
         }
     }
 
@@ -309,10 +309,7 @@ impl KnownControllers {
 
     /// The scheme whose prefix `name` starts with (the longest), and the rest.
     fn scheme_of<'n>(&self, name: &'n str) -> Option<(&SchemeInfo, &'n str)> {
-        self.schemes
-            .iter()
-            .filter_map(|s| name.strip_prefix(s.prefix.as_str()).map(|rest| (s, rest)))
-            .max_by_key(|(s, _)| s.prefix.len())
+        longest_prefix(&self.schemes, |s| s, name)
     }
 
     /// The names for an error message: the registered ones, then each scheme's usage
@@ -326,39 +323,17 @@ impl KnownControllers {
     }
 }
 
-/// The built-in schemes: `exec:`, `fmu:` and `smooth:`.
-fn builtin_schemes() -> Vec<Scheme> {
-    let scheme = |prefix: &str, usage: &str, wraps: bool, prepare: Box<SchemeFn>| Scheme {
-        info: SchemeInfo {
-            prefix: prefix.to_owned(),
-            usage: usage.to_owned(),
-            wraps,
-        },
-        prepare,
-    };
-    vec![
-        scheme(
-            EXEC_PREFIX,
-            "exec:CMD ARGS... (a process)",
-            false,
-            Box::new(|r: &SchemeRequest<'_>| super::external::prepare(r.name, r.registry.external_settings())),
-        ),
-        scheme(
-            FMU_PREFIX,
-            "fmu:PATH.fmu (an FMU)",
-            false,
-            Box::new(|r: &SchemeRequest<'_>| prepare_fmu(r.name, r.ctx)),
-        ),
-        scheme(
-            SMOOTH_PREFIX,
-            "smooth:NAME (smoothed actuation)",
-            true,
-            Box::new(|r: &SchemeRequest<'_>| {
-                let inner = r.registry.prepare(r.rest, r.ctx)?;
-                Ok(super::smooth::prepare(r.name, r.ctx.data_dir, inner)?)
-            }),
-        ),
-    ]
+/// The item of `items` whose scheme's prefix `name` starts with (the longest), and the
+/// rest of the name.
+fn longest_prefix<'i, 'n, T>(
+    items: &'i [T],
+    info: impl Fn(&T) -> &SchemeInfo,
+    name: &'n str,
+) -> Option<(&'i T, &'n str)> {
+    items
+        .iter()
+        .filter_map(|item| name.strip_prefix(info(item).prefix.as_str()).map(|rest| (item, rest)))
+        .max_by_key(|(item, _)| info(item).prefix.len())
 }
 
 impl fmt::Debug for ControllerRegistry {
@@ -380,11 +355,22 @@ impl ControllerRegistry {
     /// A registry with no controllers and the built-in schemes (`exec:`, `fmu:`,
     /// `smooth:`).
     pub fn empty() -> Self {
-        Self {
+        let mut r = Self {
             entries: Vec::new(),
-            schemes: builtin_schemes(),
+            schemes: Vec::new(),
             external: ExternalSettings::default(),
-        }
+        };
+        r.register_scheme(EXEC_PREFIX, "exec:CMD ARGS... (a process)", |req| {
+            super::external::prepare(req.name, req.registry.external_settings())
+        });
+        r.register_scheme(FMU_PREFIX, "fmu:PATH.fmu (an FMU)", |req| {
+            prepare_fmu(req.name, req.ctx)
+        });
+        r.register_wrapping_scheme(SMOOTH_PREFIX, "smooth:NAME (smoothed actuation)", |req| {
+            let inner = req.registry.prepare(req.rest, req.ctx)?;
+            Ok(super::smooth::prepare(req.name, req.ctx.data_dir, inner)?)
+        });
+        r
     }
 
     /// The controllers gradbed ships: `ga-sdc`, `pid`, `pid-ff`, `mpc`, `ga-sdc-adaptive`,
@@ -530,12 +516,7 @@ impl ControllerRegistry {
             prepared.name = entry.name.clone();
             return Ok(prepared);
         }
-        let scheme = self
-            .schemes
-            .iter()
-            .filter_map(|s| name.strip_prefix(s.info.prefix.as_str()).map(|rest| (s, rest)))
-            .max_by_key(|(s, _)| s.info.prefix.len());
-        let Some((scheme, rest)) = scheme else {
+        let Some((scheme, rest)) = longest_prefix(&self.schemes, |s| &s.info, name) else {
             return Err(ControllerError::Unknown {
                 name: name.to_owned(),
                 known: self.known().describe(),

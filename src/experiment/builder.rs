@@ -128,9 +128,9 @@ impl ExperimentBuilder {
 
     /// The road or route to drive when the terrain file is an OpenDRIVE map (`.xodr`),
     /// instead of its first road (the CLI's `--road-id`, `--route`,
-    /// `--route-length`); refused for any other terrain.
-    pub fn road_selection(mut self, selection: crate::terrain::opendrive::Selection) -> Self {
-        self.road_selection = Some(selection);
+    /// `--route-length`; `None`: the first road); refused for any other terrain.
+    pub fn road_selection(mut self, selection: impl Into<Option<crate::terrain::opendrive::Selection>>) -> Self {
+        self.road_selection = selection.into();
         self
     }
 

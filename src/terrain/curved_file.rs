@@ -178,6 +178,16 @@ pub(super) fn max_curvature_1pm(road_width_m: f64) -> f64 {
     1.0 / road_width_m
 }
 
+/// The widest strip a bend of `curvature_1pm` takes without folding, m (the inverse of
+/// [`max_curvature_1pm`]; unbounded on a straight).
+pub(super) fn widest_strip_m(curvature_1pm: f64) -> f64 {
+    if curvature_1pm > 0.0 {
+        1.0 / curvature_1pm
+    } else {
+        f64::INFINITY
+    }
+}
+
 /// Checks a geometry's length and curvatures against the road's width.
 pub(super) fn check_curve(
     c: &Checker,

@@ -40,8 +40,8 @@ use serde::Deserialize;
 use super::centerline::{Centerline, CenterlineError, Curve, Geometry, MAX_ABS_CURVATURE_1PM};
 use super::curved::{CubicProfile, CubicSection, CurvedRoad};
 use super::curved_file::{
-    check_curve, check_profile_values, check_profiles, cubic_profile, max_curvature_1pm, rekey, stem, Keys,
-    MAX_ABS_ELEVATION_M, MAX_ABS_SUPERELEVATION_RAD, XODR_KEYS,
+    check_curve, check_profile_values, check_profiles, cubic_profile, max_curvature_1pm, rekey, stem, widest_strip_m,
+    Keys, MAX_ABS_ELEVATION_M, MAX_ABS_SUPERELEVATION_RAD, XODR_KEYS,
 };
 use super::file::ROAD_WIDTH_RANGE_M;
 use super::{Surface, RUN_UP_M};
@@ -107,6 +107,35 @@ pub struct Selection {
     /// The strip's width, m, instead of the driving lanes' and their shoulders' (a
     /// road file's `road_width_m`, the CLI's `--road-width`).
     pub road_width_m: Option<f64>,
+}
+
+impl Selection {
+    /// The selection that loose settings make (the CLI's `--road-id`, `--route`,
+    /// `--route-length`, `--road-width`; Python's keywords): `None` when none is given.
+    /// Both a route and a route length, or a length outside (0, [`MAX_ROUTE_LENGTH_M`]],
+    /// is an error naming the setting (the road width is checked when the map is read).
+    pub fn from_parts(
+        road_id: Option<String>,
+        route: Option<Vec<String>>,
+        route_length_m: Option<f64>,
+        road_width_m: Option<f64>,
+    ) -> Result<Option<Self>, String> {
+        let route = match (route, route_length_m) {
+            (Some(_), Some(_)) => return Err("route and route_length_m: give one of them, not both".into()),
+            (Some(ids), None) => RouteSpec::Roads(ids),
+            (None, Some(m)) if !(m > 0.0 && m <= MAX_ROUTE_LENGTH_M) => {
+                return Err(format!("route_length_m = {m}: must be in (0, {MAX_ROUTE_LENGTH_M}] m"))
+            }
+            (None, Some(m)) => RouteSpec::Length(m),
+            (None, None) if road_id.is_none() && road_width_m.is_none() => return Ok(None),
+            (None, None) => RouteSpec::Single,
+        };
+        Ok(Some(Self {
+            road_id,
+            route,
+            road_width_m,
+        }))
+    }
 }
 
 /// How a route goes on from its first road.
@@ -1145,8 +1174,7 @@ impl<'a, 'input> Map<'a, 'input> {
         // The lanes outside the driving ones as shoulders, as wide as the bends let the
         // strip be (a given width is taken as it is).
         if let (None, Some(widths)) = (road_width_m, width_m) {
-            let fold_limit_m = if k > 0.0 { 1.0 / k } else { f64::INFINITY };
-            let room_m = 0.5 * (fold_limit_m.min(ROAD_WIDTH_RANGE_M.1) - road.road_width_m);
+            let room_m = 0.5 * (widest_strip_m(k).min(ROAD_WIDTH_RANGE_M.1) - road.road_width_m);
             let shoulder_m = widths.shoulder_m.min(room_m).max(0.0);
             if shoulder_m > 0.0 {
                 road.description.push_str(&format!(
