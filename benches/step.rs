@@ -2,17 +2,19 @@
 //! undulating road at pedal 0.7 from a state 20 s into that drive (about 16 m/s):
 //!
 //! - `contact_query`: the four suspension rays against the heightfield, with their
-//!   one-triangle caches (`Simulation::probe_wheel_contacts`); the chassis does not
-//!   move, so every ray hits its cached triangle;
+//!   one-triangle caches (`Simulation::probe_wheel_contacts`, with the `bench-probes`
+//!   feature); the chassis does not move, so every ray hits its cached triangle;
 //! - `tire_straight`, `tire_cornering`: the PAC2002 forces with combined slip and the
 //!   deflections' advance of four wheels at once, as the step evaluates them
 //!   (`TireState::forces_and_spin_bounds`, `TireState::advance_all`), at a drive slip
 //!   with and without a small slip angle; `..._one_by_one` the same wheel by wheel
 //!   (`TireState::forces_and_spin_bound`, `TireState::advance`);
-//! - `powertrain`: the actuators and the motor (`Simulation::advance_powertrain_alone`);
+//! - `powertrain`: the actuators, the motor and the brake blending
+//!   (`vehicle::drive::DriveState::advance`, the wheels at the drive's spin);
 //! - `full_step`: one `Simulation::step`.
 //!
-//! `cargo bench --bench step`; docs/performance.md gives the figures.
+//! `cargo bench --bench step --features bench-probes` (without the feature, all but
+//! `contact_query`); docs/performance.md gives the figures.
 
 use std::hint::black_box;
 use std::path::Path;
@@ -23,6 +25,7 @@ use gradbed::run_loop::{run_open_loop, RunPeriods};
 use gradbed::sim::{SimConfig, Simulation};
 use gradbed::terrain::Terrain;
 use gradbed::types::PedalCommand;
+use gradbed::vehicle::drive::DriveState;
 use gradbed::vehicle::tire::{TireInput, TireState};
 use gradbed::vehicle::VehicleParams;
 
@@ -49,12 +52,20 @@ fn step_parts(c: &mut Criterion) {
     let command = PedalCommand::pedals(0.7, 0.0);
     let mut group = c.benchmark_group("step");
 
-    let mut sim = sim_at_20s(&vehicle, &terrain);
-    group.bench_function("contact_query", |b| b.iter(|| black_box(sim.probe_wheel_contacts())));
+    #[cfg(feature = "bench-probes")]
+    {
+        let mut sim = sim_at_20s(&vehicle, &terrain);
+        group.bench_function("contact_query", |b| b.iter(|| black_box(sim.probe_wheel_contacts())));
+    }
 
-    let mut sim = sim_at_20s(&vehicle, &terrain);
+    let sim = sim_at_20s(&vehicle, &terrain);
+    let omegas_radps = sim.state().wheels.map(|w| w.omega_radps);
+    let mut drive = DriveState::new(&vehicle, sim.dt_s());
     group.bench_function("powertrain", |b| {
-        b.iter(|| black_box(sim.advance_powertrain_alone(&command)))
+        b.iter(|| {
+            drive.advance(&vehicle, &command, omegas_radps, 1e-3);
+            black_box(drive.step().drive_torque_per_wheel_nm)
+        })
     });
 
     let mut sim = sim_at_20s(&vehicle, &terrain);

@@ -30,7 +30,7 @@ use serde::Serialize;
 use serde_json::Value;
 
 use super::model::LongitudinalModel;
-use super::registry::{ControllerError, PreparedController};
+use super::prepared::{ControllerError, PreparedController};
 use super::{ControlOutput, Controller, RunInfo};
 use crate::estimation::Measurements;
 use crate::plan::{Plan, PlanClock};

@@ -3,16 +3,21 @@
 //! A controller sees a [`Plan`] and the car's [`Measurements`] and nothing else: no
 //! simulator type appears in [`Controller`]'s methods.
 //!
-//! | module | controller |
+//! | module | what it holds |
 //! |---|---|
 //! | [`ga_sdc`] | the paper's gradient-aware shrinking-domain controller |
+//! | [`adaptive`] | GA-SDC with an online estimate of the car's mass and resistance |
 //! | [`pid`] | the flat-tuned PID baseline, and the PID with slope feedforward |
 //! | [`mpc`] | a linear MPC solved as a QP every step (active set; Clarabel as reference) |
+//! | [`autoware`] | a re-implementation of Autoware's longitudinal PID (`autoware-pid`) |
+//! | [`smooth`] | `smooth:NAME`: any controller with smoothed actuation |
 //! | [`model`] | the controllers' shared model of the car: force <-> pedals |
-//! | [`registry`] | controller names -> constructors, open to a user's controllers |
+//! | [`lateral`] | the path followers (pure pursuit, Stanley) that steer along the road |
+//! | [`prepared`] | what constructors make and need: settings' context, prepared controller, errors |
+//! | [`registry`] | controller names and name schemes -> constructors, open to a user's controllers |
 //! | [`external`] | a controller in another process (`exec:CMD ARGS`), newline-delimited JSON over its stdin/stdout |
 //! | `fmu` | a controller packaged as an FMI 2.0/3.0 co-simulation FMU (`fmu:PATH.fmu`; feature `fmu`) |
-
+//! | this file | the [`Controller`] trait, its output and the run's information |
 pub mod adaptive;
 pub mod autoware;
 pub mod external;
@@ -23,6 +28,7 @@ pub mod lateral;
 pub mod model;
 pub mod mpc;
 pub mod pid;
+pub mod prepared;
 pub mod registry;
 pub mod smooth;
 

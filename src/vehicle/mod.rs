@@ -7,15 +7,19 @@
 //! | [`brake`] | brake map and per-wheel brake torque |
 //! | [`actuator`] | pedal lag and rate limit |
 //! | [`steering`] | steering actuator, Ackermann geometry |
-//! | [`electric`] | regenerative brake blending, the traction battery |
+//! | [`electric`] | regenerative brake blending's and the traction battery's parameters |
+//! | [`drive`] | the powertrain's step: actuators, motor under battery limits, regen, charge |
+//! | [`wheel_spin`] | a wheel's spin update and its stability number |
 //! | this file | chassis, suspension and wheel parameters, loading and checks |
 
 pub mod actuator;
 pub mod brake;
+pub mod drive;
 pub mod electric;
 pub mod powertrain;
 pub mod steering;
 pub mod tire;
+pub mod wheel_spin;
 
 use serde::Deserialize;
 

@@ -63,14 +63,14 @@ use api::{Binary, Instance, ParamValue};
 use description::{Dims, ModelDescription, UnitDef, VarType, Variable, DIMLESS};
 
 use super::model::LongitudinalModel;
-use super::registry::{ControllerError, PreparedController, SettingsContext};
+use super::prepared::{ControllerError, PreparedController, SettingsContext};
 use super::{ControlOutput, Controller};
 use crate::config::{read_toml, Checker};
 use crate::estimation::Measurements;
 use crate::plan::{Plan, PlanClock};
 use crate::types::PedalCommand;
 
-pub use super::registry::FMU_PREFIX;
+pub use super::prepared::FMU_PREFIX;
 
 /// The suffix of the mapping file beside an FMU: `NAME.fmu` -> `NAME.mapping.toml`.
 pub const MAPPING_SUFFIX: &str = ".mapping.toml";
