@@ -365,6 +365,7 @@ fn prepare_fmu(name: &str, _ctx: &SettingsContext) -> Result<PreparedController,
 #[cfg(test)]
 mod tests {
     use super::*;
+    use std::path::Path;
 
     #[test]
     fn builtins_in_order_and_unknown_names_listed() {
