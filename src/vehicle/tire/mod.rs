@@ -12,10 +12,20 @@
 //! `sigma_x / |v_x|`; at standstill the patch is a spring of stiffness `K_x / sigma_x`,
 //! so nothing is singular, a braked car rests on the deflection instead of creeping,
 //! and a low-speed damper (fading out above `low_speed_mps`) stops that spring ringing.
+//!
+//! The evaluation here is the fast one: stage by stage across a car's tires, with the
+//! `libm` crate's functions and, for small arguments, their Taylor series (`series`).
+//! The tests check it against a plain textbook PAC2002 (`textbook`, test-only, std's
+//! functions): within 1e-12 of `max(|value|, 1)` over a grid of slips, loads and
+//! friction scales.
 
 use serde::Deserialize;
 
 use crate::config::{check, Checker, ConfigError};
+
+mod series;
+
+use series::{atan, cos, exp, expm1, sin};
 
 /// PAC2002 coefficients (longitudinal and lateral pure slip, combined slip) and the
 /// transient-model parameters.
@@ -440,7 +450,7 @@ impl TireParams {
 /// libm calls are independent of one another and the processor overlaps their
 /// latencies (each tire's value is the bits of its own evaluation). The longitudinal and
 /// the lateral pure-slip forces both take it, with [`atan`] and [`sin`] (their series
-/// below [`SERIES_BOUND`]: a straight run's lateral arguments, an undriven wheel's
+/// below [`series::SERIES_BOUND`]: a straight run's lateral arguments, an undriven wheel's
 /// longitudinal ones).
 #[inline(always)]
 fn magic_formula_n<const N: usize>(b_x: [f64; N], c: f64, e: [f64; N], d: [f64; N], s_v: [f64; N]) -> [f64; N] {
@@ -700,110 +710,6 @@ impl TireState {
     }
 }
 
-// The tire's transcendental functions are the `libm` crate's (Rust's port of musl's),
-// not the platform's: within an ulp like glibc's, without glibc's save and restore of
-// the rounding mode around each call (a fifth of its instructions), and the same bits on
-// every machine rather than glibc's choice of code by processor.
-
-/// Below this magnitude [`atan`], [`sin`] and [`cos`] take their Taylor series (to
-/// x^13, x^9 and x^8), whose first term left out is under 1e-18 of the value (a
-/// hundredth of an f64's rounding): the same value as libm's to rounding, within an ulp
-/// (a unit test checks), in a dozen multiplications instead of a call. The lateral
-/// terms of a car running straight (slip angles of 1e-9 and less) and an undriven
-/// wheel's longitudinal ones (slip ratios near 1e-3) take them.
-const SERIES_BOUND: f64 = 1.0 / 16.0;
-
-/// Below this magnitude the series stop after their first two coefficients (at x^5,
-/// x^4 for [`cos`]), their first term left out again under 1e-18 of the value: a
-/// straight run's lateral terms.
-const SHORT_SERIES_BOUND: f64 = 1e-3;
-
-/// `atan(x) = x - x tail(x^2)`: the tail's coefficients, 1/3, -1/5, ..., -1/13.
-const ATAN_TAIL: [f64; 6] = [1.0 / 3.0, -1.0 / 5.0, 1.0 / 7.0, -1.0 / 9.0, 1.0 / 11.0, -1.0 / 13.0];
-/// `sin(x) = x - x tail(x^2)`: 1/3!, -1/5!, 1/7!, -1/9!.
-const SIN_TAIL: [f64; 4] = [1.0 / 6.0, -1.0 / 120.0, 1.0 / 5040.0, -1.0 / 362_880.0];
-/// `cos(x) = 1 - tail(x^2)`, the tail over x^2: 1/2!, -1/4!, 1/6!, -1/8!.
-const COS_TAIL: [f64; 4] = [0.5, -1.0 / 24.0, 1.0 / 720.0, -1.0 / 40_320.0];
-/// `expm1(x) = x + x (x p(x))`: p's coefficients, 1/2!, 1/3!, ..., 1/11!.
-const EXPM1_TAIL: [f64; 10] = [
-    1.0 / 2.0,
-    1.0 / 6.0,
-    1.0 / 24.0,
-    1.0 / 120.0,
-    1.0 / 720.0,
-    1.0 / 5040.0,
-    1.0 / 40_320.0,
-    1.0 / 362_880.0,
-    1.0 / 3_628_800.0,
-    1.0 / 39_916_800.0,
-];
-
-/// The polynomial `c[0] + y (c[1] + y (c[2] + ...))`, by Horner's scheme.
-#[inline(always)]
-fn horner(y: f64, c: &[f64]) -> f64 {
-    let (&last, rest) = c.split_last().expect("a polynomial has a coefficient");
-    rest.iter().rev().fold(last, |p, &ck| ck + y * p)
-}
-
-/// A [`SERIES_BOUND`] series' tail at `x`: its table `c` evaluated in `x^2`, short
-/// below [`SHORT_SERIES_BOUND`]; `None` at and past the bound (libm's turn).
-#[inline(always)]
-fn series_tail(x: f64, c: &[f64]) -> Option<f64> {
-    let x2 = x * x;
-    if x.abs() < SHORT_SERIES_BOUND {
-        Some(x2 * horner(x2, &c[..2]))
-    } else if x.abs() < SERIES_BOUND {
-        Some(x2 * horner(x2, c))
-    } else {
-        None
-    }
-}
-
-/// `atan(x)` (the `libm` crate's), by its series below [`SERIES_BOUND`].
-#[inline]
-fn atan(x: f64) -> f64 {
-    series_tail(x, &ATAN_TAIL).map_or_else(|| libm::atan(x), |tail| x - x * tail)
-}
-
-/// `sin(x)` (the `libm` crate's), by its series below [`SERIES_BOUND`].
-#[inline]
-fn sin(x: f64) -> f64 {
-    series_tail(x, &SIN_TAIL).map_or_else(|| libm::sin(x), |tail| x - x * tail)
-}
-
-/// `cos(x)` (the `libm` crate's), by its series below [`SERIES_BOUND`].
-#[inline]
-fn cos(x: f64) -> f64 {
-    series_tail(x, &COS_TAIL).map_or_else(|| libm::cos(x), |tail| 1.0 - tail)
-}
-
-/// Below this magnitude [`expm1`] takes its Taylor series (to x^11), whose first term
-/// left out is under 1e-18 of the value: a relaxation's decay over a step up to
-/// `|v| dt / sigma = 1/8` (a 0.25 m relaxation length at 31 m/s and 1 kHz).
-const EXPM1_SERIES_BOUND: f64 = 1.0 / 8.0;
-
-/// `exp(x) - 1` (the `libm` crate's), by its series below [`EXPM1_SERIES_BOUND`]: the
-/// same value to rounding, within an ulp (a unit test checks).
-#[inline]
-fn expm1(x: f64) -> f64 {
-    if x.abs() < EXPM1_SERIES_BOUND {
-        x + x * (x * horner(x, &EXPM1_TAIL))
-    } else {
-        libm::expm1(x)
-    }
-}
-
-/// `exp(x)` (the `libm` crate's), as `1 + expm1(x)` by [`expm1`]'s series below
-/// [`EXPM1_SERIES_BOUND`] (the load decay of the slip stiffness near the nominal load).
-#[inline]
-fn exp(x: f64) -> f64 {
-    if x.abs() < EXPM1_SERIES_BOUND {
-        1.0 + expm1(x)
-    } else {
-        libm::exp(x)
-    }
-}
-
 /// `cos(atan(x))`, as `1 / sqrt(1 + x^2)`.
 #[inline]
 fn cos_atan(x: f64) -> f64 {
@@ -860,190 +766,9 @@ impl Relaxation {
     }
 }
 
+// The plain PAC2002 evaluation the tests take as the reference.
 #[cfg(test)]
-mod tests {
-    use super::*;
+mod textbook;
 
-    pub(crate) fn params() -> TireParams {
-        TireParams {
-            nominal_load_n: 3000.0,
-            p_cx1: 1.65,
-            p_dx1: 1.0,
-            p_dx2: 0.0,
-            p_ex1: -0.5,
-            p_ex2: 0.0,
-            p_ex3: 0.0,
-            p_ex4: 0.0,
-            p_kx1: 12.0,
-            p_kx2: 10.0,
-            p_kx3: -0.6,
-            p_hx1: 0.0,
-            p_hx2: 0.0,
-            p_vx1: 0.0,
-            p_vx2: 0.0,
-            relaxation_length_long_m: 0.25,
-            relaxation_length_lat_m: 0.5,
-            p_cy1: defaults::p_cy1(),
-            p_dy1: defaults::p_dy1(),
-            p_dy2: defaults::p_dy2(),
-            p_ey1: defaults::p_ey1(),
-            p_ey2: defaults::p_ey2(),
-            p_ey3: defaults::p_ey3(),
-            p_ky1: defaults::p_ky1(),
-            p_ky2: defaults::p_ky2(),
-            p_hy1: 0.0,
-            p_hy2: 0.0,
-            p_vy1: 0.0,
-            p_vy2: 0.0,
-            r_bx1: defaults::r_bx1(),
-            r_bx2: defaults::r_bx2(),
-            r_cx1: defaults::r_cx1(),
-            r_by1: defaults::r_by1(),
-            r_by2: defaults::r_by2(),
-            r_by3: defaults::r_by3(),
-            r_cy1: defaults::r_cy1(),
-            low_speed_mps: 1.0,
-            low_speed_damping_ratio: 0.5,
-        }
-    }
-
-    /// Near zero slip the Magic Formula's slope equals the slip stiffness Kx = B C D.
-    #[test]
-    fn small_slip_slope_is_slip_stiffness() {
-        let p = params();
-        for fz in [1500.0, 3000.0, 4500.0] {
-            let k = 1e-6;
-            let slope = (p.longitudinal_force_n(k, fz, 1.0) - p.longitudinal_force_n(-k, fz, 1.0)) / (2.0 * k);
-            let kx = p.slip_stiffness_n(fz);
-            assert!((slope - kx).abs() / kx < 1e-4, "{slope} vs {kx}");
-        }
-    }
-
-    /// The peak force is mu Fz, scaled by the surface.
-    #[test]
-    fn peak_force_is_friction_times_load() {
-        let p = params();
-        let peak = (0..2000)
-            .map(|i| p.longitudinal_force_n(i as f64 * 1e-3, 3000.0, 0.6))
-            .fold(0.0, f64::max);
-        assert!((peak - 0.6 * 3000.0).abs() < 1.0, "{peak}");
-    }
-
-    /// Near zero slip angle the lateral Magic Formula's slope equals the cornering
-    /// stiffness Ky = B C D = p_ky1 Fz0 sin(2 atan(Fz / (p_ky2 Fz0))), which peaks at
-    /// Fz = p_ky2 Fz0.
-    #[test]
-    fn small_slip_angle_slope_is_cornering_stiffness() {
-        let p = params();
-        for fz in [1500.0, 3000.0, 4500.0] {
-            let a = 1e-6;
-            let slope = (p.lateral_force_n(a, fz, 1.0) - p.lateral_force_n(-a, fz, 1.0)) / (2.0 * a);
-            let ky = p.cornering_stiffness_n(fz);
-            let expected = p.p_ky1 * 3000.0 * (2.0 * (fz / (p.p_ky2 * 3000.0)).atan()).sin();
-            assert!((slope - ky).abs() / ky < 1e-4, "{slope} vs {ky}");
-            assert!((ky - expected).abs() < 1e-9);
-        }
-        let peak_load = p.p_ky2 * p.nominal_load_n;
-        let at_peak = p.cornering_stiffness_n(peak_load);
-        assert!((at_peak - p.p_ky1 * p.nominal_load_n).abs() < 1e-6);
-        assert!(
-            p.cornering_stiffness_n(0.9 * peak_load) < at_peak && p.cornering_stiffness_n(1.1 * peak_load) < at_peak
-        );
-    }
-
-    /// The lateral force is odd in the slip angle (no shifts), and its peak is
-    /// mu_y Fz (mu_y = p_dy1 + p_dy2 dfz), scaled by the surface.
-    #[test]
-    fn lateral_peak_is_friction_times_load() {
-        let p = params();
-        for fz in [2000.0, 3000.0, 4000.0] {
-            let peak = (0..3000)
-                .map(|i| p.lateral_force_n(i as f64 * 1e-3, fz, 0.7))
-                .fold(0.0, f64::max);
-            let mu = p.p_dy1 + p.p_dy2 * (fz - 3000.0) / 3000.0;
-            assert!((peak - 0.7 * mu * fz).abs() < 1e-3 * fz, "{peak} vs {}", 0.7 * mu * fz);
-            assert_eq!(p.lateral_force_n(0.05, fz, 1.0), -p.lateral_force_n(-0.05, fz, 1.0));
-        }
-    }
-
-    /// Combined slip: each weighting is 1 without the other slip and falls as the
-    /// other slip grows, so side slip lowers the longitudinal force and longitudinal
-    /// slip the lateral force.
-    #[test]
-    fn combined_slip_weights_fall_with_the_other_slip() {
-        let p = params();
-        assert_eq!(p.longitudinal_weight(0.05, 0.0), 1.0);
-        assert_eq!(p.lateral_weight(0.0, 0.05), 1.0);
-        let mut last = (1.0, 1.0);
-        for k in 1..20 {
-            let s = 0.01 * k as f64;
-            let gx = p.longitudinal_weight(0.05, s);
-            let gy = p.lateral_weight(s, 0.05);
-            assert!(gx < last.0 && gx > 0.0, "G_x_alpha at {s}: {gx}");
-            assert!(gy < last.1 && gy > 0.0, "G_y_kappa at {s}: {gy}");
-            last = (gx, gy);
-        }
-        // Through the state: a patch deflected both ways gives less of each force than
-        // either pure slip.
-        let input = TireInput {
-            omega_radps: 10.0 / 0.3,
-            radius_m: 0.3,
-            v_long_mps: 10.0,
-            v_lat_mps: 0.0,
-            fz_n: 3000.0,
-            friction_scale: 1.0,
-            corner_mass_kg: 300.0,
-        };
-        let both = TireState {
-            deflection_long_m: 0.05 * p.relaxation_length_long_m,
-            deflection_lat_m: 0.05 * p.relaxation_length_lat_m,
-        }
-        .forces(&p, &input);
-        assert!(both.fx_n < p.longitudinal_force_n(0.05, 3000.0, 1.0));
-        assert!(both.fy_n < p.lateral_force_n(0.05, 3000.0, 1.0));
-        assert!(both.fx_n > 0.0 && both.fy_n > 0.0);
-    }
-
-    /// The series of `atan`, `sin` and `cos` below SERIES_BOUND (and below
-    /// SHORT_SERIES_BOUND) and of `expm1` and `exp` below EXPM1_SERIES_BOUND are libm's
-    /// values to rounding: within one ulp at every one of 600,003 points across the
-    /// bounds.
-    #[test]
-    fn series_match_libm_within_an_ulp() {
-        let ulps = |a: f64, b: f64| (a.to_bits() as i64 - b.to_bits() as i64).abs();
-        let n = 100_000;
-        for k in -n..=n {
-            // Up to just under the bound, and the tiny arguments of a straight run.
-            let x = SERIES_BOUND * (k as f64 / (n as f64 + 1.0));
-            for x in [x, x * (2.0 * SHORT_SERIES_BOUND / SERIES_BOUND), x * 1e-7] {
-                assert!(ulps(atan(x), libm::atan(x)) <= 1, "atan({x})");
-                assert!(ulps(sin(x), libm::sin(x)) <= 1, "sin({x})");
-                assert!(ulps(cos(x), libm::cos(x)) <= 1, "cos({x})");
-                let y = x * (EXPM1_SERIES_BOUND / SERIES_BOUND);
-                assert!(ulps(expm1(y), libm::expm1(y)) <= 1, "expm1({y})");
-                assert!(ulps(exp(y), libm::exp(y)) <= 1, "exp({y})");
-            }
-        }
-    }
-
-    /// In steady rolling at speed the transient slip converges to the slip ratio.
-    #[test]
-    fn transient_slip_converges_to_slip_ratio() {
-        let p = params();
-        let mut s = TireState::default();
-        let input = TireInput {
-            omega_radps: 10.2 / 0.3,
-            radius_m: 0.3,
-            v_long_mps: 10.0,
-            v_lat_mps: 0.0,
-            fz_n: 3000.0,
-            friction_scale: 1.0,
-            corner_mass_kg: 300.0,
-        };
-        for _ in 0..1000 {
-            s.advance(&p, &input, 1e-3);
-        }
-        let f = s.forces(&p, &input);
-        assert!((f.slip - 0.02).abs() < 1e-9, "{}", f.slip);
-    }
-}
+#[cfg(test)]
+mod tests;
