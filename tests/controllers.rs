@@ -52,6 +52,69 @@ fn ga_sdc_beats_the_flat_tuned_pid_where_the_paper_reports() {
     assert!(markdown.contains("paper PID/GA-SDC"));
 }
 
+/// Each shipped controller's whole-run RMS speed error (km/h) on the undulating road,
+/// e2o, seed 0, default rates, as recorded on 2026-12-25 at commit 63746c2 with
+/// `gradbed run --controller C --scenario S --terrain undulating --json F`.
+const RECORDED_RMS_KMH: [(&str, &str, f64); 12] = [
+    ("ga-sdc", "rising", 0.06999828752053075),
+    ("ga-sdc", "stop-and-go", 0.14223555196341392),
+    ("pid", "rising", 0.9762717246433674),
+    ("pid", "stop-and-go", 1.2286760240295342),
+    ("pid-ff", "rising", 0.4300220905365662),
+    ("pid-ff", "stop-and-go", 1.0151207397832058),
+    ("mpc", "rising", 0.05508151933166134),
+    ("mpc", "stop-and-go", 0.08143545831707717),
+    ("ga-sdc-adaptive", "rising", 0.14688003311180992),
+    ("ga-sdc-adaptive", "stop-and-go", 0.2698451061214415),
+    ("autoware-pid", "rising", 0.49227873916899273),
+    ("autoware-pid", "stop-and-go", 0.5962441733937534),
+];
+
+/// How far a controller's RMS may move from its recorded value, either way, before the
+/// test calls it a change: a factor of 1.1. A change of the physics or a controller
+/// that moves one past it is deliberate only if the record is rewritten with it.
+const RECORDED_RMS_FACTOR: f64 = 1.1;
+
+/// Absolute limits, not only `ga < pid`: every shipped controller's RMS speed error on
+/// the undulating road, on `rising` and on `stop-and-go`, is within a factor of 1.1 of
+/// its recorded value (so a controller that got uniformly worse, or a plant change that
+/// made every controller look better, is caught), and every shipped controller has a
+/// recorded value.
+#[test]
+fn each_shipped_controller_holds_its_recorded_rms() {
+    let registry = ControllerRegistry::builtin();
+    for name in registry.names() {
+        assert!(
+            RECORDED_RMS_KMH.iter().any(|(c, _, _)| *c == name),
+            "no recorded RMS for the shipped controller {name}"
+        );
+    }
+    let mut out_of_band = Vec::new();
+    for scenario in ["rising", "stop-and-go"] {
+        let experiment = Experiment::builder()
+            .vehicle("e2o")
+            .terrain("undulating")
+            .scenario(scenario)
+            .build()
+            .expect("the inputs load");
+        for &(name, s, recorded) in RECORDED_RMS_KMH.iter().filter(|(_, s, _)| *s == scenario) {
+            let mut controller = experiment.controller(&registry, name).expect("builds");
+            let outcome = experiment.run(controller.as_mut()).expect("runs");
+            assert!(outcome.failure.is_none(), "{name}/{s}: {:?}", outcome.failure);
+            let rms = outcome.summary.metrics.rms_error_kmh.expect("RMS applies");
+            println!("{name:>16} {s:<12} RMS {rms:.4} km/h (recorded {recorded:.4})");
+            if !(recorded / RECORDED_RMS_FACTOR..=recorded * RECORDED_RMS_FACTOR).contains(&rms) {
+                out_of_band.push(format!("{name}/{s}: {rms} km/h against {recorded} recorded"));
+            }
+        }
+    }
+    assert!(
+        out_of_band.is_empty(),
+        "RMS outside a factor {RECORDED_RMS_FACTOR} of the record:\n{}",
+        out_of_band.join("\n")
+    );
+}
+
 /// The PID gains shipped in controllers/pid-e2o.toml are exactly what the documented
 /// tuning procedure (`gradbed tune`) produces: the baseline is reproducible.
 #[test]
