@@ -30,7 +30,7 @@
 //! a_rad = 0.0                  # positive: the road falls to the right
 //! ```
 //!
-//! OpenDRIVE files are read by [`super::opendrive`], with this module's checks.
+//! OpenDRIVE files are read by the `opendrive` module, with this module's checks.
 
 use std::path::Path;
 

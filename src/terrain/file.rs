@@ -7,19 +7,15 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::Deserialize;
 
+use super::limits::{
+    CELL_SIZE_RANGE_M, DEFAULT_CELL_SIZE_M, DEFAULT_ROAD_WIDTH_M, MAX_ABS_SLOPE, MIN_WAVELENGTH_CELLS,
+    ROAD_WIDTH_RANGE_M,
+};
 use super::profile::{Profile, Sine};
 use super::smoothing::{SavitzkyGolay, Smoothing};
 use super::survey::{csv_survey, gpx_survey, read_gpx, ColumnUnit, CsvColumns, DistanceUnit, ElevationUnit, Survey};
 use super::{Surface, Terrain};
 use crate::config::{read_toml, Checker, ConfigError};
-
-/// Default heightfield cell size, m.
-pub const DEFAULT_CELL_SIZE_M: f64 = 0.5;
-/// Allowed heightfield cell sizes, m: finer costs memory for nothing, coarser than the
-/// issue's 0.5 m makes the chord grade depart from the road's.
-pub const CELL_SIZE_RANGE_M: (f64, f64) = (0.05, 0.5);
-/// Default width of the heightfield across the road, m.
-pub const DEFAULT_ROAD_WIDTH_M: f64 = 8.0;
 
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -115,17 +111,6 @@ struct SineFile {
     #[serde(default)]
     phase_rad: f64,
 }
-
-/// Shortest wavelength a profile's component may have, in heightfield cells: a shorter
-/// wave aliases on the grid (a 1 m wave on 0.5 m cells samples to a flat road), so the
-/// surface the car drives on is not the profile the metrics' grade is computed from.
-pub const MIN_WAVELENGTH_CELLS: f64 = 8.0;
-
-/// Largest |slope| (rise over run) a profile may have anywhere: 100 % (45 degrees).
-pub const MAX_ABS_SLOPE: f64 = 1.0;
-
-/// Width of a road's modelled surface a road file may give, m.
-pub const ROAD_WIDTH_RANGE_M: (f64, f64) = (3.0, 50.0);
 
 /// The keys every road file shares, checked: `cell_size_m`, `road_width_m` (each with
 /// its default) and `surface.friction_scale`.

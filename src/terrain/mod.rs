@@ -20,6 +20,7 @@ mod file;
 pub mod generated;
 mod heightfield;
 pub mod heightmap;
+mod limits;
 pub mod opendrive;
 pub mod profile;
 pub mod relief;
@@ -29,11 +30,12 @@ pub mod smoothing;
 pub mod survey;
 
 pub use curved_file::{is_curved_road_file, MAX_ABS_SUPERELEVATION_RAD};
-pub use file::{
-    fractal_components, CELL_SIZE_RANGE_M, DEFAULT_CELL_SIZE_M, DEFAULT_ROAD_WIDTH_M, MAX_ABS_SLOPE,
-    MIN_WAVELENGTH_CELLS, ROAD_WIDTH_RANGE_M,
-};
+pub use file::fractal_components;
 pub use heightfield::{build_heightfield, TerrainExtent};
+pub use limits::{
+    CELL_SIZE_RANGE_M, DEFAULT_CELL_SIZE_M, DEFAULT_ROAD_WIDTH_M, MAX_ABS_SLOPE, MIN_WAVELENGTH_CELLS,
+    ROAD_WIDTH_RANGE_M,
+};
 pub use relief_file::{DEFAULT_WAVES_PER_OCTAVE, MAX_LATERAL_PCT, MIN_RAMP_CELLS};
 pub use survey::{read_profile_csv, read_profile_csv_columns, read_profile_gpx};
 

@@ -5,7 +5,7 @@ use std::sync::Arc;
 
 use serde::Deserialize;
 
-use super::file::MIN_WAVELENGTH_CELLS;
+use super::limits::MIN_WAVELENGTH_CELLS;
 use super::relief::features::{BumpShape, Kerb, Pothole, Side, SpeedBump, Washboard};
 use super::relief::lateral::{CrossfallShape, LateralProfile};
 use super::relief::roughness::{Iso8608Roughness, RoadClass, ISO8608_BAND_CPM};

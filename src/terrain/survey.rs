@@ -15,7 +15,7 @@ use std::path::{Path, PathBuf};
 
 use serde::Deserialize;
 
-use super::file::MAX_ABS_SLOPE;
+use super::limits::MAX_ABS_SLOPE;
 use crate::config::{ConfigError, CsvData};
 
 /// The IUGG mean Earth radius R1 = (2a + b) / 3 of the WGS 84 ellipsoid, m (Moritz,

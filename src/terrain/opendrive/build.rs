@@ -13,7 +13,7 @@ use crate::terrain::curved_file::{
     check_curve, check_profile_values, check_profiles, cubic_profile, max_curvature_1pm, rekey, stem, widest_strip_m,
     Keys, MAX_ABS_ELEVATION_M, MAX_ABS_SUPERELEVATION_RAD, XODR_KEYS,
 };
-use crate::terrain::file::ROAD_WIDTH_RANGE_M;
+use crate::terrain::limits::ROAD_WIDTH_RANGE_M;
 use crate::terrain::RUN_UP_M;
 
 /// The width each geometry's curvature is first checked against, m: 1 m, so the check
