@@ -8,6 +8,8 @@
 //! - [`results`]: the JSONL result file: one whole line per finished run; resume and
 //!   merge with a canonical sort.
 //! - [`execute`]: runs the missing cases of a shard on a thread pool, streaming lines.
+//! - [`fingerprint`]: the fingerprint's text, each value written field by field
+//!   (format version 1), so a renamed Rust field or variant cannot change it.
 //! - [`report`]: statistics per controller and axis value, failures, thresholds.
 //! - [`plot`]: PNG and SVG plots beside the results.
 //! - [`prepared`]: a sweep with its files loaded; a case as an experiment (the plant's
@@ -20,6 +22,7 @@
 
 pub mod axes;
 pub mod execute;
+pub mod fingerprint;
 pub mod plot;
 pub mod prepared;
 pub mod report;
@@ -30,6 +33,8 @@ use rand::{RngCore, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::Distribution as _;
 use sha2::{Digest, Sha256};
+
+use fingerprint::FingerprintText as _;
 
 pub use axes::{AxisKind, AxisName, AxisSpec, CaseParams, RoadKind, AXES};
 pub use prepared::{PrepareError, PreparedSweep, SweepTimings};
@@ -160,8 +165,9 @@ impl Sweep {
     }
 
     /// The sweep's part of the fingerprint's input: version, seed, sampling, rates, and
-    /// one line per axis, its values in their `Debug` form (which existing result files'
-    /// fingerprints were made from: it must not change).
+    /// one line per axis, its values written by [`fingerprint::FingerprintText`] (format
+    /// version 1: the text existing result files' fingerprints were made from; it must
+    /// not change).
     fn fingerprint_text(&self) -> String {
         let mut text = format!(
             "gradbed-sweep-v1 gradbed={} seed={} samples={} common_draws={} control_rate_hz={} cell_size_m={}\n",
@@ -184,7 +190,10 @@ impl Sweep {
             if axis.name.is_late() && axis.values == sweep::absent_values(axis.name) {
                 continue;
             }
-            text.push_str(&format!("{}={:?}\n", axis.name.key(), axis.values));
+            text.push_str(axis.name.key());
+            text.push('=');
+            axis.values.write_fingerprint(&mut text);
+            text.push('\n');
         }
         text
     }
@@ -392,5 +401,37 @@ mod tests {
         assert!(s
             .fingerprint_text()
             .contains("\ncontroller=Text([\"ga-sdc\", \"pid\", \"pid-ff\", \"mpc\"])\n"));
+        // The later keys and axes, each of its value kinds: a rate and a follower off
+        // their defaults, a scheme's name, lists, a range, a default and both draws.
+        let s = sweep(
+            "description = \"t\"\nseed = 11\nsamples = 3\ncommon_draws = false\nfailure_rms_error_kmh = 1.0\n\
+             control_rate_hz = 50\nphysics_rate_hz = 500\npath_follower = \"stanley\"\ncell_size_m = 0.5\n\
+             [axes]\ncontroller = [\"pid\", \"smooth:mpc\"]\nroad = \"sine\"\n\
+             wavelength_m = { from = 20, to = 40, count = 3 }\nfriction_scale = { uniform = [0.5, 1] }\n\
+             noise_scale = { normal = [1, 0.25] }\nplanner_rate_hz = [5, 10]\n\
+             curve_radius_m = [50, 200.5]\nbanking_pct = { uniform = [-2, 6] }\nroughness_class = [\"none\", \"C\"]\n",
+        );
+        let expected = format!(
+            "gradbed-sweep-v1 gradbed={} seed=11 samples=3 common_draws=false control_rate_hz=50 cell_size_m=0.5\n\
+             physics_rate_hz=500\n\
+             path_follower=stanley\n\
+             vehicle=Text([\"e2o\"])\n\
+             scenario=Text([\"set-point\"])\n\
+             controller=Text([\"pid\", \"smooth:mpc\"])\n\
+             road=Text([\"sine\"])\n\
+             grade_amplitude_pct=Numbers([8.0])\n\
+             wavelength_m=Numbers([20.0, 30.0, 40.0])\n\
+             mass_error_pct=Numbers([0.0])\n\
+             rolling_resistance_error_pct=Numbers([0.0])\n\
+             friction_scale=Distribution(Uniform {{ lo: 0.5, hi: 1.0 }})\n\
+             noise_scale=Distribution(Normal {{ mean: 1.0, std: 0.25 }})\n\
+             actuator_delay_s=Numbers([0.0])\n\
+             planner_rate_hz=Numbers([5.0, 10.0])\n\
+             curve_radius_m=Numbers([50.0, 200.5])\n\
+             banking_pct=Distribution(Uniform {{ lo: -2.0, hi: 6.0 }})\n\
+             roughness_class=Text([\"none\", \"C\"])\n",
+            env!("CARGO_PKG_VERSION")
+        );
+        assert_eq!(s.fingerprint_text(), expected);
     }
 }

@@ -10,6 +10,7 @@ use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
 use super::execute::CaseOutcome;
+use super::fingerprint::FingerprintText as _;
 use super::{AxisName, Case, RoadKind, Sweep};
 use crate::config::{self, ConfigError};
 use crate::control::model::LongitudinalModel;
@@ -19,6 +20,7 @@ use crate::plan::{load_reference, SpeedReference, WithPlannerRate};
 use crate::platform::Platform;
 use crate::sim::{WorldCache, WorldCacheStats};
 use crate::terrain::generated::{generated_road, RoadShape};
+use crate::terrain::relief::roughness::RoadClass;
 use crate::terrain::scaled::FrictionScaled;
 use crate::terrain::{load_road_file, LoadedRoad, SharedRoad, Terrain};
 
@@ -167,7 +169,7 @@ impl PreparedSweep {
             // The road as loaded, so a changed CSV, track or grid the file names
             // changes the fingerprint too.
             let content = match &road {
-                LoadedRoad::Terrain(terrain) => format!("{:?}", terrain.profile),
+                LoadedRoad::Terrain(terrain) => terrain.profile.fingerprint_text(),
                 LoadedRoad::Other { content, .. } => content.clone(),
             };
             data_files.push((format!("terrain {name} profile"), content.into_bytes()));
@@ -354,12 +356,32 @@ impl PreparedSweep {
                 // The seed shapes a fractal road and a rough one, nothing else.
                 let seeded = road == RoadKind::Fractal || shape.roughness.is_some();
                 let seed = if seeded { case.seed } else { 0 };
+                let number = |x: Option<f64>| x.map_or("none".to_owned(), |x| x.fingerprint_text());
                 let mut key = format!(
-                    "generated {} grade {:?} wavelength {:?} seed {seed} cell {:?}",
-                    p.road, p.grade_amplitude_pct, p.wavelength_m, self.sweep.cell_size_m
+                    "generated {} grade {} wavelength {} seed {seed} cell {}",
+                    p.road,
+                    number(p.grade_amplitude_pct),
+                    number(p.wavelength_m),
+                    self.sweep.cell_size_m.fingerprint_text()
                 );
                 if shape != RoadShape::default() {
-                    key.push_str(&format!(" shape {shape:?}"));
+                    // Every field of the shape, so two shapes share a key only when equal.
+                    let RoadShape {
+                        curve_radius_m,
+                        banking_pct,
+                        crossfall_pct,
+                        roughness,
+                    } = shape;
+                    let class = roughness.map_or("none".to_owned(), |c| {
+                        let i = RoadClass::ALL.iter().position(|k| *k == c).unwrap_or(usize::MAX);
+                        format!("iso8608-{i}")
+                    });
+                    key.push_str(&format!(
+                        " shape radius {} banking {} crossfall {} roughness {class}",
+                        number(curve_radius_m),
+                        banking_pct.fingerprint_text(),
+                        crossfall_pct.fingerprint_text()
+                    ));
                 }
                 if shape.curve_radius_m.is_some() {
                     key.push_str(&format!(" scenario {}", p.scenario));
@@ -431,4 +453,49 @@ pub fn error_chain(e: &dyn std::error::Error) -> String {
         source = s.source();
     }
     text
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::collections::BTreeSet;
+    use std::io::Write;
+
+    /// The world cache's road key is one per road: two cases share a key exactly when
+    /// their generated roads have the same kind, grade, wavelength, seed (where the
+    /// seed shapes the road), shape and (on a curved road) scenario.
+    #[test]
+    fn road_keys_are_one_per_road() {
+        let mut f = tempfile::NamedTempFile::new().unwrap();
+        f.write_all(
+            b"description = \"t\"\nseed = 5\nsamples = 2\nfailure_rms_error_kmh = 10.0\n\
+              [axes]\ncontroller = [\"pid\"]\nroad = [\"sine\", \"fractal\", \"flat\"]\n\
+              grade_amplitude_pct = [0, 4]\nwavelength_m = [50, 110]\ncurve_radius_m = [60, 200]\n\
+              banking_pct = [0, 3]\ncrossfall_pct = [0, 2]\nroughness_class = [\"none\", \"B\", \"C\"]\n",
+        )
+        .unwrap();
+        let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+        let prepared = PreparedSweep::load(f.path(), root, &ControllerRegistry::builtin()).unwrap();
+        let (mut keys, mut roads) = (BTreeSet::new(), BTreeSet::new());
+        for i in 0..prepared.sweep.runs() {
+            let case = prepared.sweep.case(i);
+            let p = &case.params;
+            let shape = p.road_shape();
+            let seeded = p.road == "fractal" || shape.roughness.is_some();
+            let bits = |x: Option<f64>| x.map(f64::to_bits);
+            roads.insert((
+                p.road.clone(),
+                bits(p.grade_amplitude_pct),
+                bits(p.wavelength_m),
+                seeded.then_some(case.seed),
+                bits(shape.curve_radius_m),
+                shape.banking_pct.to_bits(),
+                shape.crossfall_pct.to_bits(),
+                format!("{:?}", shape.roughness),
+            ));
+            keys.insert(prepared.road_key(&case));
+        }
+        assert_eq!(keys.len(), roads.len(), "{keys:#?}");
+        assert!(keys.len() > 100, "{}", keys.len());
+    }
 }
