@@ -1,13 +1,22 @@
 //! The paper's metrics and more, computed from the true speed at the trace's 10 ms rows
 //! (definitions, windows and sampling in `docs/metrics.md`).
+//!
+//! Every metric is a field of [`Metrics`] and a row of [`METRICS`], which says how
+//! `run`, `compare` and the sweeps show it (`table`).
 
 pub mod j2951;
+mod table;
 pub mod tolerance;
 
 use serde::{Deserialize, Serialize};
 
 use crate::plan::SpeedReference;
 use crate::types::Mode;
+
+pub use table::{
+    compare_cells, compare_header, reversal_rate_cell, summary_lines, CompareColumn, Layout, MetricName, MetricSpec,
+    Shown, SummaryBlock, SummaryLine, METRICS,
+};
 
 /// km/h per m/s.
 pub const KMH_PER_MPS: f64 = 3.6;
@@ -156,123 +165,6 @@ pub struct Metrics {
     pub control_step_ns_median: Option<f64>,
     /// 99th percentile of the controller compute time per control step, ns.
     pub control_step_ns_p99: Option<f64>,
-}
-
-/// The metrics a sweep's thresholds and plots can name (the summary JSON's keys).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum MetricName {
-    /// [`Metrics::rms_error_kmh`].
-    RmsErrorKmh,
-    /// [`Metrics::rms_error_after_rise_kmh`].
-    RmsErrorAfterRiseKmh,
-    /// [`Metrics::steady_state_error_kmh`].
-    SteadyStateErrorKmh,
-    /// [`Metrics::max_abs_error_kmh`].
-    MaxAbsErrorKmh,
-    /// [`Metrics::overshoot_pct`].
-    OvershootPct,
-    /// [`Metrics::settling_time_s`].
-    SettlingTimeS,
-    /// [`Metrics::rms_jerk_mps3`].
-    RmsJerkMps3,
-    /// [`Metrics::energy_wh`].
-    EnergyWh,
-    /// [`Metrics::reversals_per_min`].
-    ReversalsPerMin,
-    /// [`Metrics::lateral_offset_rms_m`].
-    LateralOffsetRmsM,
-    /// [`Metrics::lateral_offset_max_m`].
-    LateralOffsetMaxM,
-    /// [`Metrics::heading_error_rms_rad`].
-    HeadingErrorRmsRad,
-    /// [`Metrics::lateral_accel_peak_mps2`].
-    LateralAccelPeakMps2,
-}
-
-impl MetricName {
-    /// Every one, in the order messages list them.
-    pub const ALL: [MetricName; 13] = [
-        MetricName::RmsErrorKmh,
-        MetricName::RmsErrorAfterRiseKmh,
-        MetricName::SteadyStateErrorKmh,
-        MetricName::MaxAbsErrorKmh,
-        MetricName::OvershootPct,
-        MetricName::SettlingTimeS,
-        MetricName::RmsJerkMps3,
-        MetricName::EnergyWh,
-        MetricName::ReversalsPerMin,
-        MetricName::LateralOffsetRmsM,
-        MetricName::LateralOffsetMaxM,
-        MetricName::HeadingErrorRmsRad,
-        MetricName::LateralAccelPeakMps2,
-    ];
-
-    /// The name: the [`Metrics`] field (and serde's name for it).
-    pub fn name(self) -> &'static str {
-        match self {
-            Self::RmsErrorKmh => "rms_error_kmh",
-            Self::RmsErrorAfterRiseKmh => "rms_error_after_rise_kmh",
-            Self::SteadyStateErrorKmh => "steady_state_error_kmh",
-            Self::MaxAbsErrorKmh => "max_abs_error_kmh",
-            Self::OvershootPct => "overshoot_pct",
-            Self::SettlingTimeS => "settling_time_s",
-            Self::RmsJerkMps3 => "rms_jerk_mps3",
-            Self::EnergyWh => "energy_wh",
-            Self::ReversalsPerMin => "reversals_per_min",
-            Self::LateralOffsetRmsM => "lateral_offset_rms_m",
-            Self::LateralOffsetMaxM => "lateral_offset_max_m",
-            Self::HeadingErrorRmsRad => "heading_error_rms_rad",
-            Self::LateralAccelPeakMps2 => "lateral_accel_peak_mps2",
-        }
-    }
-
-    /// Its unit, as plots label it.
-    pub fn unit(self) -> &'static str {
-        match self {
-            Self::RmsErrorKmh | Self::RmsErrorAfterRiseKmh | Self::SteadyStateErrorKmh | Self::MaxAbsErrorKmh => "km/h",
-            Self::OvershootPct => "%",
-            Self::SettlingTimeS => "s",
-            Self::RmsJerkMps3 => "m/s^3",
-            Self::EnergyWh => "Wh",
-            Self::ReversalsPerMin => "1/min",
-            Self::LateralOffsetRmsM | Self::LateralOffsetMaxM => "m",
-            Self::HeadingErrorRmsRad => "rad",
-            Self::LateralAccelPeakMps2 => "m/s^2",
-        }
-    }
-
-    /// The metric called `name`.
-    pub fn from_name(name: &str) -> Option<Self> {
-        Self::ALL.into_iter().find(|m| m.name() == name)
-    }
-}
-
-impl std::fmt::Display for MetricName {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(self.name())
-    }
-}
-
-impl Metrics {
-    /// The metric `name`, if it applies.
-    pub fn get(&self, name: MetricName) -> Option<f64> {
-        match name {
-            MetricName::RmsErrorKmh => self.rms_error_kmh,
-            MetricName::RmsErrorAfterRiseKmh => self.rms_error_after_rise_kmh,
-            MetricName::SteadyStateErrorKmh => self.steady_state_error_kmh,
-            MetricName::MaxAbsErrorKmh => self.max_abs_error_kmh,
-            MetricName::OvershootPct => self.overshoot_pct,
-            MetricName::SettlingTimeS => self.settling_time_s,
-            MetricName::RmsJerkMps3 => self.rms_jerk_mps3,
-            MetricName::EnergyWh => self.energy_wh,
-            MetricName::ReversalsPerMin => self.reversals_per_min,
-            MetricName::LateralOffsetRmsM => self.lateral_offset_rms_m,
-            MetricName::LateralOffsetMaxM => self.lateral_offset_max_m,
-            MetricName::HeadingErrorRmsRad => self.heading_error_rms_rad,
-            MetricName::LateralAccelPeakMps2 => self.lateral_accel_peak_mps2,
-        }
-    }
 }
 
 /// Which input trace a [`TraceError`] is about.

@@ -353,41 +353,14 @@ pub fn compare_with(
         let _ = writeln!(md);
     }
     let _ = writeln!(md, "## Every metric of every run\n");
-    let _ = writeln!(
-        md,
-        "| controller | scenario | terrain | rise s | RMS km/h | steady km/h | overshoot % | settling s | max km/h | energy Wh | RMS jerk m/s^3 | reversals | reversals/min | lateral RMS / max m | heading RMS rad | peak lateral m/s^2 | step ns median | step ns p99 |"
-    );
-    let _ = writeln!(
-        md,
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"
-    );
+    // Every metric's column (crate::metrics::METRICS).
+    let first = ["controller", "scenario", "terrain"];
+    let (header, separator) = crate::metrics::compare_header(&first);
+    let _ = writeln!(md, "{header}");
+    let _ = writeln!(md, "{separator}");
     for r in &rows {
-        let m = &r.metrics;
-        let _ = writeln!(
-            md,
-            "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
-            r.controller,
-            r.scenario,
-            r.terrain,
-            cell(m.rise_time_s, 2),
-            cell(m.rms_error_kmh, 4),
-            cell(m.steady_state_error_kmh, 4),
-            cell(m.overshoot_pct, 2),
-            cell(m.settling_time_s, 2),
-            cell(m.max_abs_error_kmh, 3),
-            cell(m.energy_wh, 2),
-            cell(m.rms_jerk_mps3, 2),
-            m.pedal_brake_reversals.map_or("n/a".into(), |x| x.to_string()),
-            reversal_rate_cell(m.reversals_per_min),
-            match (m.lateral_offset_rms_m, m.lateral_offset_max_m) {
-                (Some(rms), Some(max)) => format!("{rms:.3} / {max:.3}"),
-                _ => "n/a".into(),
-            },
-            cell(m.heading_error_rms_rad, 4),
-            cell(m.lateral_accel_peak_mps2, 2),
-            cell(m.control_step_ns_median, 0),
-            cell(m.control_step_ns_p99, 0),
-        );
+        let first = [r.controller.as_str(), r.scenario.as_str(), r.terrain.as_str()];
+        let _ = writeln!(md, "{}", crate::metrics::compare_cells(&first, &r.metrics));
     }
     let _ = writeln!(
         md,
@@ -422,10 +395,7 @@ pub fn compare_with(
 
 /// A run's reversals a minute, marked `chatter` above [`CHATTER_REVERSALS_PER_MIN`].
 pub(super) fn reversal_rate_cell(rate: Option<f64>) -> String {
-    match rate {
-        Some(r) if r > CHATTER_REVERSALS_PER_MIN => format!("{r:.1} chatter"),
-        _ => cell(rate, 1),
-    }
+    crate::metrics::reversal_rate_cell(rate)
 }
 
 /// The recordings in `boxed`, borrowed (an `Option` does not coerce its content's

@@ -15,6 +15,7 @@ use crate::control::pid::gains_path;
 use crate::control::pid::tune::TUNING_MAX_RMS_JERK_MPS3;
 use crate::control::Controller;
 use crate::experiment::{tune_pid, Experiment, RunSummary, AIR_DENSITY_RANGE_KGPM3};
+use crate::metrics::{summary_lines, SummaryBlock};
 use crate::record::Tee;
 use crate::sim::DEFAULT_PHYSICS_RATE_HZ;
 use crate::sim::IMPACT_WARNING_MPS2;
@@ -197,44 +198,12 @@ pub fn print_summary(s: &RunSummary) {
         );
         return;
     }
-    // A set-point's saturated rise dominates the whole-run RMS: its tracking after the
-    // rise comes first.
-    if m.rms_error_after_rise_kmh.is_some() {
-        outln!(
-            "  RMS error after the rise {:>10} km/h",
-            fmt_opt(m.rms_error_after_rise_kmh, 4)
-        );
-    }
-    outln!("  rise time 10-90 %        {:>10} s", fmt_opt(m.rise_time_s, 2));
-    outln!("  RMS error (whole run)    {:>10} km/h", fmt_opt(m.rms_error_kmh, 4));
-    outln!(
-        "  steady-state error       {:>10} km/h",
-        fmt_opt(m.steady_state_error_kmh, 4)
-    );
-    outln!("  overshoot                {:>10} %", fmt_opt(m.overshoot_pct, 2));
-    outln!("  settling time (2 %)      {:>10} s", fmt_opt(m.settling_time_s, 2));
-    outln!(
-        "  max |error|              {:>10} km/h",
-        fmt_opt(m.max_abs_error_kmh, 3)
-    );
-    outln!("  energy (motor shaft)     {:>10} Wh", fmt_opt(m.energy_wh, 2));
-    outln!("  RMS jerk                 {:>10} m/s^3", fmt_opt(m.rms_jerk_mps3, 2));
-    outln!(
-        "  pedal/brake reversals    {:>10} ({} a minute; drivable up to {:.0})",
-        m.pedal_brake_reversals.map_or("n/a".into(), |r| r.to_string()),
-        fmt_opt(m.reversals_per_min, 1),
-        crate::metrics::CHATTER_REVERSALS_PER_MIN
-    );
-    if let (Some(rms), Some(max)) = (m.lateral_offset_rms_m, m.lateral_offset_max_m) {
-        outln!("  lateral offset RMS / max {rms:>10.3} / {max:.3} m");
-        outln!(
-            "  heading error RMS        {:>10} rad",
-            fmt_opt(m.heading_error_rms_rad, 4)
-        );
-        outln!(
-            "  peak lateral accel (0.5 s) {:>8} m/s^2",
-            fmt_opt(m.lateral_accel_peak_mps2, 2)
-        );
+    // The metrics' lines (crate::metrics::METRICS): a set-point's saturated rise
+    // dominates the whole-run RMS, so its tracking after the rise comes first.
+    for block in [SummaryBlock::Lead, SummaryBlock::Tracking] {
+        for line in summary_lines(m, block) {
+            outln!("{line}");
+        }
     }
     if let Some(q) = &s.drive_quality {
         outln!(
@@ -267,11 +236,9 @@ pub fn print_summary(s: &RunSummary) {
             r.battery_wh_per_km
         );
     }
-    outln!(
-        "  control step median/p99  {:>10} / {} ns",
-        fmt_opt(m.control_step_ns_median, 0),
-        fmt_opt(m.control_step_ns_p99, 0)
-    );
+    for line in summary_lines(m, SummaryBlock::Compute) {
+        outln!("{line}");
+    }
     outln!("  peak acceleration (10 ms) {}", impacts_line(s));
     outln!(
         "  sim {:.1} s in {:.3} s wall ({:.0}x real time)",

@@ -311,8 +311,8 @@ pub fn build(sweep: &Sweep, fingerprint: &str, records: &BTreeMap<u64, RunRecord
                     value: g.label.clone(),
                     n: g.runs.len(),
                     physics_failures: g.runs.iter().filter(|r| r.error.is_some()).count(),
-                    rms_error_kmh: clean_stats(&g.runs, MetricName::RmsErrorKmh),
-                    steady_state_error_kmh: clean_stats(&g.runs, MetricName::SteadyStateErrorKmh),
+                    rms_error_kmh: clean_stats(&g.runs, MetricName::RMS_ERROR_KMH),
+                    steady_state_error_kmh: clean_stats(&g.runs, MetricName::STEADY_STATE_ERROR_KMH),
                 });
             }
         }

@@ -151,7 +151,7 @@ pub(super) fn check_threshold_names(c: &Checker, i: usize, t: &Threshold, axes: 
 pub(super) fn parse_plots(c: &Checker, p: Option<&PlotsFile>, axes: &[Axis]) -> Result<PlotSpec, ConfigError> {
     let metric = match p.and_then(|p| p.metric.as_deref()) {
         Some(m) => metric_name(c, "plots.metric", m)?,
-        None => MetricName::RmsErrorKmh,
+        None => MetricName::RMS_ERROR_KMH,
     };
     let x = match p.and_then(|p| p.x.as_deref()) {
         Some(x) => {
@@ -210,7 +210,7 @@ mod tests {
             )
         };
         let s = load(&t("road = \"sine\", wavelength_m = { min = 10 }"), &["pid"]).unwrap();
-        assert_eq!(s.thresholds[0].metric, MetricName::EnergyWh);
+        assert_eq!(s.thresholds[0].metric, MetricName::ENERGY_WH);
         assert_eq!(s.thresholds[0].name, "every controller energy_wh p50 <= 1");
         assert_eq!(
             s.thresholds[0].filters,
