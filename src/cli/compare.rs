@@ -393,11 +393,6 @@ pub fn compare_with(
     })
 }
 
-/// A run's reversals a minute, marked `chatter` above [`CHATTER_REVERSALS_PER_MIN`].
-pub(super) fn reversal_rate_cell(rate: Option<f64>) -> String {
-    crate::metrics::reversal_rate_cell(rate)
-}
-
 /// The recordings in `boxed`, borrowed (an `Option` does not coerce its content's
 /// lifetime by itself).
 fn reborrow(boxed: &mut Option<Box<dyn RunRecordings>>) -> Option<&mut dyn RunRecordings> {

@@ -102,7 +102,7 @@ pub fn compare_cycles(ctx: &Context, controllers: &[String], seed: u64) -> Resul
                 cell(e.wheel_wh_per_km, 1),
                 cell(e.battery_wh_per_km, 1),
                 cell(e.regen_share.map(|x| x * 100.0), 1),
-                super::compare::reversal_rate_cell(q.reversals_per_min),
+                crate::metrics::reversal_rate_cell(q.reversals_per_min),
                 s.real_time_factor,
             );
             rows.push(s);

@@ -4,6 +4,7 @@
 use std::collections::HashSet;
 use std::path::Path;
 
+use super::checks::{axis_keys, bad_element, is_number};
 use super::file::{AxisFile, CountRange, NormalFile, Scalar, StepRange, SweepFile, Table, UniformFile};
 use super::rules::{check_threshold_names, parse_plots, parse_threshold};
 use super::{cells, Axis, AxisKind, AxisName, AxisValues, Distribution, Names, Sweep, SweepOverrides, AXES};
@@ -131,10 +132,6 @@ impl Sweep {
     }
 }
 
-pub(super) fn axis_keys() -> String {
-    AxisName::all().map(AxisName::key).collect::<Vec<_>>().join(", ")
-}
-
 /// The names a text axis accepts (`None`: any, checked by the caller).
 fn allowed_names(names: Names, controllers: &KnownControllers) -> Option<Vec<String>> {
     match names {
@@ -165,25 +162,6 @@ fn default_values(c: &Checker, name: AxisName, controllers: &KnownControllers) -
         AxisKind::Number { default: Some(x), .. } => AxisValues::Numbers(vec![x]),
         AxisKind::Number { default: None, .. } => AxisValues::ScenarioDefault,
     })
-}
-
-/// The error for an array that serde could not read as a list because an element is
-/// not of the kind `ok` accepts: names the first such element.
-pub(super) fn bad_element(
-    c: &Checker,
-    key: &str,
-    a: &[toml::Value],
-    ok: fn(&toml::Value) -> bool,
-    allowed: &str,
-) -> ConfigError {
-    match a.iter().position(|v| !ok(v)) {
-        Some(i) => c.error(&format!("{key}[{i}]"), &a[i], allowed),
-        None => c.error(key, toml::Value::Array(a.to_vec()), allowed),
-    }
-}
-
-pub(super) fn is_number(v: &toml::Value) -> bool {
-    matches!(v, toml::Value::Float(_) | toml::Value::Integer(_))
 }
 
 const AXIS_SHAPES: &str = "{ from, to, step }, { from, to, count }, { uniform = [lo, hi] } or { normal = [mean, std] }";

@@ -14,6 +14,7 @@
 //! checks in `load`, the thresholds' and plots' checks in `rules` (private modules;
 //! their public items are re-exported here).
 
+mod checks;
 mod file;
 mod load;
 mod rules;

@@ -1,7 +1,7 @@
 //! The sweep file's thresholds and plots, checked against its axes.
 
+use super::checks::{axis_keys, bad_element, is_number};
 use super::file::{FilterFile, PlotsFile, RangeFile, Table, ThresholdFile};
-use super::load::{axis_keys, bad_element, is_number};
 use super::{Axis, AxisName, AxisValues, Filter, PlotSpec, Threshold};
 use crate::config::{Checker, ConfigError};
 use crate::control::KnownControllers;
