@@ -76,7 +76,7 @@ pub struct SimConfig {
     /// Speed along the road at t = 0, m/s (negative: rolling backwards).
     pub initial_speed_mps: f64,
     /// Road the run may drive ahead of the start station, m: the first heightfield
-    /// tile covers it (and [`RUN_UP_M`] behind the start) when it fits
+    /// tile covers it (and [`crate::terrain::RUN_UP_M`] behind the start) when it fits
     /// `tile_max_nodes`; the road goes on past it in further tiles.
     pub road_ahead_m: f64,
     /// The largest heightfield tile, in grid nodes ([`TILE_MAX_NODES`]).
