@@ -280,3 +280,52 @@ fn a_sweep_runs_one_process_per_case_in_parallel() {
         assert!(rms < 4.0, "{l}");
     }
 }
+
+/// A process that checks each step holds every read key of the one table
+/// (`control::quantities`, passed as its arguments) and answers the command form
+/// `form`: `accel` (a P law on the reference as an acceleration, with a steering
+/// angle), `force`, or `pedals`.
+const EVERY_QUANTITY: &str = r#"
+import json, sys
+form, keys = sys.argv[1], sys.argv[2:]
+for line in sys.stdin:
+    msg = json.loads(line)
+    if msg["type"] == "init":
+        print(json.dumps({"ok": True}), flush=True)
+    elif msg["type"] == "step":
+        missing = [k for k in keys if k not in msg]
+        if missing:
+            print(json.dumps({"missing": missing}), flush=True)
+            continue
+        e = msg["reference_mps"] - msg["speed_mps"]
+        if form == "accel":
+            print(json.dumps({"accel_mps2": 0.8 * e, "steer_rad": 0.0}), flush=True)
+        elif form == "force":
+            print(json.dumps({"force_n": 1000.0 * e}), flush=True)
+        else:
+            print(json.dumps({"pedal": min(max(0.3 * e, 0.0), 1.0), "brake": 0.0, "steer_rad": 0.0}), flush=True)
+"#;
+
+#[test]
+fn a_process_sees_every_quantity_of_the_table_and_may_command_acceleration_or_force() {
+    use gradbed::control::quantities;
+    let dir = tempfile::tempdir().unwrap();
+    let script = dir.path().join("every.py");
+    std::fs::write(&script, EVERY_QUANTITY).unwrap();
+    let mut keys: Vec<&str> = quantities::reads().map(|e| e.key).collect();
+    keys.dedup();
+    let registry = ControllerRegistry::builtin();
+    let exp = Experiment::builder().seed(0).duration_s(5.0).build().unwrap();
+    for form in ["accel", "force", "pedals"] {
+        let name = format!("exec:python3 {} {form} {}", script.display(), keys.join(" "));
+        let mut controller = exp.controller(&registry, &name).unwrap();
+        let mut sinks = Tee::new();
+        let csv = dir.path().join(format!("{form}.csv"));
+        sinks.push(CsvTrace::create(&csv).unwrap());
+        let outcome = exp.run_with(controller.as_mut(), &mut sinks).unwrap();
+        drop(sinks);
+        assert!(outcome.failure.is_none(), "{form}: {:?}", outcome.failure);
+        let v = common::trace_column(&csv, "v_mps");
+        assert!(v.last().unwrap() > &1.0, "{form}: the car moved ({:?})", v.last());
+    }
+}

@@ -708,3 +708,83 @@ fn a_pythonfmu_fmu_loads_and_drives_as_its_rust_twin() {
     let out = run_cli(&fmu, &[]);
     assert_eq!(out.status.code(), Some(0), "{}", describe(&out));
 }
+
+/// Every read quantity of the one table (`control::quantities`) is an FMU input, by
+/// name or mapped, and every command an output: the pedals (with the steering, read by
+/// name when the FMU has a `steer_rad` output), an acceleration or a force, each with
+/// the steering.
+#[test]
+fn an_fmu_may_read_every_quantity_of_the_table_and_give_every_command() {
+    use gradbed::control::quantities::{self, Command};
+    let dir = tempfile::tempdir().unwrap();
+    let lib = compile(dir.path(), Variant::cs(3));
+    let mut vars = String::new();
+    let mut vr = 1;
+    for e in quantities::reads() {
+        vars.push_str(&format!(
+            "<Float64 name=\"{}\" valueReference=\"{vr}\" causality=\"input\" variability=\"continuous\" unit=\"{}\" start=\"0\"/>\n",
+            e.name,
+            e.unit()
+        ));
+        vr += 1;
+    }
+    for (name, unit) in [
+        ("pedal", "1"),
+        ("brake", "1"),
+        ("steer_rad", "rad"),
+        ("a", "m/s2"),
+        ("f", "N"),
+    ] {
+        vars.push_str(&format!(
+            "<Float64 name=\"{name}\" valueReference=\"{vr}\" causality=\"output\" variability=\"discrete\" initial=\"calculated\" unit=\"{unit}\"/>\n"
+        ));
+        vr += 1;
+    }
+    let xml = format!(
+        "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n<fmiModelDescription fmiVersion=\"3.0\" modelName=\"all\" instantiationToken=\"{{all}}\">\n\
+         <CoSimulation modelIdentifier=\"pi\"/>\n<ModelVariables>\n{vars}</ModelVariables>\n</fmiModelDescription>\n"
+    );
+    let fmu = dir.path().join("all.fmu");
+    let mut zip = zip::ZipWriter::new(std::fs::File::create(&fmu).unwrap());
+    let options = zip::write::SimpleFileOptions::default().compression_method(zip::CompressionMethod::Stored);
+    zip.start_file("modelDescription.xml", options).unwrap();
+    zip.write_all(xml.as_bytes()).unwrap();
+    zip.start_file("binaries/x86_64-linux/pi.so", options).unwrap();
+    zip.write_all(&std::fs::read(lib).unwrap()).unwrap();
+    zip.finish().unwrap();
+
+    let registry = ControllerRegistry::builtin();
+    let data_dir = root();
+    let ctx = SettingsContext::new(&data_dir, "e2o");
+    // By name: every input is a quantity of the table.
+    registry.prepare(&fmu_name(&fmu), &ctx).unwrap();
+    // Mapped: each quantity, and each form of command with the steering.
+    let inputs: String = quantities::reads()
+        .map(|e| format!("{0} = \"{0}\"\n", e.name))
+        .collect();
+    for outputs in [
+        "pedal = \"pedal\"\nbrake = \"brake\"\nsteer_rad = \"steer_rad\"\n",
+        "accel_mps2 = \"a\"\nsteer_rad = \"steer_rad\"\n",
+        "force_n = \"f\"\nsteer_rad = \"steer_rad\"\n",
+    ] {
+        write_mapping(&fmu, &format!("[inputs]\n{inputs}[outputs]\n{outputs}"));
+        if let Err(e) = registry.prepare(&fmu_name(&fmu), &ctx) {
+            panic!("{outputs}: {e}");
+        }
+    }
+    // Every command's name is an output's mapping key.
+    for c in Command::ALL {
+        let var = match c {
+            Command::AccelMps2 => "a",
+            Command::ForceN => "f",
+            other => other.name(),
+        };
+        let extra = if matches!(c, Command::SteerRad) {
+            "pedal = \"pedal\"\n"
+        } else {
+            ""
+        };
+        write_mapping(&fmu, &format!("[outputs]\n{} = \"{var}\"\n{extra}", c.name()));
+        assert!(registry.prepare(&fmu_name(&fmu), &ctx).is_ok(), "{}", c.name());
+    }
+}

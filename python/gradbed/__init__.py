@@ -5,7 +5,10 @@ runs). ``Experiment`` loads a vehicle, a terrain and a scenario (by name in the 
 directory or by path), and ``Experiment.run`` drives a controller over it: a built-in
 one by name (``"ga-sdc"``, ``"pid"``, ``"pid-ff"``, ``"mpc"``) or a Python object with
 ``reset()``, ``on_plan(plan, measurements)`` and ``step(measurements, dt_s)`` returning
-``(pedal, brake)``, each a travel fraction in [0, 1].
+``(pedal, brake)``, each a travel fraction in [0, 1], or a dict of commands
+(``{"pedal": p, "brake": b}``, ``{"accel_mps2": a}`` or ``{"force_n": f}``, each with an
+optional ``"steer_rad"``). ``quantities()`` lists what a controller reads and commands:
+the same table the ``exec:`` protocol and FMUs use.
 
 Units are SI and carried in the names: ``speed_mps``, ``grade_rad``, ``t_s``.
 """
@@ -21,9 +24,10 @@ import numpy as np
 
 from ._gradbed import GradbedError, NativeExperiment
 from ._gradbed import main as _main
+from ._gradbed import quantities
 from ._gradbed import sweep_controllers as _sweep_controllers
 
-__all__ = ["Experiment", "Result", "GradbedError", "LongitudinalEnv", "stress", "cli"]
+__all__ = ["Experiment", "Result", "GradbedError", "LongitudinalEnv", "stress", "cli", "quantities"]
 
 
 #: The largest seed: the native module's seeds are unsigned 64-bit integers.
@@ -188,13 +192,20 @@ class Experiment:
 
         Args:
             controller: a built-in name, or an object with ``step(measurements, dt_s)``
-                returning ``(pedal, brake)`` and optionally ``reset()``,
-                ``on_plan(plan, measurements)`` and a ``name`` attribute.
-                ``measurements`` is a dict: ``t_s``, ``speed_mps``, ``accel_mps2``,
-                ``pitch_rad``, ``grade_rad`` (the estimate), ``roll_rad``,
-                ``yaw_rad`` (the AHRS's), ``wheel_speeds_radps`` and ``slip``
-                (fl, fr, rl, rr). ``plan`` is a dict: ``target_mps``,
-                ``horizon_s``, ``issued_s``, ``reference_mps``.
+                returning ``(pedal, brake)`` (or a dict of commands: ``pedal`` and
+                ``brake``, or ``accel_mps2``, or ``force_n``, each with an optional
+                ``steer_rad``; an acceleration or force becomes pedals through the
+                controllers' model of the car, as for an FMU) and optionally
+                ``reset()``, ``on_plan(plan, measurements)`` and a ``name``
+                attribute. ``measurements`` is a dict: ``t_s``, ``speed_mps``,
+                ``accel_mps2``, ``pitch_rad``, ``grade_rad`` (the estimate),
+                ``roll_rad``, ``yaw_rad`` (the AHRS's), ``wheel_speeds_radps`` and
+                ``slip`` (fl, fr, rl, rr); in ``step`` also ``dt_s`` and the plan in
+                force as the ``exec:`` protocol's step sends it: ``plan_target_mps``,
+                ``plan_horizon_s``, ``reference_mps`` (the profile now),
+                ``plan_elapsed_s`` (None before the first plan). ``quantities()``
+                lists them all. ``plan`` is a dict: ``target_mps``, ``horizon_s``,
+                ``issued_s``, ``reference_mps``.
             csv: write the trace CSV here (the file ``gradbed run --csv`` writes).
             record: write the rerun recording here (``gradbed run --record``).
 
@@ -206,7 +217,7 @@ class Experiment:
             GradbedError: bad input or an output that cannot be written.
             Exception: whatever the Python controller raised (the run stops at its
                 next control step), or GradbedError if it answered anything but two
-                travel fractions in [0, 1].
+                travel fractions in [0, 1] or a dict of commands in range.
         """
         summary, names, columns, text_names, text_columns, error = self._native.run(
             controller,

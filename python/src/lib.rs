@@ -11,10 +11,12 @@ use std::path::PathBuf;
 use std::sync::atomic::AtomicBool;
 use std::sync::Arc;
 
+use gradbed::control::model::LongitudinalModel;
+use gradbed::control::quantities::{self, Command, Direction, Request, Sample};
 use gradbed::control::{ControlOutput, Controller, ControllerRegistry};
 use gradbed::estimation::Measurements;
 use gradbed::experiment::Experiment;
-use gradbed::plan::Plan;
+use gradbed::plan::{Plan, PlanClock};
 use gradbed::record::rerun_recorder::{RerunRecorder, Target};
 use gradbed::record::{RecordRow, Sink, SinkError, Tee};
 use gradbed::trace::CsvTrace;
@@ -249,7 +251,7 @@ impl NativeExperiment {
                 .map_err(|e| bad(format!("{:#}", anyhow::Error::from(e))))?;
             run(builtin.as_mut())?
         } else {
-            let mut python = PyController::new(controller)?;
+            let mut python = PyController::new(controller, self.exp.model())?;
             let ran = run(&mut python)?;
             // What the controller raised (or answered out of range) is the run's error.
             if let Some(err) = python.error.take() {
@@ -307,19 +309,25 @@ impl Sink for Columns {
 }
 
 /// A controller written in Python: an object with `reset()`, `on_plan(plan,
-/// measurements)` and `step(measurements, dt_s)` returning `(pedal, brake)`. An
-/// exception, or an answer that is not two travel fractions in [0, 1], ends the run
-/// as a controller failure (`Controller::failure`); `Experiment.run` then raises it.
+/// measurements)` and `step(measurements, dt_s)` returning `(pedal, brake)` or a dict of
+/// the commands of the one table (`gradbed::control::quantities`: `pedal` and `brake`,
+/// or `accel_mps2`, or `force_n`; optional `steer_rad`). An exception, or an answer
+/// that is neither, ends the run as a controller failure (`Controller::failure`);
+/// `Experiment.run` then raises it.
 struct PyController {
     obj: Py<PyAny>,
     name: String,
+    /// The controller's model of the car (an acceleration or force answered becomes
+    /// pedals through it).
+    model: LongitudinalModel,
+    clock: PlanClock,
     /// The first failure, and its text (taken with the GIL, for `failure`).
     error: Option<PyErr>,
     message: Option<String>,
 }
 
 impl PyController {
-    fn new(obj: &Bound<'_, PyAny>) -> PyResult<Self> {
+    fn new(obj: &Bound<'_, PyAny>, model: LongitudinalModel) -> PyResult<Self> {
         if !obj.hasattr("step")? {
             return Err(GradbedError::new_err(format!(
                 "controller {}: not a built-in name and has no step(measurements, dt_s) method",
@@ -333,6 +341,8 @@ impl PyController {
         Ok(Self {
             obj: obj.clone().unbind(),
             name,
+            model,
+            clock: PlanClock::default(),
             error: None,
             message: None,
         })
@@ -340,9 +350,12 @@ impl PyController {
 
     /// A controller made by calling `factory()` (a sweep builds one per run); a factory
     /// that fails gives a controller whose run fails at once with its error.
-    fn from_factory(factory: &Py<PyAny>, name: &str) -> Self {
+    fn from_factory(factory: &Py<PyAny>, name: &str, model: LongitudinalModel) -> Self {
         Python::attach(|py| {
-            let made = factory.bind(py).call0().and_then(|obj| PyController::new(&obj));
+            let made = factory
+                .bind(py)
+                .call0()
+                .and_then(|obj| PyController::new(&obj, model.clone()));
             match made {
                 Ok(mut c) => {
                     c.name = name.to_owned();
@@ -352,6 +365,8 @@ impl PyController {
                     let mut c = PyController {
                         obj: py.None(),
                         name: name.to_owned(),
+                        model,
+                        clock: PlanClock::default(),
                         error: None,
                         message: None,
                     };
@@ -375,18 +390,56 @@ impl PyController {
     }
 }
 
-fn measurements<'py>(py: Python<'py>, m: &Measurements) -> PyResult<Bound<'py, PyDict>> {
+/// The read quantities of the one table (`gradbed::control::quantities`) as a dict,
+/// under their message keys (the wheels as lists, `None` for what gradbed does not
+/// have): the measured ones alone for `on_plan` (no `sample.plan`), all for `step`.
+fn measurements<'py>(py: Python<'py>, sample: &Sample<'_>, all: bool) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
-    d.set_item("t_s", m.t_s)?;
-    d.set_item("speed_mps", m.speed_mps)?;
-    d.set_item("accel_mps2", m.accel_mps2)?;
-    d.set_item("pitch_rad", m.pitch_rad)?;
-    d.set_item("grade_rad", m.grade_rad)?;
-    d.set_item("roll_rad", m.roll_rad)?;
-    d.set_item("yaw_rad", m.yaw_rad)?;
-    d.set_item("wheel_speeds_radps", m.wheel_speeds_radps.to_vec())?;
-    d.set_item("slip", m.slip.to_vec())?;
+    let mut wheels: Vec<f64> = Vec::with_capacity(4);
+    for e in quantities::reads().filter(|e| all || e.is_measurement()) {
+        let value = e.read(sample);
+        match e.element {
+            None => d.set_item(e.key, value)?,
+            Some(i) => {
+                wheels.push(value.unwrap_or(f64::NAN));
+                if i == 3 {
+                    d.set_item(e.key, std::mem::take(&mut wheels))?;
+                }
+            }
+        }
+    }
     Ok(d)
+}
+
+/// A step's answer: `(pedal, brake)`, or a dict of the table's commands.
+fn answer(r: &Bound<'_, PyAny>) -> Result<Request, String> {
+    if let Ok(dict) = r.cast::<PyDict>() {
+        let mut given = Vec::with_capacity(dict.len());
+        for (key, value) in dict.iter() {
+            let key: String = key.extract().map_err(|_| format!("key {key}: must be a str"))?;
+            let c = Command::from_name(&key).ok_or_else(|| {
+                let names: Vec<&str> = Command::ALL.iter().map(|c| c.name()).collect();
+                format!("unknown key {key:?} (the commands: {})", names.join(", "))
+            })?;
+            let x: f64 = value
+                .extract()
+                .map_err(|_| format!("{key} = {value}: must be a number {}", c.allowed()))?;
+            if !c.accepts(x) {
+                return Err(format!("{key} = {x}: must be {}", c.allowed()));
+            }
+            given.push((c, x));
+        }
+        return Request::from_commands(&given);
+    }
+    let (pedal, brake) = r
+        .extract::<(f64, f64)>()
+        .map_err(|_| "not (pedal, brake) or a dict of commands".to_owned())?;
+    if !((0.0..=1.0).contains(&pedal) && (0.0..=1.0).contains(&brake)) {
+        return Err(format!(
+            "pedal {pedal}, brake {brake}: each must be a travel fraction in [0, 1]"
+        ));
+    }
+    Ok(Request::Pedals(PedalCommand::pedals(pedal, brake)))
 }
 
 fn plan_dict<'py>(py: Python<'py>, p: &Plan) -> PyResult<Bound<'py, PyDict>> {
@@ -417,6 +470,7 @@ impl Controller for PyController {
     }
 
     fn reset(&mut self) {
+        self.clock = PlanClock::default();
         Python::attach(|py| {
             let obj = self.obj.bind(py).clone();
             if obj.hasattr("reset").unwrap_or(false) {
@@ -428,6 +482,7 @@ impl Controller for PyController {
     }
 
     fn on_plan(&mut self, plan: &Plan, m: &Measurements) {
+        self.clock.start(*plan);
         if self.failed() {
             return;
         }
@@ -436,7 +491,12 @@ impl Controller for PyController {
             if !obj.hasattr("on_plan").unwrap_or(false) {
                 return;
             }
-            let args = (plan_dict(py, plan), measurements(py, m));
+            let sample = Sample {
+                m,
+                dt_s: 0.0,
+                plan: None,
+            };
+            let args = (plan_dict(py, plan), measurements(py, &sample, false));
             let result = match args {
                 (Ok(p), Ok(m)) => obj.call_method1("on_plan", (p, m)).map(drop),
                 (Err(e), _) | (_, Err(e)) => Err(e),
@@ -452,18 +512,23 @@ impl Controller for PyController {
             command: PedalCommand::pedals(0.0, 0.0),
             mode: Mode::Coast,
         };
+        let sample = Sample {
+            m,
+            dt_s,
+            plan: self.clock.tick(dt_s),
+        };
         if self.failed() {
             return coast;
         }
         Python::attach(|py| {
             let answer = py
                 .check_signals()
-                .and_then(|()| measurements(py, m))
+                .and_then(|()| measurements(py, &sample, true))
                 .and_then(|meas| self.obj.bind(py).call_method1("step", (meas, dt_s)))
                 .and_then(|r| {
-                    r.extract::<(f64, f64)>().map_err(|_| {
+                    answer(&r).map_err(|why| {
                         GradbedError::new_err(format!(
-                            "controller {}: step() at t = {:.3} s returned {}, not (pedal, brake)",
+                            "controller {}: step() at t = {:.3} s returned {}: {why}",
                             self.name,
                             m.t_s,
                             r.repr().map_or("?".into(), |s| s.to_string())
@@ -471,16 +536,7 @@ impl Controller for PyController {
                     })
                 });
             match answer {
-                Ok((pedal, brake)) if (0.0..=1.0).contains(&pedal) && (0.0..=1.0).contains(&brake) => {
-                    ControlOutput::from_command(PedalCommand::pedals(pedal, brake))
-                }
-                Ok((pedal, brake)) => {
-                    self.fail(GradbedError::new_err(format!(
-                        "controller {}: step() at t = {:.3} s returned pedal {pedal}, brake {brake}: each must be a travel fraction in [0, 1]",
-                        self.name, m.t_s
-                    )));
-                    coast
-                }
+                Ok(request) => request.output(&self.model, m),
                 Err(e) => {
                     self.fail(e);
                     coast
@@ -488,6 +544,33 @@ impl Controller for PyController {
             }
         })
     }
+}
+
+/// The one table of what a controller reads and commands
+/// (`gradbed::control::quantities::TABLE`): a dict per quantity with `name`, `key`
+/// (the measurements dict's or the answer's key), `element` (the place in the list
+/// under `key`, or None), `unit`, `direction` (`"read"` or `"write"`) and
+/// `description`.
+#[pyfunction(name = "quantities")]
+fn quantity_table<'py>(py: Python<'py>) -> PyResult<Bound<'py, PyList>> {
+    let list = PyList::empty(py);
+    for e in &quantities::TABLE {
+        let d = PyDict::new(py);
+        d.set_item("name", e.name)?;
+        d.set_item("key", e.key)?;
+        d.set_item("element", e.element)?;
+        d.set_item("unit", e.unit())?;
+        d.set_item(
+            "direction",
+            match e.direction() {
+                Direction::Read => "read",
+                Direction::Write => "write",
+            },
+        )?;
+        d.set_item("description", e.description)?;
+        list.append(d)?;
+    }
+    Ok(list)
 }
 
 /// The whole gradbed command line (`args` as after `gradbed`), with `controllers`
@@ -510,8 +593,8 @@ fn main(py: Python<'_>, args: Vec<String>, controllers: &Bound<'_, PyDict>) -> P
         }
         let factory = factory.unbind();
         let label = name.clone();
-        registry.register_fn(&name, "a Python controller", move |_model| {
-            Box::new(PyController::from_factory(&factory, &label))
+        registry.register_fn(&name, "a Python controller", move |model| {
+            Box::new(PyController::from_factory(&factory, &label, model))
         });
     }
     let cli = gradbed::cli::Cli::try_parse_from(std::iter::once("gradbed".to_owned()).chain(args))
@@ -544,6 +627,7 @@ fn _gradbed(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<env::NativeEnv>()?;
     m.add_function(wrap_pyfunction!(main, m)?)?;
     m.add_function(wrap_pyfunction!(sweep_controllers, m)?)?;
+    m.add_function(wrap_pyfunction!(quantity_table, m)?)?;
     m.add("GradbedError", m.py().get_type::<GradbedError>())?;
     Ok(())
 }

@@ -308,3 +308,55 @@ def test_a_range_test_reports_its_range(tmp_path):
     assert r.range == r.summary["range"]
     assert abs(r.range["range_km"] * r.range["battery_wh_per_km"] - r.range["battery_net_wh"]) < 1e-6 * r.range["battery_net_wh"]
     assert gradbed.Experiment(vehicle="leaf-2016", scenario="hwfet", data_dir=REPO, duration_s=5.0).run("pid-ff").range is None
+
+
+def test_a_python_controller_sees_and_may_command_every_quantity_of_the_table():
+    """The step's measurements hold every read quantity of the one table (the exec
+    protocol's step keys), and every command of it is an answer: the pedals, an
+    acceleration, a force, each with a steering angle; the pedals as a dict drive as the
+    tuple does."""
+    table = gradbed.quantities()
+    reads = {q["key"] for q in table if q["direction"] == "read"}
+    writes = [q["name"] for q in table if q["direction"] == "write"]
+    assert {"speed_mps", "wheel_speeds_radps", "plan_elapsed_s", "roll_rad"} <= reads
+    assert writes == ["pedal", "brake", "steer_rad", "accel_mps2", "force_n"]
+
+    class Seer:
+        def __init__(self, answer):
+            self.answer, self.seen = answer, []
+
+        def step(self, m, dt_s):
+            self.seen.append(m)
+            return self.answer
+
+    answers = {
+        "tuple": (0.3, 0.0),
+        "pedals": {"pedal": 0.3, "brake": 0.0, "steer_rad": 0.0},
+        "accel": {"accel_mps2": 0.5, "steer_rad": 0.0},
+        "force": {"force_n": 800.0},
+    }
+    results = {}
+    for kind, answer in answers.items():
+        c = Seer(answer)
+        results[kind] = gradbed.Experiment(data_dir=REPO, duration_s=2.0).run(c)
+        assert results[kind].error is None, (kind, results[kind].error)
+        assert reads <= set(c.seen[-1]), (kind, reads - set(c.seen[-1]))
+        assert len(c.seen[-1]["wheel_speeds_radps"]) == 4
+        assert c.seen[-1]["reference_mps"] is not None
+    assert np.array_equal(results["tuple"].trace["v_mps"], results["pedals"].trace["v_mps"])
+    # A requested acceleration drives the car forward.
+    assert results["accel"].trace["v_mps"][-1] > results["accel"].trace["v_mps"][0]
+
+    class Both:
+        def step(self, m, dt_s):
+            return {"pedal": 0.1, "brake": 0.0, "force_n": 10.0}
+
+    with pytest.raises(gradbed.GradbedError, match="exactly one of the three"):
+        gradbed.Experiment(data_dir=REPO, duration_s=1.0).run(Both())
+
+    class Typo:
+        def step(self, m, dt_s):
+            return {"pedals": 0.1}
+
+    with pytest.raises(gradbed.GradbedError, match='unknown key "pedals"'):
+        gradbed.Experiment(data_dir=REPO, duration_s=1.0).run(Typo())

@@ -13,6 +13,7 @@
 //! | [`smooth`] | `smooth:NAME`: any controller with smoothed actuation |
 //! | [`model`] | the controllers' shared model of the car: force <-> pedals |
 //! | [`lateral`] | the path followers (pure pursuit, Stanley) that steer along the road |
+//! | [`quantities`] | the one table of what a foreign controller (exec, FMU, Python) reads and commands |
 //! | [`prepared`] | what constructors make and need: settings' context, prepared controller, errors |
 //! | [`registry`] | controller names and name schemes -> constructors, open to a user's controllers |
 //! | [`external`] | a controller in another process (`exec:CMD ARGS`), newline-delimited JSON over its stdin/stdout |
@@ -29,6 +30,7 @@ pub mod model;
 pub mod mpc;
 pub mod pid;
 pub mod prepared;
+pub mod quantities;
 pub mod registry;
 pub mod smooth;
 
