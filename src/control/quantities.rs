@@ -172,26 +172,18 @@ impl Entry {
     }
 }
 
+/// An entry read from the measurements, under its own name.
 const fn read(
     name: &'static str,
     dimension: Dimension,
     description: &'static str,
     read: fn(&Sample<'_>) -> Option<f64>,
 ) -> Entry {
-    Entry {
-        name,
-        key: name,
-        element: None,
-        dimension,
-        description,
-        role: Role::Read(Reader {
-            read,
-            held: |_| 0.0,
-            measured: true,
-        }),
-    }
+    measured_entry(name, name, None, dimension, description, read)
 }
 
+/// A wheel's entry read from the measurements: its name, and its message key and
+/// element `i` in the wheels' list.
 const fn wheel(
     name: &'static str,
     key: &'static str,
@@ -200,10 +192,22 @@ const fn wheel(
     description: &'static str,
     read: fn(&Sample<'_>) -> Option<f64>,
 ) -> Entry {
+    measured_entry(name, key, Some(i), dimension, description, read)
+}
+
+/// An entry read from the measurements.
+const fn measured_entry(
+    name: &'static str,
+    key: &'static str,
+    element: Option<usize>,
+    dimension: Dimension,
+    description: &'static str,
+    read: fn(&Sample<'_>) -> Option<f64>,
+) -> Entry {
     Entry {
         name,
         key,
-        element: Some(i),
+        element,
         dimension,
         description,
         role: Role::Read(Reader {
